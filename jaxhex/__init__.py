@@ -1,0 +1,61 @@
+"""jaxhex: a hexapod on elastic rods as a differentiable, jit-compiled ODE.
+
+Importing jaxhex enables float64 in JAX (`jax_enable_x64`): the model's displacements
+(µm) and modal frequencies (kHz) need it.
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+from ._config import ConfigError as ConfigError  # noqa: E402
+from ._config import config_from_dict as config_from_dict
+from ._config import load_config as load_config
+from ._config import load_prototype as load_prototype
+from ._config import prototype_path as prototype_path
+from ._excitation import AbstractSignal as AbstractSignal  # noqa: E402
+from ._excitation import Excitation as Excitation
+from ._excitation import HalfSine as HalfSine
+from ._excitation import Harmonic as Harmonic
+from ._excitation import Sampled as Sampled
+from ._excitation import Step as Step
+from ._excitation import Sum as Sum
+from ._excitation import Zero as Zero
+from ._excitation import excitation_from_dicts as excitation_from_dicts
+from ._excitation import impulse as impulse
+from ._excitation import packet as packet
+from ._excitation import signal_from_dict as signal_from_dict
+from ._geometry import Geometry as Geometry  # noqa: E402
+from ._geometry import inverse_jacobian as inverse_jacobian
+from ._geometry import jacobian as jacobian
+from ._geometry import joint_velocities as joint_velocities
+from ._geometry import octahedron as octahedron
+from ._geometry import principal_stiffness_axes as principal_stiffness_axes
+from ._geometry import rod_extension_exact as rod_extension_exact
+from ._geometry import rod_extension_exact_from_pose as rod_extension_exact_from_pose
+from ._geometry import six_six_layout as six_six_layout
+from ._geometry import stiffness_matrix as stiffness_matrix
+from ._geometry import twist_from_rod_rates as twist_from_rod_rates
+from ._linear import LinearSystem as LinearSystem  # noqa: E402
+from ._linear import assemble_linear as assemble_linear
+from ._model import Hexapod as Hexapod  # noqa: E402
+from ._model import State as State
+from ._platform import PlatformState as PlatformState  # noqa: E402
+from ._platform import RigidPlatform as RigidPlatform
+from ._rod import PrintedRodState as PrintedRodState  # noqa: E402
+from ._rod import Rods as Rods
+from ._rod import RodState as RodState
+from ._rod import w1_continuum as w1_continuum
+from ._rod import w1_transfer as w1_transfer
+from ._simulate import SimulationError as SimulationError  # noqa: E402
+from ._simulate import Trajectory as Trajectory
+from ._simulate import simulate as simulate
+from ._stiffness import AbstractStiffness as AbstractStiffness  # noqa: E402
+from ._stiffness import FuzzyStiffness as FuzzyStiffness
+from ._stiffness import LinearStiffness as LinearStiffness
+from ._stop import StopDrive as StopDrive
+from ._stop import stop_response as stop_response
+from ._stop import stop_response_printed as stop_response_printed
+from ._stop import stop_settling_time as stop_settling_time
+
+__version__ = "0.1.0"

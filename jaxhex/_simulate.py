@@ -1,0 +1,220 @@
+"""Simulation: one entry point from (model, excitation, output times) to a trajectory."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int
+
+from ._excitation import Excitation
+from ._model import Hexapod, State
+
+OUTPUTS = ("hinge_force", "midsection", "elongation", "state")
+
+
+class SimulationError(RuntimeError):
+    """A solve failed: the step limit was hit, or the state became non-finite."""
+
+
+class Trajectory(eqx.Module):
+    """The result of `simulate`.
+
+    - `ts`: output times (s), shape `(n,)`.
+    - `X`: platform coordinates `(x, y, z, ψ, θ, φ)` (m, rad), shape `(n, 6)`.
+    - `hinge_force`, `midsection`, `elongation`: `(n, 6)` (N, m, m) when requested.
+    - `state`: the full `State` at each output time when requested (leading axis n).
+    - `result`: diffrax's result code; `ok`: True if the solve succeeded and every
+      output is finite; `num_steps`, `num_rejected`: accepted and rejected steps.
+    """
+
+    ts: Float[Array, " n"]
+    X: Float[Array, "n 6"]
+    hinge_force: Float[Array, "n 6"] | None
+    midsection: Float[Array, "n 6"] | None
+    elongation: Float[Array, "n 6"] | None
+    state: State | None
+    result: diffrax.RESULTS
+    ok: Array
+    num_steps: Int[Array, ""]
+    num_rejected: Int[Array, ""]
+
+
+def _vector_field(t, y, args):
+    model, excitation = args
+    return model.vector_field(t, y, excitation)
+
+
+def _save(outputs):
+    def fn(t, y, args):
+        model, excitation = args
+        out = model.outputs(t, y, excitation)
+        saved = {"X": out["pose"]}
+        for name in outputs:
+            saved[name] = y if name == "state" else out[name]
+        return saved
+
+    return fn
+
+
+@eqx.filter_jit
+def _solve(model, excitation, ts, y0, solver, controller, dt0, adjoint, max_steps, outputs):
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_vector_field),
+        solver,
+        ts[0],
+        ts[-1],
+        dt0,
+        y0,
+        args=(model, excitation),
+        saveat=diffrax.SaveAt(ts=ts, fn=_save(outputs)),
+        stepsize_controller=controller,
+        adjoint=adjoint,
+        max_steps=max_steps,
+        throw=False,
+    )
+    ys = sol.ys
+    leaves = jax.tree_util.tree_leaves(ys)
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
+    ok = (sol.result == diffrax.RESULTS.successful) & finite
+    return (
+        ys,
+        sol.result,
+        ok,
+        sol.stats["num_accepted_steps"],
+        sol.stats["num_rejected_steps"],
+    )
+
+
+def simulate(
+    model: Hexapod,
+    excitation: Excitation,
+    ts: Float[ArrayLike, " n"],
+    *,
+    y0: State | None = None,
+    outputs: Sequence[str] = (),
+    solver: diffrax.AbstractSolver | None = None,
+    rtol: float | ArrayLike = 1e-8,
+    atol: float | ArrayLike = 1e-12,
+    stepsize_controller: diffrax.AbstractStepSizeController | None = None,
+    dt0: float | None = None,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+    max_steps: int = 200_000,
+    throw: bool = True,
+) -> Trajectory:
+    """Simulate the hexapod from `ts[0]` to `ts[-1]` and sample it at `ts`.
+
+    **Arguments:**
+
+    - `model`: a `Hexapod`.
+    - `excitation`: an `Excitation` (drive length changes and base motion).
+    - `ts`: output times (s), increasing; the solve starts at `ts[0]` from `y0`.
+    - `y0`: initial `State`; default `model.rest_state()`.
+    - `outputs`: extra outputs to save, any of `"hinge_force"`, `"midsection"`,
+      `"elongation"`, `"state"` (the platform pose `X` is always saved).
+    - `solver`: a diffrax solver; default `diffrax.Tsit5()` (explicit: the model is only
+      mildly stiff, see the README's solver measurements).
+    - `rtol`, `atol`: tolerances of the default `PIDController` (arrays are fine and do
+      not recompile on a new value); ignored if `stepsize_controller` is given. The
+      state mixes m, m/s and modal coordinates (√kg·m): `atol` is absolute in those.
+    - `stepsize_controller`: any diffrax step-size controller. The default is a
+      `PIDController` wrapped in a `ClipStepSizeController` that steps to the
+      excitation's kinks (`excitation.breakpoints()`); with a custom controller (e.g.
+      `ConstantStepSize`) a kink inside a step costs first-order accuracy.
+    - `dt0`: initial step (s); default chosen by diffrax.
+    - `adjoint`: a diffrax adjoint; default `RecursiveCheckpointAdjoint()` (reverse mode
+      through the solver). Use `diffrax.ForwardMode()` for `jax.jacfwd`.
+    - `max_steps`: step limit (static).
+    - `throw`: on failure (step limit reached, or a non-finite output), raise a
+      `SimulationError` — or, under `jit`/`vmap`, an `EqxRuntimeError` at run time.
+      With `throw=False` nothing is raised; inspect `trajectory.ok` (per member under
+      `vmap`) and `trajectory.result`.
+
+    **Returns:** a `Trajectory`.
+    """
+    unknown = set(outputs) - set(OUTPUTS)
+    if unknown:
+        raise ValueError(f"simulate: unknown outputs {sorted(unknown)}; choose from {OUTPUTS}")
+    if not isinstance(ts, jax.core.Tracer):
+        ts_np = np.asarray(ts, dtype=float)
+        if ts_np.ndim != 1 or ts_np.shape[0] < 2:
+            raise ValueError(
+                f"simulate: ts must be 1-D with at least 2 times, got shape {ts_np.shape}"
+            )
+        if not np.all(np.isfinite(ts_np)) or not np.all(np.diff(ts_np) > 0):
+            raise ValueError("simulate: ts must be finite and strictly increasing")
+    ts = jnp.asarray(ts, dtype=float)
+    y0 = model.rest_state() if y0 is None else y0
+    solver = diffrax.Tsit5() if solver is None else solver
+    if stepsize_controller is None:
+        # PI coefficients (0.3, 0.3): measured on the prototype, a third of the rejected
+        # steps of the default I controller and ≈ 20 % less wall time at equal error.
+        stepsize_controller = diffrax.PIDController(
+            rtol=jnp.asarray(rtol, dtype=float),
+            atol=jnp.asarray(atol, dtype=float),
+            pcoeff=0.3,
+            icoeff=0.3,
+        )
+        jumps = excitation.breakpoints()
+        if jumps.shape[0] > 0:
+            # Step to each kink of the input (pulse ends, ramp corners) and restart the
+            # FSAL stage there: otherwise the last stage before a jump in ḋ is reused
+            # after it, and the controller rejects steps to find the kink.
+            stepsize_controller = diffrax.ClipStepSizeController(stepsize_controller, jump_ts=jumps)
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    ys, result, ok, n_acc, n_rej = _solve(
+        model,
+        excitation,
+        ts,
+        y0,
+        solver,
+        stepsize_controller,
+        dt0,
+        adjoint,
+        int(max_steps),
+        tuple(outputs),
+    )
+    if throw:
+        if isinstance(ok, jax.core.Tracer):
+            msg = (
+                "jaxhex.simulate failed: the solver reached max_steps or the state became "
+                "non-finite (raise max_steps, check parameters, or use throw=False and "
+                "inspect Trajectory.ok)"
+            )
+            ys = eqx.error_if(ys, jnp.logical_not(ok), msg)
+        elif not bool(np.all(np.asarray(ok))):
+            raise SimulationError(_failure_message(ts, ys["X"], result, n_acc, max_steps))
+    return Trajectory(
+        ts=ts,
+        X=ys["X"],
+        hinge_force=ys.get("hinge_force"),
+        midsection=ys.get("midsection"),
+        elongation=ys.get("elongation"),
+        state=ys.get("state"),
+        result=result,
+        ok=ok,
+        num_steps=n_acc,
+        num_rejected=n_rej,
+    )
+
+
+def _failure_message(ts, x, result, n_acc, max_steps) -> str:
+    x = np.asarray(x)
+    ts = np.asarray(ts)
+    good = np.all(np.isfinite(x), axis=-1)
+    reached = ts[good].max() if good.any() and good[0] else ts[0]
+    steps = int(np.max(np.asarray(n_acc)))
+    if steps >= max_steps:
+        why = f"the solver reached max_steps={max_steps}"
+        hint = "raise max_steps, loosen rtol/atol, or shorten the record"
+    else:
+        why = f"the solve stopped ({result})" if result is not None else "the solve failed"
+        hint = "the state became non-finite or the step size collapsed; check the parameters"
+    return (
+        f"jaxhex.simulate failed after {steps} steps: {why}; outputs are valid up to "
+        f"t = {reached:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] s. Fix: {hint}."
+    )
