@@ -109,7 +109,10 @@ class _Reader:
     def number(self, table, key, value, *, positive=False, nonneg=False) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(table, key, value, "must be a number")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:
+            raise self.fail(table, key, value, "is out of the float range") from None
         if not math.isfinite(x):
             raise self.fail(table, key, value, "must be finite")
         if positive and not x > 0:
@@ -128,8 +131,10 @@ class _Reader:
     def matrix(self, table, key, value, shape) -> np.ndarray:
         try:
             arr = np.array(value, dtype=float)
-        except (TypeError, ValueError):
-            raise self.fail(table, key, value, f"must be a {shape[0]}×{shape[1]} array") from None
+        except (TypeError, ValueError, OverflowError):
+            raise self.fail(
+                table, key, value, f"must be a numeric array of shape {shape}"
+            ) from None
         if arr.shape != shape:
             raise self.fail(table, key, value, f"must have shape {shape}, got {arr.shape}")
         if not np.all(np.isfinite(arr)):

@@ -158,7 +158,11 @@ class Sampled(AbstractSignal):
         self.curvature = _natural_spline_curvature(times, values)
 
     def __call__(self, t):
-        tt = jnp.clip(t, self.times[0], self.times[-1])
+        # `where`, not `clip`: clip's derivative is ½ at its bounds, which would halve
+        # the rate at the first and last sample.
+        tt = jnp.where(
+            t < self.times[0], self.times[0], jnp.where(t > self.times[-1], self.times[-1], t)
+        )
         i = jnp.clip(jnp.searchsorted(self.times, tt) - 1, 0, self.times.shape[0] - 2)
         t0, t1 = self.times[i], self.times[i + 1]
         h = t1 - t0
@@ -251,6 +255,8 @@ def packet(
 ) -> HalfSine:
     """Sequential half-sine pulses in `rods`, the j-th starting at `start + j·spacing`
     (paper 000 Fig. 11). Rods not listed get no pulse."""
+    if len(set(int(r) for r in rods)) != len(rods):
+        raise ValueError(f"packet: each rod may appear once, got rods={list(rods)}")
     amp = np.zeros(6)
     starts = np.zeros(6)
     for j, rod in enumerate(rods):
@@ -296,39 +302,44 @@ def signal_from_dict(spec: Mapping) -> tuple[str, AbstractSignal]:
     if target not in ("drive", "base"):
         raise ValueError(f"excitation '{kind}': target must be 'drive' or 'base', got {target!r}")
     p = {**_DEFAULTS[kind], **spec}
+
+    def num(key):
+        value = p[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"excitation '{kind}': {key} = {value!r}: must be a number")
+        if not np.isfinite(float(value)):
+            raise ValueError(f"excitation '{kind}': {key} = {value!r}: must be finite")
+        return float(value)
+
+    def rod_number(value, key="rod", allow_all=False):
+        low = 0 if allow_all else 1
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 6:
+            raise ValueError(
+                f"excitation '{kind}': {key} = {value!r}: rod must be an integer "
+                f"{low}…6{' (0 = all rods)' if allow_all else ''}"
+            )
+        return value
+
     for key in ("duration", "spacing", "frequency"):
-        if key in p and not float(p[key]) > 0:
-            raise ValueError(f"excitation '{kind}': {key} must be > 0, got {p[key]!r}")
-    if "rise_time" in p and not float(p["rise_time"]) >= 0:
-        raise ValueError(f"excitation '{kind}': rise_time must be >= 0, got {p['rise_time']!r}")
+        if key in p and not num(key) > 0:
+            raise ValueError(f"excitation '{kind}': {key} = {p[key]!r}: must be > 0")
+    if "rise_time" in p and not num("rise_time") >= 0:
+        raise ValueError(f"excitation '{kind}': rise_time = {p['rise_time']!r}: must be >= 0")
     if kind == "impulse":
-        sig = impulse(
-            int(p["rod"]),
-            float(p["amplitude"]),
-            float(p["duration"]),
-            float(p["start"]),
-        )
+        sig = impulse(rod_number(p["rod"]), num("amplitude"), num("duration"), num("start"))
     elif kind == "packet":
-        rods = p.get("rods", (1, 2, 3, 4, 5, 6))
-        sig = packet(
-            float(p["amplitude"]),
-            float(p["duration"]),
-            float(p["spacing"]),
-            float(p["start"]),
-            [int(r) for r in rods],
-        )
+        rods = p.get("rods", [1, 2, 3, 4, 5, 6])
+        if not isinstance(rods, list | tuple) or not rods:
+            raise ValueError(f"excitation 'packet': rods = {rods!r}: must be a list of rods")
+        rods = [rod_number(r, "rods") for r in rods]
+        sig = packet(num("amplitude"), num("duration"), num("spacing"), num("start"), rods)
     elif kind == "harmonic":
-        mask = np.ones(6) if int(p["rod"]) == 0 else _rod_mask(int(p["rod"]))
-        sig = Harmonic(
-            mask * float(p["amplitude"]),
-            2 * np.pi * float(p["frequency"]),
-            float(p["phase"]),
-        )
+        rod = rod_number(p["rod"], allow_all=True)
+        mask = np.ones(6) if rod == 0 else _rod_mask(rod)
+        sig = Harmonic(mask * num("amplitude"), 2 * np.pi * num("frequency"), num("phase"))
     else:
         sig = Step(
-            _rod_mask(int(p["rod"])) * float(p["amplitude"]),
-            float(p["start"]),
-            float(p["rise_time"]),
+            _rod_mask(rod_number(p["rod"])) * num("amplitude"), num("start"), num("rise_time")
         )
     return target, sig
 

@@ -194,7 +194,8 @@ def octahedron(edge: float) -> Geometry:
     r = edge / np.sqrt(3.0)
     h = edge * np.sqrt(2.0 / 3.0)
     ang0 = np.deg2rad([-90.0, 30.0, 150.0])  # U0, V0, W0
-    ang1 = ang0 + np.deg2rad(60.0)  # U, V, W
+    # Each base vertex carries the two nearest platform vertices: U0 → U, V (paper order).
+    ang1 = ang0 - np.deg2rad(60.0)  # U, V, W
     base = np.stack([r * np.cos(ang0), r * np.sin(ang0), np.zeros(3)], axis=1)
     top = np.stack([r * np.cos(ang1), r * np.sin(ang1), np.zeros(3)], axis=1)
     u0, v0, w0 = base

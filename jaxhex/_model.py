@@ -5,6 +5,8 @@ References: DESIGN.md §1–5; paper 000 Fig. 9 (the coupled block model).
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -80,6 +82,35 @@ class Hexapod(eqx.Module):
     def rod_lengths(self) -> Float[Array, "6"]:
         """Nominal rod lengths `l_k` (m) from the geometry."""
         return self.geometry.lengths
+
+    def with_options(
+        self,
+        *,
+        n_modes: int | None = None,
+        kinematics: str | None = None,
+        variant: str | None = None,
+    ) -> Hexapod:
+        """A copy with other static options. A new `n_modes` truncates the modal
+        damping or extends it with each rod's last `ξ_i`."""
+        model = self
+        if n_modes is not None:
+            if int(n_modes) < 1:
+                raise ValueError(f"n_modes must be >= 1, got {n_modes}")
+            xi = self.rods.modal_damping
+            extra = max(int(n_modes) - xi.shape[-1], 0)
+            xi = jnp.concatenate([xi, jnp.repeat(xi[:, -1:], extra, axis=1)], axis=1)
+            model = eqx.tree_at(lambda m: m.rods.modal_damping, model, xi[:, : int(n_modes)])
+        return dataclasses.replace(
+            model,
+            kinematics=self.kinematics if kinematics is None else kinematics,
+            variant=self.variant if variant is None else variant,
+        )
+
+    def series_stiffness(self) -> Float[Array, "6"]:
+        """Axial stiffness of each rod's load path at zero amplitude (N/m): the rod `C`
+        in series with the hinge `c_h`, `C c_h / (C + c_h)`."""
+        c = self.rods.stiffness.nominal()
+        return c * self.rods.hinge_stiffness / (c + self.rods.hinge_stiffness)
 
     def rest_state(self) -> State:
         """The model at rest in its nominal pose."""

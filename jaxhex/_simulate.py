@@ -62,7 +62,9 @@ def _save(outputs):
 
 
 @eqx.filter_jit
-def _solve(model, excitation, ts, y0, solver, controller, dt0, adjoint, max_steps, outputs):
+def _solve(
+    model, excitation, ts, y0, solver, controller, dt0, adjoint, max_steps, outputs, progress
+):
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_vector_field),
         solver,
@@ -76,6 +78,7 @@ def _solve(model, excitation, ts, y0, solver, controller, dt0, adjoint, max_step
         adjoint=adjoint,
         max_steps=max_steps,
         throw=False,
+        progress_meter=progress,
     )
     ys = sol.ys
     leaves = jax.tree_util.tree_leaves(ys)
@@ -105,6 +108,7 @@ def simulate(
     adjoint: diffrax.AbstractAdjoint | None = None,
     max_steps: int = 200_000,
     throw: bool = True,
+    progress_meter: diffrax.AbstractProgressMeter | None = None,
 ) -> Trajectory:
     """Simulate the hexapod from `ts[0]` to `ts[-1]` and sample it at `ts`.
 
@@ -129,6 +133,8 @@ def simulate(
     - `adjoint`: a diffrax adjoint; default `RecursiveCheckpointAdjoint()` (reverse mode
       through the solver). Use `diffrax.ForwardMode()` for `jax.jacfwd`.
     - `max_steps`: step limit (static).
+    - `progress_meter`: a diffrax progress meter (e.g. `diffrax.TextProgressMeter()`)
+      for long solves; default none.
     - `throw`: on failure (step limit reached, or a non-finite output), raise a
       `SimulationError` — or, under `jit`/`vmap`, an `EqxRuntimeError` at run time.
       With `throw=False` nothing is raised; inspect `trajectory.ok` (per member under
@@ -177,6 +183,7 @@ def simulate(
         adjoint,
         int(max_steps),
         tuple(outputs),
+        diffrax.NoProgressMeter() if progress_meter is None else progress_meter,
     )
     if throw:
         if isinstance(ok, jax.core.Tracer):
@@ -206,15 +213,21 @@ def _failure_message(ts, x, result, n_acc, max_steps) -> str:
     x = np.asarray(x)
     ts = np.asarray(ts)
     good = np.all(np.isfinite(x), axis=-1)
-    reached = ts[good].max() if good.any() and good[0] else ts[0]
+    reached = ts[np.argmin(good)] if not good.all() else ts[-1]
     steps = int(np.max(np.asarray(n_acc)))
-    if steps >= max_steps:
-        why = f"the solver reached max_steps={max_steps}"
+    if steps == 0:
+        why = "no step could be accepted: the vector field is not finite at the start"
+        hint = "check the parameters (NaN, inf, zero masses) and the initial state"
+    elif bool(np.any(np.asarray(result == diffrax.RESULTS.max_steps_reached))):
+        why = f"the solver reached max_steps={max_steps} ({steps} accepted)"
         hint = "raise max_steps, loosen rtol/atol, or shorten the record"
+    elif bool(np.all(np.asarray(result == diffrax.RESULTS.successful))):
+        why = "the state became non-finite"
+        hint = "check the parameters (NaN, inf or non-physical values)"
     else:
-        why = f"the solve stopped ({result})" if result is not None else "the solve failed"
-        hint = "the state became non-finite or the step size collapsed; check the parameters"
+        why = "the step size collapsed or the solve stopped"
+        hint = "check the parameters; the state is probably diverging"
     return (
-        f"jaxhex.simulate failed after {steps} steps: {why}; outputs are valid up to "
-        f"t = {reached:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] s. Fix: {hint}."
+        f"jaxhex.simulate failed: {why}; outputs are finite only before t = {reached:.6g} s "
+        f"of [{ts[0]:.6g}, {ts[-1]:.6g}] s. Fix: {hint}."
     )

@@ -25,17 +25,11 @@ def _settle(model, d):
     return np.asarray(traj.X)
 
 
-def _series_stiffness(model):
-    c = model.rods.stiffness.nominal()
-    ch = model.rods.hinge_stiffness
-    return c * ch / (c + ch)
-
-
 def test_static_pose_equals_stiffness_solution(prototype):
     model = _heavily_damped(prototype)
     d = jnp.array([8.0, -3.0, 5.0, 1.0, -6.0, 2.0]) * 1e-6  # m, constant drive offsets
     x = _settle(model, d)
-    k_s = _series_stiffness(model)
+    k_s = model.series_stiffness()
     alpha = jaxhex.inverse_jacobian(model.geometry)
     k = jaxhex.stiffness_matrix(model.geometry, k_s)
     x_static = np.asarray(jnp.linalg.solve(k, alpha.T @ (k_s * d)))

@@ -1,0 +1,168 @@
+"""The `jaxhex` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+SOLVERS = ("tsit5", "dopri5", "dopri8", "kvaerno5")
+
+
+def _parse_value(text: str):
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    if "/" in text:  # a list of rods, e.g. rods=1/3/5
+        return [int(v) for v in text.split("/")]
+    return text
+
+
+def parse_excitation(spec: str) -> list[dict]:
+    """`KIND[:key=value,...]` (e.g. `impulse:rod=1,amplitude=1e-5`) or a TOML file with
+    `[[excitation]]` tables → a list of excitation tables."""
+    path = Path(spec)
+    if spec.endswith(".toml"):
+        if not path.is_file():
+            raise ValueError(f"excitation file not found: {spec}")
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"{spec}: not valid TOML: {e}") from None
+        tables = data.get("excitation")
+        if not isinstance(tables, list) or not tables:
+            raise ValueError(f"{spec}: needs one or more [[excitation]] tables")
+        return tables
+    kind, _, rest = spec.partition(":")
+    table: dict = {"kind": kind.strip()}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise ValueError(f"excitation '{spec}': expected key=value, got '{item}'")
+        table[key.strip()] = _parse_value(value.strip())
+    return [table]
+
+
+def _solver(name: str):
+    import diffrax
+
+    return {
+        "tsit5": diffrax.Tsit5,
+        "dopri5": diffrax.Dopri5,
+        "dopri8": diffrax.Dopri8,
+        "kvaerno5": diffrax.Kvaerno5,
+    }[name]()
+
+
+def _simulate_command(args) -> int:
+    import diffrax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxhex
+
+    from ._io import write_trajectory_csv
+    from ._plot import plot_trajectory
+
+    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    source = args.config or str(jaxhex.prototype_path())
+    specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
+    excitation = jaxhex.excitation_from_dicts(specs)
+    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
+        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
+    n = int(round(args.duration / args.dt)) + 1
+    ts = jnp.linspace(0.0, (n - 1) * args.dt, n)
+    print(
+        f"jaxhex simulate: {source} ({model.n_modes} modes/rod, {model.kinematics} kinematics, "
+        f"{model.variant} rods); {len(specs)} excitation(s); {n} outputs over "
+        f"{float(ts[-1]):g} s",
+        file=sys.stderr,
+    )
+    start = time.perf_counter()
+    traj = jaxhex.simulate(
+        model,
+        excitation,
+        ts,
+        solver=_solver(args.solver),
+        rtol=args.rtol,
+        atol=args.atol,
+        max_steps=args.max_steps,
+        progress_meter=diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None,
+    )
+    traj.X.block_until_ready()
+    wall = time.perf_counter() - start
+    write_trajectory_csv(args.out, traj.ts, traj.X)
+    peak = np.max(np.abs(np.asarray(traj.X)), axis=0)
+    print(
+        f"  solved in {wall:.2f} s (compile included): {int(traj.num_steps)} steps, "
+        f"{int(traj.num_rejected)} rejected\n"
+        f"  peak |x|,|y|,|z| = {peak[0] * 1e6:.3f}, {peak[1] * 1e6:.3f}, {peak[2] * 1e6:.3f} µm; "
+        f"|ψ|,|θ|,|φ| = {peak[3] * 1e6:.3f}, {peak[4] * 1e6:.3f}, {peak[5] * 1e6:.3f} µrad\n"
+        f"  wrote {args.out}",
+        file=sys.stderr,
+    )
+    if args.plot:
+        _, axes = jaxhex.principal_stiffness_axes(model.geometry, model.series_stiffness())
+        plot_trajectory(
+            args.plot,
+            traj.ts,
+            traj.X,
+            axes=np.asarray(axes),
+            title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
+        )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxhex", description="Hexapod on elastic rods: simulation and identification."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser(
+        "simulate",
+        help="simulate a robot configuration and write the platform trajectory",
+        description="Simulate the hexapod and write t,x,y,z,psi,theta,phi (SI units) as CSV.",
+    )
+    sim.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    sim.add_argument(
+        "--excitation",
+        action="append",
+        metavar="SPEC",
+        help="KIND[:key=value,...] or a TOML file of [[excitation]] tables; repeatable. "
+        "Kinds: impulse (rod, amplitude, duration, start), packet (amplitude, duration, "
+        "spacing, start, rods=1/2/3), harmonic (rod, amplitude, frequency [Hz], phase), "
+        "step (rod, amplitude, start, rise_time); key target=base for base motion. "
+        "Default: impulse:rod=1,amplitude=1e-5,duration=5e-4",
+    )
+    sim.add_argument("--duration", type=float, default=1.0, help="simulated time (s), default 1")
+    sim.add_argument("--dt", type=float, default=5e-4, help="output interval (s), default 5e-4")
+    sim.add_argument("--solver", choices=SOLVERS, default="tsit5")
+    sim.add_argument("--rtol", type=float, default=1e-8)
+    sim.add_argument("--atol", type=float, default=1e-12)
+    sim.add_argument("--max-steps", type=int, default=200_000)
+    sim.add_argument("--progress", action="store_true", help="print solver progress")
+    sim.add_argument("--out", required=True, help="output CSV")
+    sim.add_argument("--plot", help="output PNG: x–y trajectory and time histories")
+    sim.set_defaults(func=_simulate_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from ._config import ConfigError
+    from ._simulate import SimulationError
+
+    try:
+        return args.func(args)
+    except (ConfigError, ValueError, FileNotFoundError, SimulationError) as e:
+        print(f"jaxhex {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

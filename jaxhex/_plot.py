@@ -1,0 +1,66 @@
+"""Plots of platform trajectories (matplotlib, headless Agg backend)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ._io import atomic_path
+
+
+def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=None) -> None:
+    """Save a PNG: the pole's path in the x–y plane and the six time histories.
+
+    **Arguments:** `ts` (s), `X` (n, 6) in m and rad; `axes`: optional principal
+    stiffness directions (3×3, columns) drawn as lines through the origin of the x–y
+    plot. Written atomically.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ts = np.asarray(ts)
+    X = np.asarray(X)
+    fig = plt.figure(figsize=(12, 6), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.3])
+    ax_xy = fig.add_subplot(grid[:, 0])
+    um = 1e6
+    ax_xy.plot(X[:, 0] * um, X[:, 1] * um, lw=0.8, color="tab:blue")
+    ax_xy.plot(X[0, 0] * um, X[0, 1] * um, "o", color="tab:green", label="start")
+    ax_xy.plot(X[-1, 0] * um, X[-1, 1] * um, "s", color="tab:red", label="end")
+    if axes is not None:
+        r = np.max(np.abs(X[:, :2])) * um
+        for k, name in ((0, "soft"), (1, "stiff")):
+            v = np.asarray(axes)[:2, k]
+            v = v / max(np.linalg.norm(v), 1e-300)
+            ax_xy.plot(
+                [-r * v[0], r * v[0]],
+                [-r * v[1], r * v[1]],
+                "--",
+                lw=0.8,
+                color="grey" if k == 0 else "black",
+                label=f"{name} stiffness axis",
+            )
+    ax_xy.set_xlabel("x (µm)")
+    ax_xy.set_ylabel("y (µm)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_title("pole trajectory in the x–y plane")
+    ax_xy.legend(loc="best", fontsize=8)
+    ax_t = fig.add_subplot(grid[0, 1])
+    for k, name in enumerate("xyz"):
+        ax_t.plot(ts * 1e3, X[:, k] * um, lw=0.8, label=name)
+    ax_t.set_ylabel("displacement (µm)")
+    ax_t.legend(loc="upper right", fontsize=8)
+    ax_r = fig.add_subplot(grid[1, 1], sharex=ax_t)
+    for k, name in enumerate(("ψ", "θ", "φ")):
+        ax_r.plot(ts * 1e3, X[:, 3 + k] * um, lw=0.8, label=name)
+    ax_r.set_ylabel("rotation (µrad)")
+    ax_r.set_xlabel("t (ms)")
+    ax_r.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
