@@ -22,6 +22,8 @@ def test_simulate_writes_csv_and_png(tmp_path, capsys):
     np.testing.assert_allclose(data[:, 0], np.linspace(0, 0.05, 101), atol=1e-12)
     assert np.all(np.isfinite(data)) and np.max(np.abs(data[:, 1:3])) > 1e-8  # it moved
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert out.stat().st_mode & 0o044 == 0o044  # readable by others, like any file
+    assert not list(tmp_path.glob(".*.tmp"))  # no temporary files left behind
     assert "wrote" in capsys.readouterr().err
 
 
