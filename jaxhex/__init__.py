@@ -25,6 +25,12 @@ from ._excitation import excitation_from_dicts as excitation_from_dicts
 from ._excitation import impulse as impulse
 from ._excitation import packet as packet
 from ._excitation import signal_from_dict as signal_from_dict
+from ._fuzzy import TriangularFuzzyNumber as TriangularFuzzyNumber
+from ._fuzzy import alpha_cut_of_samples as alpha_cut_of_samples
+from ._fuzzy import centroid_of_samples as centroid_of_samples
+from ._fuzzy import smooth_triangular as smooth_triangular
+from ._fuzzy import trapezoidal as trapezoidal
+from ._fuzzy import triangular as triangular
 from ._geometry import Geometry as Geometry  # noqa: E402
 from ._geometry import inverse_jacobian as inverse_jacobian
 from ._geometry import jacobian as jacobian
@@ -36,12 +42,24 @@ from ._geometry import rod_extension_exact_from_pose as rod_extension_exact_from
 from ._geometry import six_six_layout as six_six_layout
 from ._geometry import stiffness_matrix as stiffness_matrix
 from ._geometry import twist_from_rod_rates as twist_from_rod_rates
+from ._io import load_npz as load_npz
+from ._io import read_trajectory_csv as read_trajectory_csv
+from ._io import save_npz as save_npz
+from ._io import write_trajectory_csv as write_trajectory_csv
 from ._linear import LinearSystem as LinearSystem  # noqa: E402
 from ._linear import assemble_linear as assemble_linear
 from ._model import Hexapod as Hexapod  # noqa: E402
 from ._model import State as State
 from ._platform import PlatformState as PlatformState  # noqa: E402
 from ._platform import RigidPlatform as RigidPlatform
+from ._records import Record as Record
+from ._records import RecordError as RecordError
+from ._records import Sensor as Sensor
+from ._records import load_record as load_record
+from ._records import pose_channels as pose_channels
+from ._records import predict_channels as predict_channels
+from ._records import sensor_readings as sensor_readings
+from ._records import write_record as write_record
 from ._rod import PrintedRodState as PrintedRodState  # noqa: E402
 from ._rod import Rods as Rods
 from ._rod import RodState as RodState
@@ -50,6 +68,16 @@ from ._rod import w1_transfer as w1_transfer
 from ._simulate import SimulationError as SimulationError  # noqa: E402
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
+from ._static_test import StaticFit as StaticFit
+from ._static_test import StaticTests as StaticTests
+from ._static_test import StaticTestsError as StaticTestsError
+from ._static_test import classify as classify
+from ._static_test import elastic_modulus as elastic_modulus
+from ._static_test import fit_membership as fit_membership
+from ._static_test import fit_static_tests as fit_static_tests
+from ._static_test import load_static_tests as load_static_tests
+from ._static_test import read_static_fit_json as read_static_fit_json
+from ._static_test import write_static_fit_json as write_static_fit_json
 from ._stiffness import AbstractStiffness as AbstractStiffness  # noqa: E402
 from ._stiffness import FuzzyStiffness as FuzzyStiffness
 from ._stiffness import LinearStiffness as LinearStiffness
@@ -57,5 +85,12 @@ from ._stop import StopDrive as StopDrive
 from ._stop import stop_response as stop_response
 from ._stop import stop_response_printed as stop_response_printed
 from ._stop import stop_settling_time as stop_settling_time
+from ._sweep import PARAMETER_NAMES as PARAMETER_NAMES
+from ._sweep import FuzzyParameter as FuzzyParameter
+from ._sweep import SweepResult as SweepResult
+from ._sweep import alpha_level_optimisation as alpha_level_optimisation
+from ._sweep import apply_parameters as apply_parameters
+from ._sweep import evaluate_members as evaluate_members
+from ._sweep import fuzzy_sweep as fuzzy_sweep
 
 __version__ = "0.1.0"

@@ -47,6 +47,110 @@ def parse_excitation(spec: str) -> list[dict]:
     return [table]
 
 
+def parse_fuzzy(spec: str) -> list[dict]:
+    """`NAME=left/peak/right[@rods]` (e.g. `C_a=1.3e6/1.5e6/1.7e6@1/2`), `spread` (the
+    configuration's own fuzzy stiffness, tri(−1, 0, 1) in units of ΔC), or a TOML file
+    of `[[fuzzy]]` tables with keys name, left, peak, right, [rods]."""
+    if spec.endswith(".toml"):
+        path = Path(spec)
+        if not path.is_file():
+            raise ValueError(f"fuzzy specification not found: {spec}")
+        try:
+            tables = tomllib.loads(path.read_text(encoding="utf-8")).get("fuzzy")
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"{spec}: not valid TOML: {e}") from None
+        if not isinstance(tables, list) or not tables:
+            raise ValueError(f"{spec}: needs one or more [[fuzzy]] tables")
+        return tables
+    out = []
+    for item in filter(None, (s.strip() for s in spec.split(";"))):
+        if item == "spread":
+            out.append({"name": "spread", "left": -1.0, "peak": 0.0, "right": 1.0})
+            continue
+        name, eq, rest = item.partition("=")
+        body, at, rods = rest.partition("@")
+        values = body.split("/")
+        if not eq or len(values) != 3:
+            raise ValueError(f"fuzzy '{item}': expected NAME=left/peak/right[@rods]")
+        try:
+            left, peak, right = (float(v) for v in values)
+            table = {"name": name.strip(), "left": left, "peak": peak, "right": right}
+            if at:
+                table["rods"] = [int(r) for r in rods.split("/")]
+        except ValueError:
+            raise ValueError(f"fuzzy '{item}': values must be numbers") from None
+        out.append(table)
+    return out
+
+
+def _sweep_command(args) -> int:
+    import jax.numpy as jnp
+
+    import jaxhex
+
+    from ._plot import plot_sweep
+
+    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
+    if not specs:
+        if isinstance(model.rods.stiffness, jaxhex.FuzzyStiffness):
+            specs = parse_fuzzy("spread")
+        else:
+            raise ValueError("give --fuzzy (the configuration's rod stiffness is not fuzzy)")
+    params = []
+    for t in specs:
+        unknown = set(t) - {"name", "left", "peak", "right", "rods"}
+        if unknown:
+            raise ValueError(f"fuzzy table {t}: unknown key(s) {sorted(unknown)}")
+        params.append(
+            jaxhex.FuzzyParameter(t["name"], t["left"], t["peak"], t["right"], t.get("rods"))
+        )
+    try:
+        alphas = [float(a) for a in args.alpha.split(",")]
+    except ValueError:
+        raise ValueError(f"--alpha must be comma-separated numbers, got {args.alpha!r}") from None
+    exc_specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
+    excitation = jaxhex.excitation_from_dicts(exc_specs)
+    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
+        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
+    n = int(round(args.duration / args.dt)) + 1
+    ts = jnp.linspace(0.0, (n - 1) * args.dt, n)
+    print(
+        f"jaxhex sweep: {len(params)} fuzzy parameter(s) "
+        f"({', '.join(p.label for p in params)}), α = {alphas}, method {args.method}, "
+        f"{n} outputs over {float(ts[-1]):g} s",
+        file=sys.stderr,
+    )
+    result = jaxhex.fuzzy_sweep(
+        model,
+        excitation,
+        ts,
+        params,
+        alphas,
+        method=args.method,
+        chunk=args.chunk,
+        workdir=args.workdir,
+        rtol=args.rtol,
+        atol=args.atol,
+    )
+    result.save(args.out)
+    print(
+        f"  {result.members.shape[0]} members ({result.n_evaluated} computed now) in "
+        f"{result.wall_time:.1f} s; wrote {args.out}",
+        file=sys.stderr,
+    )
+    for j, a in enumerate(result.alphas):
+        shares = ", ".join(
+            f"{lab} {100 * result.influence[j, k, :3].mean():.0f} %"
+            for k, lab in enumerate(result.labels)
+        )
+        print(f"  α = {a:g}: influence on x, y, z: {shares}", file=sys.stderr)
+    if args.plot:
+        plot_sweep(args.plot, result, params)
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
 def _solver(name: str):
     import diffrax
 
@@ -149,6 +253,34 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", required=True, help="output CSV")
     sim.add_argument("--plot", help="output PNG: x–y trajectory and time histories")
     sim.set_defaults(func=_simulate_command)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="propagate fuzzy parameters through the simulation (α-level envelopes)",
+        description="Vectorised fuzzy-parameter sweep; writes lower/upper envelopes per "
+        "α-level (alphas, ts, channels, labels, lower, upper, influence, members) as NPZ.",
+    )
+    sw.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    sw.add_argument(
+        "--fuzzy",
+        action="append",
+        metavar="SPEC",
+        help="NAME=left/peak/right[@rods] (';'-separated or repeated), 'spread', or a TOML "
+        "file of [[fuzzy]] tables. Names: C, C_m, C_a, dC_m, dC_a, A_1, A_2, spread, xi, "
+        "c_h, h_h, b_r, m_j, mass",
+    )
+    sw.add_argument("--alpha", default="0,0.5,1", help="α-levels, default 0,0.5,1")
+    sw.add_argument("--method", choices=("transformation", "vertex"), default="transformation")
+    sw.add_argument("--excitation", action="append", metavar="SPEC", help="as for simulate")
+    sw.add_argument("--duration", type=float, default=0.2, help="simulated time (s), default 0.2")
+    sw.add_argument("--dt", type=float, default=5e-4, help="output interval (s)")
+    sw.add_argument("--chunk", type=int, default=64, help="members per vmapped chunk")
+    sw.add_argument("--workdir", help="save finished chunks here; rerun to resume")
+    sw.add_argument("--rtol", type=float, default=1e-8)
+    sw.add_argument("--atol", type=float, default=1e-12)
+    sw.add_argument("--out", required=True, help="output NPZ")
+    sw.add_argument("--plot", help="output PNG: nested envelopes and membership functions")
+    sw.set_defaults(func=_sweep_command)
     return parser
 
 

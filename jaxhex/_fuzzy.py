@@ -1,28 +1,222 @@
-"""Fuzzy-set primitives: triangular membership and the amplitude rule of DESIGN.md §4.
+"""Fuzzy-set primitives: membership functions, triangular fuzzy numbers, α-cuts and
+centroids, and the amplitude rule of DESIGN.md §4.
+
+All functions are pure `jax.numpy`: they broadcast over their arguments and work under
+`jit`, `vmap` and `grad`. Shapes that are degenerate on one side (`left == peak`, a
+vertical edge) are allowed and give finite values and gradients.
 
 References: paper 000, Fig. 7 and eq. 3–4 (membership functions `μ_m`, `μ_a`).
 """
 
 from __future__ import annotations
 
+from typing import Self
+
+import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
+
+
+def _rise(x: Float[Array, "..."], a: ArrayLike, b: ArrayLike) -> Float[Array, "..."]:
+    # (x − a)/(b − a), unclipped. A vertical edge (a == b) is a step that is 1 from b on;
+    # the inner `where` keeps the unused branch free of 0/0 for the gradient.
+    width = b - a
+    safe = jnp.where(width > 0, width, 1.0)
+    return jnp.where(width > 0, (x - a) / safe, jnp.where(x >= b, 1.0, 0.0))
+
+
+def _fall(x: Float[Array, "..."], c: ArrayLike, d: ArrayLike) -> Float[Array, "..."]:
+    # (d − x)/(d − c), unclipped; a vertical edge (c == d) is 1 up to and including c.
+    width = d - c
+    safe = jnp.where(width > 0, width, 1.0)
+    return jnp.where(width > 0, (d - x) / safe, jnp.where(x <= c, 1.0, 0.0))
 
 
 def triangular(
     x: ArrayLike, left: ArrayLike, peak: ArrayLike, right: ArrayLike
 ) -> Float[Array, "..."]:
-    """Triangular membership `tri(left, peak, right)` evaluated at `x` (in [0, 1])."""
-    x = jnp.asarray(x)
-    up = (x - left) / (peak - left)
-    down = (right - x) / (right - peak)
-    return jnp.clip(jnp.minimum(up, down), 0.0, 1.0)
+    """Triangular membership `tri(left, peak, right)` evaluated at `x` (in [0, 1]).
+
+    `min((x − left)/(peak − left), (right − x)/(right − peak))` clipped to [0, 1]:
+    0 outside `(left, right)`, 1 at `peak`. Requires `left ≤ peak ≤ right`; a vertical
+    side (`left == peak` or `peak == right`) is allowed, the peak then keeps value 1
+    (the convention of `skfuzzy.trimf`). `x` and the parameters share the unit of the
+    universe (e.g. N/m for a stiffness).
+    """
+    x = jnp.asarray(x, dtype=float)
+    return jnp.clip(jnp.minimum(_rise(x, left, peak), _fall(x, peak, right)), 0.0, 1.0)
+
+
+def trapezoidal(
+    x: ArrayLike, a: ArrayLike, b: ArrayLike, c: ArrayLike, d: ArrayLike
+) -> Float[Array, "..."]:
+    """Trapezoidal membership: 0 outside `(a, d)`, linear on `[a, b]` and `[c, d]`, 1 on
+    `[b, c]`. Requires `a ≤ b ≤ c ≤ d`; vertical sides are allowed (as `skfuzzy.trapmf`).
+    `b == c` is the triangle `triangular(x, a, b, d)`.
+    """
+    x = jnp.asarray(x, dtype=float)
+    return jnp.clip(jnp.minimum(_rise(x, a, b), _fall(x, c, d)), 0.0, 1.0)
 
 
 def _smootherstep(s: Float[Array, "..."]) -> Float[Array, "..."]:
     # C² ramp with the same end values as clip(s, 0, 1).
     s = jnp.clip(s, 0.0, 1.0)
     return s * s * s * (s * (6.0 * s - 15.0) + 10.0)
+
+
+def smooth_triangular(
+    x: ArrayLike, left: ArrayLike, peak: ArrayLike, right: ArrayLike
+) -> Float[Array, "..."]:
+    """A C² bell with the support and peak of `tri(left, peak, right)`.
+
+    Each side of the triangle is passed through the smootherstep `S(s) = 6s⁵ − 15s⁴ +
+    10s³`: `μ(x) = S((x − left)/(peak − left))` on the rising side and
+    `S((right − x)/(right − peak))` on the falling side. `S` has zero first and second
+    derivatives at both ends, so `μ` is C² everywhere — at `left`, `peak` and `right`
+    too, not only inside the support — and has the triangle's values 0 outside
+    `(left, right)`, 1 at `peak` and ½ half-way up each side. Monotone on each side.
+    Its α-cuts differ from the triangle's except at α ∈ {0, ½, 1}. A vertical side
+    (`left == peak`) stays a step, as in `triangular`.
+    """
+    x = jnp.asarray(x, dtype=float)
+    # On each side the other factor is exactly 1 (clipped), so the product is one S;
+    # the minimum removes the 1e-15 overshoot of the polynomial's rounding near s = 1.
+    bell = _smootherstep(_rise(x, left, peak)) * _smootherstep(_fall(x, peak, right))
+    return jnp.minimum(bell, 1.0)
+
+
+def _is_concrete(*xs) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in xs)
+
+
+class TriangularFuzzyNumber(eqx.Module):
+    """The triangular fuzzy number `tri(left, peak, right)` (DESIGN.md §4).
+
+    **Arguments** (converted to float arrays and broadcast to one shape, so a batch —
+    e.g. one number per rod — is built by passing arrays):
+
+    - `left`, `peak`, `right`: support ends and peak, `left ≤ peak ≤ right`, in the
+      unit of the quantity (N/m for the rod stiffness `C̃_m`, `C̃_a`).
+
+    Raises `ValueError` (when the values are concrete) if the order is violated.
+    """
+
+    left: Float[Array, "..."]
+    peak: Float[Array, "..."]
+    right: Float[Array, "..."]
+
+    def __init__(self, left: ArrayLike, peak: ArrayLike, right: ArrayLike):
+        left, peak, right = jnp.broadcast_arrays(
+            *(jnp.asarray(v, dtype=float) for v in (left, peak, right))
+        )
+        self.left, self.peak, self.right = left, peak, right
+
+    def __check_init__(self):
+        if _is_concrete(self.left, self.peak, self.right):
+            left, peak, right = (np.asarray(v) for v in (self.left, self.peak, self.right))
+            if not np.all((left <= peak) & (peak <= right)):
+                raise ValueError(
+                    "TriangularFuzzyNumber: need left ≤ peak ≤ right, got "
+                    f"left={left}, peak={peak}, right={right}"
+                )
+
+    @classmethod
+    def from_peak_width(cls, peak: ArrayLike, half_width: ArrayLike) -> Self:
+        """The symmetric number `tri(peak − half_width, peak, peak + half_width)`.
+
+        `half_width ≥ 0` is the paper's `ΔC` (same unit as `peak`).
+        """
+        peak = jnp.asarray(peak, dtype=float)
+        half_width = jnp.asarray(half_width, dtype=float)
+        return cls(peak - half_width, peak, peak + half_width)
+
+    def membership(self, x: ArrayLike) -> Float[Array, "..."]:
+        """`μ(x)` in [0, 1]; broadcasts `x` against the number's shape."""
+        return triangular(x, self.left, self.peak, self.right)
+
+    def alpha_cut(self, alpha: ArrayLike) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+        """The α-cut `[lo, hi] = [peak − (1 − α)(peak − left), peak + (1 − α)(right − peak)]`.
+
+        `alpha` in [0, 1] broadcasts against the number's shape (for a scalar number an
+        array of levels gives arrays of ends; for a batch use `alpha[..., None]`). The
+        0-cut is the closure of the support `[left, right]`, the 1-cut is `[peak, peak]`.
+        Written about the peak (as `FuzzyStiffness.interval`) so that `lo ≤ peak ≤ hi`
+        holds in floating point and the 1-cut is exactly the peak.
+        """
+        spread = 1.0 - jnp.asarray(alpha, dtype=float)
+        return (
+            self.peak - spread * (self.peak - self.left),
+            self.peak + spread * (self.right - self.peak),
+        )
+
+    def centroid(self) -> Float[Array, "..."]:
+        """Centre of gravity `∫x μ dx / ∫μ dx = (left + peak + right)/3` (exact)."""
+        return (self.left + self.peak + self.right) / 3.0
+
+
+def alpha_cut_of_samples(
+    x: Float[ArrayLike, " n"], mu: Float[ArrayLike, " n"], alpha: ArrayLike
+) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+    """α-cut `[lo, hi]` of a membership sampled at increasing points `x`.
+
+    The membership between samples is the linear interpolant of `mu`; `lo` and `hi` are
+    the ends of the closure of `{x : μ(x) ≥ α}` for `α > 0`, and of the support
+    `{x : μ(x) > 0}` for `α = 0` (the usual 0-cut of a fuzzy number). An end that falls
+    between two samples is found by linear interpolation; `alpha` may be an array (the
+    result has its shape). For a membership that is not convex this is the hull
+    `[min, max]` of the cut. If no sample reaches `α`, both ends are NaN.
+
+    **Comparison with `skfuzzy.lambda_cut_boundaries(x, mu, α)`:** for a convex
+    membership whose cut lies strictly inside the grid the two agree (to rounding), α =
+    0 and α = 1 included. They differ in two edge cases: (1) when the cut reaches the
+    first or last sample, skfuzzy reports no boundary there (it extends `mu` as
+    constant beyond the grid) while this function returns `x[0]` or `x[-1]`; (2) for
+    0 < α < 1 skfuzzy cuts with `μ > α`, so a plateau at exactly `μ = α` is dropped,
+    while it is kept here.
+    """
+    x = jnp.asarray(x, dtype=float)
+    mu = jnp.asarray(mu, dtype=float)
+    alpha = jnp.asarray(alpha, dtype=float)
+
+    def one(a):
+        inside = jnp.where(a > 0, mu >= a, mu > a)
+        x0, x1, m0, m1 = x[:-1], x[1:], mu[:-1], mu[1:]
+        rising = ~inside[:-1] & inside[1:]
+        falling = inside[:-1] & ~inside[1:]
+        crossing = rising | falling
+        # Slope form of the interpolation (as skfuzzy) so both agree to the last bit.
+        slope = jnp.where(crossing, (m1 - m0) / (x1 - x0), 1.0)
+        x_cross = x0 + (a - m0) / slope
+        lo = jnp.minimum(
+            jnp.min(jnp.where(inside, x, jnp.inf)), jnp.min(jnp.where(rising, x_cross, jnp.inf))
+        )
+        hi = jnp.maximum(
+            jnp.max(jnp.where(inside, x, -jnp.inf)),
+            jnp.max(jnp.where(falling, x_cross, -jnp.inf)),
+        )
+        empty = ~jnp.any(inside)
+        return jnp.where(empty, jnp.nan, lo), jnp.where(empty, jnp.nan, hi)
+
+    lo, hi = jax.vmap(one)(alpha.reshape(-1))
+    return lo.reshape(alpha.shape), hi.reshape(alpha.shape)
+
+
+def centroid_of_samples(x: Float[ArrayLike, " n"], mu: Float[ArrayLike, " n"]) -> Float[Array, ""]:
+    """Centroid `∫x μ dx / ∫μ dx` of the linear interpolant of `mu` sampled at `x`.
+
+    Exact for the piecewise-linear membership (each segment is a trapezoid), the same
+    definition as `skfuzzy.defuzz(x, mu, "centroid")`. NaN if the area is zero.
+    """
+    x = jnp.asarray(x, dtype=float)
+    mu = jnp.asarray(mu, dtype=float)
+    h = x[1:] - x[:-1]
+    m0, m1 = mu[:-1], mu[1:]
+    area = jnp.sum(0.5 * h * (m0 + m1))
+    moment = jnp.sum(h * (x[:-1] * (2.0 * m0 + m1) + x[1:] * (m0 + 2.0 * m1)) / 6.0)
+    safe = jnp.where(area > 0, area, 1.0)
+    return jnp.where(area > 0, moment / safe, jnp.nan)
 
 
 def small_amplitude_weight(

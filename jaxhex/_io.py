@@ -68,3 +68,28 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray
         raise ValueError(f"{path}: header must be t,{','.join(POSE_COLUMNS)}, got {header}")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return data[:, 0], data[:, 1:]
+
+
+def save_npz(path: str | os.PathLike, **arrays) -> Path:
+    """Write arrays to an `.npz` atomically and deterministically: the same arrays give
+    the same bytes (fixed zip timestamps, sorted names), so a resumed computation can
+    be compared byte for byte with an uninterrupted one. Object arrays are refused."""
+    import zipfile
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
+            for name in sorted(arrays):
+                arr = np.asarray(arrays[name])
+                if arr.dtype == object:
+                    raise ValueError(f"save_npz: {name} is an object array; refusing (no pickle)")
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                with zf.open(info, "w", force_zip64=True) as f:
+                    np.lib.format.write_array(f, np.ascontiguousarray(arr), allow_pickle=False)
+    return path
+
+
+def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read an `.npz` written by `save_npz` (never unpickles)."""
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}

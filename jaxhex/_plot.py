@@ -64,3 +64,58 @@ def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=Non
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
+
+
+def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> None:
+    """Save a PNG of a fuzzy sweep: nested α-level envelopes of the chosen channels over
+    time (µm / µrad) and the membership functions of the fuzzy parameters."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    alphas = np.asarray(result.alphas)
+    ts = np.asarray(result.ts) * 1e3
+    n_par = len(params)
+    fig = plt.figure(figsize=(13, 3.2 * max(len(channels), 1) + 0.5), constrained_layout=True)
+    grid = fig.add_gridspec(max(len(channels), n_par), 2, width_ratios=[2.6, 1.0])
+    cmap = plt.get_cmap("viridis")
+    rows = max(len(channels), n_par)
+    span = rows // max(len(channels), 1)
+    for i, ch in enumerate(channels):
+        ax = fig.add_subplot(grid[i * span : (i + 1) * span, 0])
+        name = result.channels[ch]
+        unit = "µrad" if name in ("psi", "theta", "phi") else "µm"
+        for j in np.argsort(alphas):  # widest (α = 0) first, nested inside
+            colour = cmap(0.15 + 0.75 * alphas[j])
+            lo, hi = result.lower[j, :, ch] * 1e6, result.upper[j, :, ch] * 1e6
+            if np.allclose(lo, hi):
+                ax.plot(ts, lo, color=colour, lw=1.0, label=f"α = {alphas[j]:g}")
+            else:
+                ax.fill_between(
+                    ts, lo, hi, color=colour, alpha=0.85, lw=0, label=f"α = {alphas[j]:g}"
+                )
+        ax.set_ylabel(f"{name} ({unit})")
+        ax.legend(loc="upper right", fontsize=8)
+        if i == len(channels) - 1:
+            ax.set_xlabel("t (ms)")
+        if i == 0:
+            ax.set_title("response envelopes per α-level")
+    pspan = rows // max(n_par, 1)
+    for k, p in enumerate(params):
+        ax = fig.add_subplot(grid[k * pspan : (k + 1) * pspan, 1])
+        n = p.number
+        left, right = float(n.left), float(n.right)
+        pad = 0.1 * (right - left)
+        x = np.linspace(left - pad, right + pad, 400)
+        ax.plot(x, np.asarray(n.membership(x)), color="black", lw=1.2)
+        for a in alphas:
+            lo, hi = (float(v) for v in p.alpha_cut(a))
+            ax.hlines(a, lo, hi, color=cmap(0.15 + 0.75 * a), lw=3)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_ylabel("μ")
+        ax.set_title(f"{p.label}", fontsize=9)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

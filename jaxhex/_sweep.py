@@ -1,0 +1,473 @@
+"""Fuzzy-parameter sweeps: α-cuts of fuzzy parameters propagated through the model.
+
+Three propagation methods (Hanss, *Applied Fuzzy Arithmetic*, 2005):
+
+- `"vertex"` — the reduced transformation / vertex method: at each α-level all `2^m`
+  corners of the α-cut box. Exact when the output is monotonic in each parameter.
+- `"transformation"` — the general transformation method: at α-level `α_j` every
+  parameter takes the cut ends of all levels `α_k ≥ α_j` and its peak, and the full
+  grid of these points is evaluated; the envelopes are nested by construction.
+- `alpha_level_optimisation` — for non-monotonic outputs: at chosen times the bound of
+  the α-cut is found by projected gradient ascent/descent through the simulation,
+  started from the best points of a transformation-method sweep.
+
+Members are simulated with `jax.vmap` in chunks of fixed size (one compile, bounded
+memory). With a `workdir` every finished chunk is saved, and an interrupted sweep
+resumes without recomputing or losing finished chunks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from jaxtyping import Array, Float
+
+from ._excitation import Excitation
+from ._fuzzy import TriangularFuzzyNumber
+from ._io import atomic_path, load_npz, save_npz
+from ._model import Hexapod
+from ._simulate import simulate
+
+# name → (accessor of the model leaf, description with units)
+_LEAVES: dict[str, tuple[Callable, str]] = {
+    "C": (lambda m: m.rods.stiffness.C, "linear rod stiffness (N/m)"),
+    "C_m": (lambda m: m.rods.stiffness.C_m, "small-amplitude stiffness peak (N/m)"),
+    "C_a": (lambda m: m.rods.stiffness.C_a, "large-amplitude stiffness peak (N/m)"),
+    "dC_m": (lambda m: m.rods.stiffness.dC_m, "half-width of μ_m (N/m)"),
+    "dC_a": (lambda m: m.rods.stiffness.dC_a, "half-width of μ_a (N/m)"),
+    "A_1": (lambda m: m.rods.stiffness.A_1, "lower amplitude breakpoint (m)"),
+    "A_2": (lambda m: m.rods.stiffness.A_2, "upper amplitude breakpoint (m)"),
+    "spread": (
+        lambda m: m.rods.stiffness.shift,
+        "position in the fuzzy stiffness' own α-cut, units of ΔC(A): tri(−1, 0, 1)",
+    ),
+    "xi": (lambda m: m.rods.modal_damping, "modal damping ξ, all modes (1)"),
+    "c_h": (lambda m: m.rods.hinge_stiffness, "hinge stiffness (N/m)"),
+    "h_h": (lambda m: m.rods.hinge_damping, "hinge damping (N·s/m)"),
+    "b_r": (lambda m: m.rods.drive_damping, "drive damping (N·s/m)"),
+    "m_j": (lambda m: m.rods.joint_mass, "hinge mass (kg)"),
+    "mass": (lambda m: m.platform.mass, "platform mass (kg)"),
+}
+PARAMETER_NAMES = tuple(_LEAVES)
+
+
+class FuzzyParameter(eqx.Module):
+    """A model parameter that is a triangular fuzzy number.
+
+    **Arguments:**
+
+    - `name`: one of `PARAMETER_NAMES` (`C`, `C_m`, `C_a`, `dC_m`, `dC_a`, `A_1`, `A_2`,
+      `spread`, `xi`, `c_h`, `h_h`, `b_r`, `m_j`, `mass`).
+    - `left`, `peak`, `right`: the triangle `tri(left, peak, right)`, in the parameter's
+      units (`left < right`).
+    - `rods`: rods it applies to (1…6); `None` (default) shares it over all rods.
+    """
+
+    name: str = eqx.field(static=True)
+    number: TriangularFuzzyNumber
+    rods: tuple[int, ...] | None = eqx.field(static=True, default=None)
+
+    def __init__(self, name, left, peak, right, rods=None):
+        if name not in _LEAVES:
+            raise ValueError(f"unknown fuzzy parameter {name!r}; choose from {PARAMETER_NAMES}")
+        if not float(left) < float(right):
+            raise ValueError(f"fuzzy parameter {name}: need left < right, got ({left}, {right})")
+        if rods is not None:
+            rods = tuple(int(r) for r in rods)
+            if not rods or any(not 1 <= r <= 6 for r in rods) or len(set(rods)) != len(rods):
+                raise ValueError(f"fuzzy parameter {name}: rods must be distinct 1…6, got {rods}")
+        self.name = name
+        self.number = TriangularFuzzyNumber(left, peak, right)  # checks left ≤ peak ≤ right
+        self.rods = rods
+
+    @property
+    def label(self) -> str:
+        return self.name if self.rods is None else f"{self.name}@{'/'.join(map(str, self.rods))}"
+
+    def alpha_cut(self, alpha) -> tuple[Array, Array]:
+        """The α-cut `[lo, hi]` of the parameter."""
+        return self.number.alpha_cut(alpha)
+
+
+def apply_parameters(
+    model: Hexapod, params: Sequence[FuzzyParameter], values: Float[Array, " m"]
+) -> Hexapod:
+    """The model with parameter `j` set to `values[j]` (on its rods, or on all rods)."""
+    for j, p in enumerate(params):
+        get = _LEAVES[p.name][0]
+        try:
+            leaf = get(model)
+        except AttributeError:
+            raise ValueError(
+                f"fuzzy parameter {p.name!r} does not exist for this model's stiffness law "
+                f"({type(model.rods.stiffness).__name__})"
+            ) from None
+        v = values[j]
+        if p.rods is None:
+            new = jnp.full_like(leaf, 1.0) * v
+        else:
+            idx = np.array(p.rods) - 1
+            new = leaf.at[idx].set(v)
+        model = eqx.tree_at(get, model, new)
+    return model
+
+
+def _cut_points(params, alphas, method) -> list[np.ndarray]:
+    """Per α-level, the member parameter sets (rows)."""
+    alphas = np.asarray(alphas, dtype=float)
+    out = []
+    for a in alphas:
+        axes = []
+        for p in params:
+            if method == "vertex":
+                lo, hi = (float(v) for v in p.alpha_cut(a))
+                pts = [lo, hi] if hi > lo else [lo]
+            else:
+                pts = {float(p.number.peak)}
+                for b in alphas[alphas >= a]:
+                    pts.update(float(v) for v in p.alpha_cut(b))
+                pts = sorted(pts)
+            axes.append(pts)
+        out.append(np.array(list(itertools.product(*axes)), dtype=float))
+    return out
+
+
+class SweepResult(eqx.Module):
+    """Envelopes of a fuzzy sweep.
+
+    - `alphas` (L,), `ts` (n,), `channels`: output names.
+    - `lower`, `upper` (L, n, k): response envelope per α-level, time and channel.
+    - `influence` (L, m, k): Hanss-style influence shares of each parameter (sum to 1
+      over parameters): the mean |change of the output| when the parameter goes from
+      the lower to the upper end of its α-cut with the others at corners, summed over
+      time, normalised.
+    - `members` (M, m): the distinct parameter sets simulated; `n_evaluated`: members
+      computed in this call (the rest were loaded from saved chunks).
+    """
+
+    alphas: np.ndarray
+    ts: np.ndarray
+    channels: tuple[str, ...]
+    labels: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    influence: np.ndarray
+    members: np.ndarray
+    n_evaluated: int
+    wall_time: float
+
+    def save(self, path) -> Path:
+        """Write the result to `.npz` (deterministic bytes; no pickle)."""
+        return save_npz(
+            path,
+            alphas=self.alphas,
+            ts=self.ts,
+            channels=np.array(self.channels),
+            labels=np.array(self.labels),
+            lower=self.lower,
+            upper=self.upper,
+            influence=self.influence,
+            members=self.members,
+        )
+
+
+def _spec_hash(model, excitation, ts, params, members, chunk, rtol, atol, output_name):
+    h = hashlib.sha256()
+    for tree in (model, excitation):
+        leaves, treedef = jax.tree_util.tree_flatten(eqx.filter(tree, eqx.is_array))
+        h.update(str(treedef).encode())
+        for leaf in leaves:
+            h.update(np.asarray(leaf).tobytes())
+    for p in params:
+        n = p.number
+        h.update(f"{p.label}:{float(n.left)!r}:{float(n.peak)!r}:{float(n.right)!r}".encode())
+    for arr in (np.asarray(ts), members):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(f"{chunk}:{float(rtol)!r}:{float(atol)!r}:{output_name}".encode())
+    return h.hexdigest()
+
+
+def _progress(i, n, members, seconds, stream):
+    width = 24
+    done = int(width * (i + 1) / n)
+    bar = "#" * done + "-" * (width - done)
+    rate = members / seconds if seconds > 0 else float("inf")
+    print(
+        f"  chunk {i + 1}/{n} [{bar}] {members} members in {seconds:.2f} s ({rate:.1f}/s)",
+        file=stream,
+        flush=True,
+    )
+
+
+def evaluate_members(
+    model: Hexapod,
+    excitation: Excitation,
+    ts,
+    params: Sequence[FuzzyParameter],
+    members,
+    *,
+    output: Callable | None = None,
+    chunk: int = 64,
+    workdir: str | os.PathLike | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    max_steps: int = 200_000,
+    progress: bool = True,
+    stream=sys.stderr,
+) -> tuple[np.ndarray, int]:
+    """Simulate every parameter set in `members` (M, m) in vmapped chunks.
+
+    `output(trajectory) -> (n, k)` selects the channels (default: the pose `X`).
+    Returns `(outputs (M, n, k), number computed now)`. A member whose solve fails
+    raises `SimulationError`-style `RuntimeError` naming its parameter values. With
+    `workdir`, finished chunks are saved there and reused by a later call with the same
+    specification (a different specification in the same workdir is an error).
+    """
+    members = np.asarray(members, dtype=float)
+    output = output or (lambda traj: traj.X)
+    ts = jnp.asarray(ts, dtype=float)
+    n_members = members.shape[0]
+    chunk = max(1, min(int(chunk), n_members))
+    n_chunks = -(-n_members // chunk)
+
+    def one(values):
+        traj = simulate(
+            apply_parameters(model, params, values),
+            excitation,
+            ts,
+            rtol=rtol,
+            atol=atol,
+            max_steps=max_steps,
+            throw=False,
+        )
+        return output(traj), traj.ok
+
+    batched = eqx.filter_jit(jax.vmap(one))
+
+    directory = None
+    if workdir is not None:
+        directory = Path(workdir)
+        directory.mkdir(parents=True, exist_ok=True)
+        digest = _spec_hash(
+            model,
+            excitation,
+            ts,
+            params,
+            members,
+            chunk,
+            rtol,
+            atol,
+            getattr(output, "__name__", "output"),
+        )
+        manifest = directory / "manifest.json"
+        if manifest.exists():
+            old = json.loads(manifest.read_text())
+            if old.get("spec") != digest:
+                raise ValueError(
+                    f"{directory} holds chunks of a different sweep (spec hash "
+                    f"{old.get('spec', '?')[:12]} ≠ {digest[:12]}); use another --workdir"
+                )
+        else:
+            with atomic_path(manifest) as tmp:
+                tmp.write_text(
+                    json.dumps(
+                        {"spec": digest, "members": n_members, "chunk": chunk, "chunks": n_chunks},
+                        indent=1,
+                    )
+                )
+
+    results, computed = [], 0
+    for i in range(n_chunks):
+        rows = members[i * chunk : (i + 1) * chunk]
+        path = None if directory is None else directory / f"chunk_{i:05d}.npz"
+        if path is not None and path.exists():
+            results.append(load_npz(path)["outputs"])
+            continue
+        start = time.perf_counter()
+        padded = np.concatenate([rows, np.repeat(rows[-1:], chunk - rows.shape[0], axis=0)])
+        out, ok = batched(jnp.asarray(padded))
+        out = np.asarray(out)[: rows.shape[0]]
+        ok = np.asarray(ok)[: rows.shape[0]]
+        if not ok.all():
+            bad = int(np.argmin(ok))
+            labels = [p.label for p in params]
+            raise RuntimeError(
+                f"sweep member {i * chunk + bad} failed to solve (max_steps or non-finite): "
+                f"{dict(zip(labels, rows[bad].tolist()))}"
+            )
+        if path is not None:
+            save_npz(path, outputs=out)
+        results.append(out)
+        computed += rows.shape[0]
+        if progress:
+            _progress(i, n_chunks, rows.shape[0], time.perf_counter() - start, stream)
+    return np.concatenate(results, axis=0), computed
+
+
+def fuzzy_sweep(
+    model: Hexapod,
+    excitation: Excitation,
+    ts,
+    params: Sequence[FuzzyParameter],
+    alphas: Sequence[float] = (0.0, 0.5, 1.0),
+    *,
+    method: str = "transformation",
+    channels: Sequence[str] = ("x", "y", "z", "psi", "theta", "phi"),
+    output: Callable | None = None,
+    **kwargs,
+) -> SweepResult:
+    """Propagate fuzzy parameters through the simulation (see module docstring).
+
+    **Arguments:** `params`: `FuzzyParameter`s; `alphas`: membership levels in [0, 1];
+    `method`: `"vertex"` or `"transformation"`; `output`/`channels`: a function of the
+    `Trajectory` returning (n, k) and its channel names (default the pose `X`); other
+    keyword arguments go to `evaluate_members` (`chunk`, `workdir`, `rtol`, `atol`,
+    `progress`).
+    """
+    if method not in ("vertex", "transformation"):
+        raise ValueError(f"method must be 'vertex' or 'transformation', got {method!r}")
+    alphas = np.asarray(sorted(float(a) for a in alphas))
+    if alphas.size == 0 or alphas[0] < 0 or alphas[-1] > 1:
+        raise ValueError(f"alpha levels must lie in [0, 1], got {alphas.tolist()}")
+    if not params:
+        raise ValueError("fuzzy_sweep: no fuzzy parameters given")
+    start = time.perf_counter()
+    per_level = _cut_points(params, alphas, method)
+    corners = _cut_points(params, alphas, "vertex")
+    members, inverse = np.unique(np.concatenate(per_level + corners), axis=0, return_inverse=True)
+    outputs, computed = evaluate_members(
+        model, excitation, ts, params, members, output=output, **kwargs
+    )
+    sizes = [len(p) for p in per_level + corners]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    index = [inverse.reshape(-1)[offsets[i] : offsets[i + 1]] for i in range(len(sizes))]
+    levels = len(alphas)
+    lower = np.stack([outputs[index[j]].min(axis=0) for j in range(levels)])
+    upper = np.stack([outputs[index[j]].max(axis=0) for j in range(levels)])
+    influence = np.stack(
+        [_influence(outputs[index[levels + j]], corners[j], len(params)) for j in range(levels)]
+    )
+    return SweepResult(
+        alphas=alphas,
+        ts=np.asarray(ts),
+        channels=tuple(channels),
+        labels=tuple(p.label for p in params),
+        lower=lower,
+        upper=upper,
+        influence=influence,
+        members=members,
+        n_evaluated=computed,
+        wall_time=time.perf_counter() - start,
+    )
+
+
+def _influence(outputs, corners, m):
+    # outputs (2^m', n, k) on the corner grid of one α-level (itertools.product order).
+    shares = np.zeros((m, outputs.shape[-1]))
+    if corners.shape[0] == 1:
+        return shares
+    for j in range(m):
+        col = corners[:, j]
+        lo, hi = col.min(), col.max()
+        if hi == lo:
+            continue
+        low_rows = np.where(col == lo)[0]
+        diffs = []
+        for r in low_rows:
+            target = corners[r].copy()
+            target[j] = hi
+            partner = np.where(np.all(corners == target, axis=1))[0][0]
+            diffs.append(np.abs(outputs[partner] - outputs[r]))
+        shares[j] = np.mean(diffs, axis=0).sum(axis=0)
+    total = shares.sum(axis=0, keepdims=True)
+    return np.where(total > 0, shares / np.where(total > 0, total, 1.0), 0.0)
+
+
+def alpha_level_optimisation(
+    model: Hexapod,
+    excitation: Excitation,
+    ts,
+    params: Sequence[FuzzyParameter],
+    alpha: float,
+    times: Sequence[int],
+    channel: int,
+    *,
+    starts=None,
+    steps: int = 40,
+    learning_rate: float = 0.05,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The true bounds of one output over the α-cut box, by gradient.
+
+    For each output time index in `times`, minimise and maximise `X[t, channel]` (or
+    the sweep output) over the box with projected Adam in normalised coordinates,
+    from each row of `starts` (parameter sets, default the cut's corners and centre);
+    the best value ever visited is kept, so the result is never worse than the starts.
+
+    Returns `(lower (T,), upper (T,), argmin (T, m), argmax (T, m))`.
+    """
+    los, his = zip(*(p.alpha_cut(alpha) for p in params))
+    lo, hi = jnp.array([float(v) for v in los]), jnp.array([float(v) for v in his])
+    width = jnp.where(hi > lo, hi - lo, 1.0)
+    if starts is None:
+        corners = _cut_points(params, [alpha], "vertex")[0]
+        starts = np.concatenate([corners, 0.5 * (np.asarray(lo) + np.asarray(hi))[None]])
+    u0 = (jnp.asarray(starts, dtype=float) - lo) / width
+    ts = jnp.asarray(ts, dtype=float)
+    times = np.asarray(times, dtype=int)
+
+    def value(u, t_index, sign):
+        traj = simulate(
+            apply_parameters(model, params, lo + width * u),
+            excitation,
+            ts,
+            rtol=rtol,
+            atol=atol,
+            adjoint=diffrax.ForwardMode(),
+        )
+        return sign * traj.X[t_index, channel]
+
+    def value_and_grad(u, t_index, sign):
+        # Forward mode: few parameters, and no checkpointed reverse pass through the solver.
+        f, jvp = jax.linearize(lambda v: value(v, t_index, sign), u)
+        return f, jax.vmap(jvp)(jnp.eye(u.shape[0]))
+
+    grad = eqx.filter_jit(jax.vmap(value_and_grad, in_axes=(0, 0, 0)))
+    opt = optax.adam(learning_rate)
+    n_s = u0.shape[0]
+    # One batch: every (time, direction, start) combination.
+    t_idx = jnp.asarray(np.repeat(times, 2 * n_s))
+    sign = jnp.asarray(np.tile(np.repeat([-1.0, 1.0], n_s), times.size))  # −: minimise
+    u = jnp.tile(u0, (2 * times.size, 1))
+    state = opt.init(u)
+    best = jnp.full(u.shape[0], -jnp.inf)
+    best_u = u
+    for _ in range(steps + 1):
+        f, g = grad(u, t_idx, sign)
+        better = f > best
+        best = jnp.where(better, f, best)
+        best_u = jnp.where(better[:, None], u, best_u)
+        updates, state = opt.update(-g, state, u)  # Adam: invariant to the scale of g
+        u = jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0)
+    best = np.asarray(best).reshape(times.size, 2, n_s)
+    best_u = np.asarray(best_u).reshape(times.size, 2, n_s, -1)
+    k_min, k_max = best[:, 0].argmax(axis=1), best[:, 1].argmax(axis=1)
+    rows = np.arange(times.size)
+    lower = -best[rows, 0, k_min]
+    upper = best[rows, 1, k_max]
+    to_x = np.asarray(lo) + np.asarray(width) * best_u
+    return lower, upper, to_x[rows, 0, k_min], to_x[rows, 1, k_max]

@@ -1,0 +1,195 @@
+"""Fuzzy sweeps: containment, the vertex method's blind spot, influence, resume."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxhex
+from jaxhex import FuzzyParameter
+
+TS = jnp.linspace(0.0, 0.04, 81)  # s
+EXC = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))
+C_FUZZY = FuzzyParameter("C", 0.75e6, 1.0e6, 1.25e6)  # N/m, ±25 %
+ALPHAS = (0.0, 0.5, 1.0)
+
+
+@pytest.fixture(scope="module")
+def sweeps(prototype):
+    vertex = jaxhex.fuzzy_sweep(
+        prototype, EXC, TS, [C_FUZZY], ALPHAS, method="vertex", chunk=8, progress=False
+    )
+    general = jaxhex.fuzzy_sweep(prototype, EXC, TS, [C_FUZZY], ALPHAS, chunk=8, progress=False)
+    rng = np.random.default_rng(7)
+    samples = {}
+    for a in (0.0, 0.5):
+        lo, hi = (float(v) for v in C_FUZZY.alpha_cut(a))
+        mc = rng.uniform(lo, hi, size=(64, 1))
+        samples[a] = jaxhex.evaluate_members(
+            prototype, EXC, TS, [C_FUZZY], mc, chunk=64, progress=False
+        )[0]
+    return vertex, general, samples
+
+
+def test_envelopes_nested_and_peak_level_is_crisp(prototype, sweeps):
+    _, general, _ = sweeps
+    assert np.all(general.lower[0] <= general.lower[1] + 1e-20)
+    assert np.all(general.upper[1] <= general.upper[0] + 1e-20)
+    crisp = jaxhex.simulate(prototype, EXC, TS).X
+    np.testing.assert_allclose(general.lower[2], crisp, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(general.upper[2], crisp, rtol=0, atol=1e-18)
+
+
+def test_monte_carlo_inside_transformation_envelope_while_monotonic(sweeps):
+    # In the first 10 ms the pole's x, y respond monotonically to C: the transformation
+    # method is exact there, so every Monte-Carlo member of the α-cut lies inside.
+    _, general, samples = sweeps
+    window = slice(0, 20)
+    for j, a in enumerate((0.0, 0.5)):
+        out = samples[a][:, window, :2]
+        scale = np.max(np.abs(out))
+        over = np.max(out - general.upper[j, window, :2]) / scale
+        under = np.max(general.lower[j, window, :2] - out) / scale
+        print(f"α = {a}: MC beyond the transformation envelope by {max(over, under):.1e}")
+        assert over <= 1e-12 and under <= 1e-12
+
+
+def test_alpha_level_optimisation_finds_what_the_vertex_method_misses(prototype, sweeps):
+    vertex, general, samples = sweeps
+    mc = samples[0.0]
+    channel = 0  # x
+    scale = np.max(np.abs(mc[:, :, channel]))
+    miss = (
+        np.maximum(
+            mc[:, :, channel].max(0) - vertex.upper[0, :, channel],
+            vertex.lower[0, :, channel] - mc[:, :, channel].min(0),
+        )
+        / scale
+    )
+    t_star = int(np.argmax(miss))
+    assert miss[t_star] > 0.05  # the vertex envelope misses ≥ 5 % of the peak here
+    starts = np.array([[0.75e6], [0.875e6], [1.0e6], [1.125e6], [1.25e6]])  # (b)'s grid
+    lower, upper, arg_lo, arg_hi = jaxhex.alpha_level_optimisation(
+        prototype,
+        EXC,
+        TS,
+        [C_FUZZY],
+        0.0,
+        [t_star],
+        channel,
+        starts=starts,
+        steps=25,
+    )
+    y = mc[:, t_star, channel]
+    print(
+        f"t* = {float(TS[t_star]) * 1e3:.1f} ms: vertex [{vertex.lower[0, t_star, 0]:.4e}, "
+        f"{vertex.upper[0, t_star, 0]:.4e}], MC [{y.min():.4e}, {y.max():.4e}], "
+        f"α-level optimisation [{lower[0]:.4e}, {upper[0]:.4e}] at C = {arg_lo[0, 0]:.4e}, "
+        f"{arg_hi[0, 0]:.4e} N/m"
+    )
+    tol = 1e-6 * scale
+    assert lower[0] <= y.min() + tol and y.max() <= upper[0] + tol  # contains the sample
+    assert lower[0] <= general.lower[0, t_star, 0] + tol  # never worse than its starts
+    assert upper[0] >= general.upper[0, t_star, 0] - tol
+    widened = (vertex.lower[0, t_star, 0] - lower[0]) + (upper[0] - vertex.upper[0, t_star, 0])
+    assert widened > 0.05 * scale  # and it finds what the vertex method missed
+    # The optimum lies inside the cut, not at a corner: the response is not monotonic.
+    inner = [v for v in (arg_lo[0, 0], arg_hi[0, 0]) if 0.75e6 + 1e3 < v < 1.25e6 - 1e3]
+    assert inner
+
+
+def test_influence_shares(prototype):
+    params = [C_FUZZY, FuzzyParameter("c_h", 2.997e6, 3.0e6, 3.003e6)]  # ±0.1 %
+    ts = jnp.linspace(0.0, 0.01, 21)
+    res = jaxhex.fuzzy_sweep(
+        prototype, EXC, ts, params, (0.0, 1.0), method="vertex", chunk=4, progress=False
+    )
+    shares = res.influence[0]
+    np.testing.assert_allclose(shares.sum(axis=0), 1.0, rtol=1e-12)
+    print("influence shares at α = 0 (C, c_h) per channel:", np.round(shares, 4).tolist())
+    assert np.all(shares[0] > 0.9)  # the wide stiffness dominates the narrow hinge
+    assert np.all(res.influence[1] == 0)  # α = 1: no spread, no influence
+
+
+def test_interrupted_sweep_resumes_byte_for_byte(prototype, tmp_path, monkeypatch):
+    params = [C_FUZZY, FuzzyParameter("xi", 0.003, 0.005, 0.008)]
+    ts = jnp.linspace(0.0, 0.005, 11)
+    kw = dict(method="transformation", chunk=4, rtol=1e-8, atol=1e-12)
+
+    full = jaxhex.fuzzy_sweep(
+        prototype, EXC, ts, params, ALPHAS, workdir=tmp_path / "a", progress=False, **kw
+    )
+    full.save(tmp_path / "full.npz")
+
+    import jaxhex._sweep as sweep_module
+
+    calls = {"n": 0}
+    real = sweep_module._progress
+
+    def interrupt_after_two(*args, **kwargs):
+        real(*args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt  # as if the user pressed Ctrl-C after chunk 2
+
+    monkeypatch.setattr(sweep_module, "_progress", interrupt_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        jaxhex.fuzzy_sweep(
+            prototype, EXC, ts, params, ALPHAS, workdir=tmp_path / "b", progress=True, **kw
+        )
+    monkeypatch.setattr(sweep_module, "_progress", real)
+    saved = sorted(p.name for p in (tmp_path / "b").glob("chunk_*.npz"))
+    assert saved == ["chunk_00000.npz", "chunk_00001.npz"]
+    assert not list((tmp_path / "b").glob(".*.tmp"))  # nothing half-written
+
+    resumed = jaxhex.fuzzy_sweep(
+        prototype, EXC, ts, params, ALPHAS, workdir=tmp_path / "b", progress=False, **kw
+    )
+    assert resumed.n_evaluated == full.members.shape[0] - 8  # two chunks of 4 reused
+    resumed.save(tmp_path / "resumed.npz")
+    assert (tmp_path / "resumed.npz").read_bytes() == (tmp_path / "full.npz").read_bytes()
+
+    with pytest.raises(ValueError, match="different sweep"):
+        jaxhex.fuzzy_sweep(
+            prototype, EXC, ts, params[:1], ALPHAS, workdir=tmp_path / "b", progress=False, **kw
+        )
+
+
+def test_bad_specifications(prototype):
+    with pytest.raises(ValueError, match="unknown fuzzy parameter"):
+        FuzzyParameter("stiffness", 1, 2, 3)
+    with pytest.raises(ValueError, match="left ≤ peak ≤ right"):
+        FuzzyParameter("C", 1.0, 3.0, 2.0)
+    with pytest.raises(ValueError, match="rods must be distinct"):
+        FuzzyParameter("C", 1.0, 2.0, 3.0, rods=(1, 1))
+    with pytest.raises(ValueError, match="does not exist"):
+        jaxhex.fuzzy_sweep(
+            prototype, EXC, TS[:5], [FuzzyParameter("C_m", 1, 2, 3)], (0.0,), progress=False
+        )
+
+
+def test_sweep_command(tmp_path):
+    from jaxhex._cli import main
+
+    out, png = tmp_path / "s.npz", tmp_path / "s.png"
+    code = main(
+        [
+            "sweep",
+            "--fuzzy",
+            "C=0.9e6/1e6/1.1e6@1",
+            "--alpha",
+            "0,1",
+            "--duration",
+            "0.01",
+            "--chunk",
+            "4",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+        ]
+    )
+    assert code == 0
+    data = jaxhex.load_npz(out)
+    assert data["lower"].shape == (2, 21, 6) and data["labels"].tolist() == ["C@1"]
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["sweep", "--out", str(out)]) == 2  # prototype has no fuzzy stiffness
