@@ -33,35 +33,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from jaxtyping import Array, Float
+from jaxtyping import Array
 
 from ._excitation import Excitation
 from ._fuzzy import TriangularFuzzyNumber
 from ._io import atomic_path, load_npz, save_npz
 from ._model import Hexapod
+from ._parameters import _LEAVES, PARAMETER_NAMES, apply_parameters
 from ._simulate import simulate
-
-# name → (accessor of the model leaf, description with units)
-_LEAVES: dict[str, tuple[Callable, str]] = {
-    "C": (lambda m: m.rods.stiffness.C, "linear rod stiffness (N/m)"),
-    "C_m": (lambda m: m.rods.stiffness.C_m, "small-amplitude stiffness peak (N/m)"),
-    "C_a": (lambda m: m.rods.stiffness.C_a, "large-amplitude stiffness peak (N/m)"),
-    "dC_m": (lambda m: m.rods.stiffness.dC_m, "half-width of μ_m (N/m)"),
-    "dC_a": (lambda m: m.rods.stiffness.dC_a, "half-width of μ_a (N/m)"),
-    "A_1": (lambda m: m.rods.stiffness.A_1, "lower amplitude breakpoint (m)"),
-    "A_2": (lambda m: m.rods.stiffness.A_2, "upper amplitude breakpoint (m)"),
-    "spread": (
-        lambda m: m.rods.stiffness.shift,
-        "position in the fuzzy stiffness' own α-cut, units of ΔC(A): tri(−1, 0, 1)",
-    ),
-    "xi": (lambda m: m.rods.modal_damping, "modal damping ξ, all modes (1)"),
-    "c_h": (lambda m: m.rods.hinge_stiffness, "hinge stiffness (N/m)"),
-    "h_h": (lambda m: m.rods.hinge_damping, "hinge damping (N·s/m)"),
-    "b_r": (lambda m: m.rods.drive_damping, "drive damping (N·s/m)"),
-    "m_j": (lambda m: m.rods.joint_mass, "hinge mass (kg)"),
-    "mass": (lambda m: m.platform.mass, "platform mass (kg)"),
-}
-PARAMETER_NAMES = tuple(_LEAVES)
 
 
 class FuzzyParameter(eqx.Module):
@@ -100,29 +79,6 @@ class FuzzyParameter(eqx.Module):
     def alpha_cut(self, alpha) -> tuple[Array, Array]:
         """The α-cut `[lo, hi]` of the parameter."""
         return self.number.alpha_cut(alpha)
-
-
-def apply_parameters(
-    model: Hexapod, params: Sequence[FuzzyParameter], values: Float[Array, " m"]
-) -> Hexapod:
-    """The model with parameter `j` set to `values[j]` (on its rods, or on all rods)."""
-    for j, p in enumerate(params):
-        get = _LEAVES[p.name][0]
-        try:
-            leaf = get(model)
-        except AttributeError:
-            raise ValueError(
-                f"fuzzy parameter {p.name!r} does not exist for this model's stiffness law "
-                f"({type(model.rods.stiffness).__name__})"
-            ) from None
-        v = values[j]
-        if p.rods is None:
-            new = jnp.full_like(leaf, 1.0) * v
-        else:
-            idx = np.array(p.rods) - 1
-            new = leaf.at[idx].set(v)
-        model = eqx.tree_at(get, model, new)
-    return model
 
 
 def _cut_points(params, alphas, method) -> list[np.ndarray]:
