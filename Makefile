@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint
+.PHONY: demo simulate test lint
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -11,7 +11,11 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@
 
-demo: $(BIN)/.installed  ## main job on the shipped data
+demo: $(BIN)/.installed  ## main job: identify C and c_h from a shipped record, starting 30 % off
+	$(BIN)/jaxhex identify data/records/impulse_linear.csv --free C,c_h \
+		--start C=1.3e6,c_h=2.2e6 --out out/identify.json --plot out/identify.png
+
+simulate: $(BIN)/.installed  ## simulate the prototype under an impulse in rod 1
 	$(BIN)/jaxhex simulate --out out/trajectory.csv --plot out/trajectory.png
 
 test: $(BIN)/.installed lint  ## the whole test suite

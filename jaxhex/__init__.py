@@ -42,6 +42,13 @@ from ._geometry import rod_extension_exact_from_pose as rod_extension_exact_from
 from ._geometry import six_six_layout as six_six_layout
 from ._geometry import stiffness_matrix as stiffness_matrix
 from ._geometry import twist_from_rod_rates as twist_from_rod_rates
+from ._identify import Delayed as Delayed
+from ._identify import FreeParameter as FreeParameter
+from ._identify import Identification as Identification
+from ._identify import identify as identify
+from ._identify import parse_free as parse_free
+from ._identify import predict_records as predict_records
+from ._identify import write_identification_json as write_identification_json
 from ._io import load_npz as load_npz
 from ._io import read_trajectory_csv as read_trajectory_csv
 from ._io import save_npz as save_npz

@@ -151,6 +151,92 @@ def _sweep_command(args) -> int:
     return 0
 
 
+def _identify_command(args) -> int:
+    import numpy as np
+
+    import jaxhex
+
+    from ._identify import (
+        identify,
+        parse_free,
+        predict_records,
+        truth_value,
+        write_identification_json,
+    )
+    from ._plot import plot_fit
+
+    records = [jaxhex.load_record(path) for path in args.records]
+    model = jaxhex.load_config(args.config) if args.config else None
+    for r in records:
+        for w in r.warnings:
+            print(f"  {r.path.name}: {w}", file=sys.stderr)
+    free = parse_free(args.free)
+    start = {}
+    for item in filter(None, (s.strip() for s in (args.start or "").split(","))):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise ValueError(f"--start expects NAME=VALUE items, got {item!r}")
+        try:
+            start[key.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"--start {key}: {value!r} is not a number") from None
+    unknown = set(start) - {p.label for p in free}
+    if unknown:
+        raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
+    strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
+    print(
+        f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
+        f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "
+        f"{', '.join(strategy) or 'whole record'}",
+        file=sys.stderr,
+    )
+    result = identify(
+        records,
+        free,
+        model=model,
+        start=start,
+        starts=args.starts,
+        strategy=strategy,
+        max_steps=args.max_steps,
+    )
+    truth = records[0].truth if len(records) == 1 else None
+    write_identification_json(
+        args.out, result, truth=truth, extra={"records": [str(r.path) for r in records]}
+    )
+    print(
+        f"\n  {'parameter':<12} {'estimate':>13} {'95 % interval':>29} {'truth':>13} {'error':>8}"
+    )
+    for j, lab in enumerate(result.labels):
+        lo, hi = result.interval[j]
+        t = truth_value(truth, lab) if truth else None
+        err = f"{100 * (result.estimate[j] - t) / t:+.2f} %" if t else ""
+        ts_ = f"{t:.6g}" if t is not None else "—"
+        print(
+            f"  {lab:<12} {result.estimate[j]:>13.6g} [{lo:>12.6g}, {hi:>12.6g}] {ts_:>13} {err:>8}"
+        )
+    print(
+        f"\n  cost {result.cost:.6g}, residual RMS/σ {np.round(result.residual_rms, 3).tolist()}, "
+        f"{result.steps} LM steps, {result.wall_time:.1f} s; status {result.status}"
+    )
+    for w in result.warnings:
+        print(f"  warning: {w}")
+    print(f"  wrote {args.out}", file=sys.stderr)
+    if args.plot:
+        fitted = predict_records(records, free, result.estimate, model=model)[0]
+        r0 = records[0]
+        plot_fit(
+            args.plot,
+            r0.ts,
+            r0.channels,
+            r0.values,
+            fitted,
+            title=f"{r0.path.name}: "
+            + ", ".join(f"{lab} = {v:.4g}" for lab, v in zip(result.labels, result.estimate)),
+        )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
 def _solver(name: str):
     import diffrax
 
@@ -281,6 +367,39 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", required=True, help="output NPZ")
     sw.add_argument("--plot", help="output PNG: nested envelopes and membership functions")
     sw.set_defaults(func=_sweep_command)
+
+    ide = sub.add_parser(
+        "identify",
+        help="identify physical parameters from measured records",
+        description="Levenberg–Marquardt identification (forward-mode Jacobians through the "
+        "simulation) of the free parameters from one or several records (fitted jointly); "
+        "writes estimates, standard errors, 95 % intervals, correlations and the cost "
+        "history as JSON.",
+    )
+    ide.add_argument("records", nargs="+", help="record CSV files (sidecars beside them)")
+    ide.add_argument("--config", help="robot TOML (default: the record's sidecar config)")
+    ide.add_argument(
+        "--free",
+        default="C,c_h,xi",
+        help="free parameters, e.g. 'C,c_h,xi', 'E', 'C@1,C@2', "
+        "'xi[0.0001:0.1]', 'offset:s1', 'delay' (default C,c_h,xi)",
+    )
+    ide.add_argument("--start", help="starting values NAME=VALUE,... (default: the config's)")
+    ide.add_argument(
+        "--starts",
+        type=int,
+        default=1,
+        help="random starts within ±50 %% solved together (vmap), best kept",
+    )
+    ide.add_argument(
+        "--strategy",
+        default="spectrum,window",
+        help="'spectrum,window' (default), 'spectrum', 'window' or 'none'",
+    )
+    ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
+    ide.add_argument("--out", required=True, help="output JSON")
+    ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
+    ide.set_defaults(func=_identify_command)
     return parser
 
 
@@ -291,6 +410,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
+        return 130
     except (ConfigError, ValueError, FileNotFoundError, SimulationError) as e:
         print(f"jaxhex {args.command}: error: {e}", file=sys.stderr)
         return 2

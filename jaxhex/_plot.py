@@ -119,3 +119,52 @@ def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> N
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+def plot_fit(path: str | os.PathLike, ts, channels, measured, fitted, *, title: str = "") -> None:
+    """Save a PNG comparing a record with the identified model: measured and fitted
+    channels (µm), the residuals, and the residuals' amplitude spectrum."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ts = np.asarray(ts)
+    measured, fitted = np.asarray(measured), np.asarray(fitted)
+    k = len(channels)
+    fig, axes = plt.subplots(
+        k,
+        3,
+        figsize=(14, 1.9 * k + 1),
+        squeeze=False,
+        constrained_layout=True,
+        gridspec_kw={"width_ratios": [2.2, 2.2, 1.3]},
+    )
+    dt = float(ts[1] - ts[0])
+    freqs = np.fft.rfftfreq(ts.size, dt)
+    for i, name in enumerate(channels):
+        scale = 1e6
+        unit = "µrad" if name in ("psi", "theta", "phi") else "µm"
+        ax = axes[i, 0]
+        ax.plot(ts * 1e3, measured[:, i] * scale, ".", ms=1.5, color="grey", label="measured")
+        ax.plot(ts * 1e3, fitted[:, i] * scale, lw=0.9, color="tab:blue", label="fitted")
+        ax.set_ylabel(f"{name} ({unit})")
+        res = (measured[:, i] - fitted[:, i]) * scale
+        axes[i, 1].plot(ts * 1e3, res, lw=0.6, color="tab:red")
+        axes[i, 1].set_ylabel(f"residual ({unit})")
+        spec = np.abs(np.fft.rfft(res)) * 2 / ts.size
+        axes[i, 2].semilogy(freqs, np.maximum(spec, 1e-12), lw=0.7, color="tab:red")
+        axes[i, 2].set_ylabel("|R(f)|")
+        if i == 0:
+            ax.legend(loc="upper right", fontsize=7, markerscale=4)
+            ax.set_title("measured and fitted")
+            axes[i, 1].set_title("residual")
+            axes[i, 2].set_title("residual spectrum")
+    axes[-1, 0].set_xlabel("t (ms)")
+    axes[-1, 1].set_xlabel("t (ms)")
+    axes[-1, 2].set_xlabel("f (Hz)")
+    if title:
+        fig.suptitle(title)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    plt.close(fig)

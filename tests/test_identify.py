@@ -1,0 +1,128 @@
+"""Identification: transforms, parameter parsing, recovery from a shipped record."""
+
+import json
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxhex
+from jaxhex._identify import FreeParameter, identify, parse_free, truth_value
+
+RECORD = "data/records/impulse_linear.csv"
+
+
+@pytest.mark.parametrize(
+    "param, value",
+    [
+        (FreeParameter("C"), 1.3e6),
+        (FreeParameter("xi"), 0.004),
+        (FreeParameter("A_1", lower=1e-7, upper=1e-5), 2.5e-6),
+        (FreeParameter("offset", channel="s1"), -3.2e-6),
+        (FreeParameter("delay"), 2.0e-4),
+    ],
+)
+def test_transform_round_trip(param, value):
+    ref = 1.0e6 if param.transform == "log" else 0.0
+    z = param.to_unconstrained(value, ref)
+    assert math.isclose(float(param.to_physical(jnp.asarray(z), ref)), value, rel_tol=1e-12)
+    if param.transform == "bounded":  # any z stays inside the bounds
+        for zz in (-50.0, 0.0, 50.0):
+            v = float(param.to_physical(jnp.asarray(zz), ref))
+            assert param.lower <= v <= param.upper
+
+
+def test_parse_free_and_errors():
+    ps = parse_free("E,c_h@1/2,xi[0.001:0.05],offset:s3,delay")
+    assert [p.label for p in ps] == ["E", "c_h@1/2", "xi", "offset:s3", "delay"]
+    assert ps[2].transform == "bounded" and (ps[2].lower, ps[2].upper) == (0.001, 0.05)
+    assert ps[0].transform == "log" and ps[3].transform == "none"
+    with pytest.raises(ValueError, match="unknown free parameter"):
+        parse_free("stiffness")
+    with pytest.raises(ValueError, match="rods must be distinct"):
+        parse_free("C@7")
+    with pytest.raises(ValueError, match="lower:upper"):
+        parse_free("xi[0.1]")
+    with pytest.raises(ValueError, match="outside its bounds"):
+        FreeParameter("xi", lower=0.01, upper=0.02).to_unconstrained(0.5, 1.0)
+
+
+def test_truth_aliases():
+    truth = {
+        "C": 1.0e6,
+        "hinge_stiffness": 3e6,
+        "modal_damping": [0.005] * 4,
+        "E": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+    }
+    assert truth_value(truth, "c_h") == 3e6
+    assert truth_value(truth, "xi") == 0.005
+    assert truth_value(truth, "E@2/3") == 2.5
+    assert truth_value(truth, "mass") is None
+
+
+def test_recovers_rod_stiffness_from_the_fe_record(tmp_path):
+    # Data from the independent FE reference (not the identification model). With the
+    # hinge fixed, E (and C) must come out within 1 % from a start 30 % off, with the
+    # truth inside the 95 % interval.
+    record = jaxhex.load_record(RECORD)
+    free = parse_free("C")
+    res = identify([record], free, start={"C": 1.3e6}, windows=(0.5, 1.0), progress=False)
+    truth = record.truth["C"]
+    err = (res.estimate[0] - truth) / truth
+    print(
+        f"C = {res.estimate[0]:.6g} ± {res.standard_error[0]:.3g} N/m (truth {truth:.6g}, "
+        f"error {100 * err:+.3f} %), {res.steps} LM steps, {res.wall_time:.1f} s"
+    )
+    assert abs(err) < 0.01
+    assert res.interval[0, 0] <= truth <= res.interval[0, 1]
+    assert res.residual_rms[0] < 1.5  # residuals at the noise level (σ = 0.2 µm)
+    report = res.to_dict(record.truth)
+    assert report["parameters"]["C"]["truth_in_interval"] is True
+    path = tmp_path / "r.json"
+    jaxhex._identify.write_identification_json(path, res, truth=record.truth)
+    assert json.loads(path.read_text())["parameters"]["C"]["truth"] == truth
+
+
+def test_identify_rejects_bad_requests():
+    record = jaxhex.load_record(RECORD)
+    with pytest.raises(ValueError, match="no channel"):
+        identify([record], [FreeParameter("offset", channel="x")], progress=False)
+    with pytest.raises(ValueError, match="duplicate"):
+        identify([record], parse_free("C,C"), progress=False)
+    with pytest.raises(ValueError, match="no records"):
+        identify([], parse_free("C"), progress=False)
+    assert np.isfinite(record.values).all()
+
+
+@pytest.mark.slow
+def test_identify_command_prints_table_and_writes_report(tmp_path, capsys):
+    from jaxhex._cli import main
+
+    out, png = tmp_path / "fit.json", tmp_path / "fit.png"
+    code = main(
+        [
+            "identify",
+            RECORD,
+            "--free",
+            "C,c_h",
+            "--start",
+            "C=1.3e6,c_h=2.2e6",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+        ]
+    )
+    assert code == 0
+    text = capsys.readouterr()
+    assert "iter   1: cost" in text.err and "95 % interval" in text.out
+    report = json.loads(out.read_text())
+    for name, tol in (("C", 0.01), ("c_h", 0.05)):
+        entry = report["parameters"][name]
+        print(name, entry)
+        assert abs(entry["relative_error"]) < tol and entry["truth_in_interval"]
+    assert report["correlation"][0][1] < -0.9  # rod and hinge in series: strongly correlated
+    assert any("strongly correlated" in w for w in report["warnings"])
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["identify", RECORD, "--free", "C", "--start", "c_h=1", "--out", str(out)]) == 2
