@@ -489,7 +489,7 @@ def identify(
     atol: float = 1e-12,
     sim_max_steps: int = 100_000,
     progress: bool = True,
-    stream=sys.stderr,
+    stream=None,
 ) -> Identification:
     """Identify `free` parameters from `records` (jointly, parameters shared).
 
@@ -510,6 +510,7 @@ def identify(
 
     **Returns:** an `Identification`.
     """
+    stream = sys.stderr if stream is None else stream  # resolved now: it may be redirected
     t_start = time.perf_counter()
     records = list(records)
     free = tuple(free)

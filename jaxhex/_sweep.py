@@ -182,7 +182,7 @@ def evaluate_members(
     atol: float = 1e-12,
     max_steps: int = 200_000,
     progress: bool = True,
-    stream=sys.stderr,
+    stream=None,
 ) -> tuple[np.ndarray, int]:
     """Simulate every parameter set in `members` (M, m) in vmapped chunks.
 
@@ -192,6 +192,7 @@ def evaluate_members(
     `workdir`, finished chunks are saved there and reused by a later call with the same
     specification (a different specification in the same workdir is an error).
     """
+    stream = sys.stderr if stream is None else stream  # resolved now: it may be redirected
     members = np.asarray(members, dtype=float)
     output = output or (lambda traj: traj.X)
     ts = jnp.asarray(ts, dtype=float)

@@ -1,0 +1,159 @@
+"""Identification studies on the FE-reference record `impulse_linear` (issue #5 targets).
+
+    python experiments/identify_studies.py starts   [--n 16]  [--out out/starts.json]
+    python experiments/identify_studies.py coverage [--n 50]  [--out out/coverage.json]
+
+`starts`: n random starts within ±50 % of the truth for (C, c_h), solved together by
+the vmapped multi-start; counts the starts that reach the global minimum (cost within
+1e-6 relative of the best).
+
+`coverage`: n fresh noise realisations of the same record — the FE reference's clean
+readings (re-simulated by `experiments/make_records.py`) plus 0.2 µm noise and 0.05 µm
+quantisation with seeds 1…n — each identified from the same start 30 % off; reports how
+often each 95 % interval covers the truth. The fits reuse one compilation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+import time
+from pathlib import Path
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+import jaxhex
+from jaxhex._identify import identify, parse_free, truth_value
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORD = ROOT / "data" / "records" / "impulse_linear.csv"
+FREE = "C,c_h"
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location(
+        "make_records", ROOT / "experiments" / "make_records.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["make_records"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def starts_study(n: int) -> dict:
+    record = jaxhex.load_record(RECORD)
+    free = parse_free(FREE)
+    truth = {p.label: truth_value(record.truth, p.label) for p in free}
+    t0 = time.perf_counter()
+    res = identify(
+        [record],
+        free,
+        start=truth,
+        starts=n,
+        start_spread=0.5,
+        seed=1,
+        strategy=("window",),
+        progress=True,
+    )
+    out = {
+        "starts": res.starts,
+        "starts_converged": res.starts_converged,
+        "starts_at_global_minimum": res.starts_at_best,
+        "estimate": dict(zip(res.labels, res.estimate.tolist())),
+        "truth": truth,
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    print(
+        f"{res.starts_at_best}/{res.starts} starts reached the global minimum "
+        f"({res.starts_converged} converged), {out['wall_time_s']:.0f} s"
+    )
+    return out
+
+
+def coverage_study(n: int) -> dict:
+    gen = _generator()
+    record = jaxhex.load_record(RECORD)
+    free = parse_free(FREE)
+    truth = {p.label: truth_value(record.truth, p.label) for p in free}
+    spec = next(s for s in gen.record_specs(np.full(6, truth["C"])) if s.name == "impulse_linear")
+    robot = gen.load_robot()
+    clean = gen.run_record(spec, robot, gen.N_ELEMENTS, gen.SUBSTEPS)["clean"]
+    sensors = gen.sensor_tables()
+    start = {"C": 1.3 * truth["C"], "c_h": 0.7 * truth["c_h"]}
+    rows = []
+    t0 = time.perf_counter()
+    for seed in range(1, n + 1):
+        values = gen.measure(clean, sensors, np.random.default_rng([20261214, seed]))
+        rec = eqx.tree_at(lambda r: r.values, record, jnp.asarray(values))
+        res = identify([rec], free, start=start, progress=False)
+        row = {"seed": seed, "status": res.status}
+        for j, lab in enumerate(res.labels):
+            lo, hi = res.interval[j]
+            row[lab] = {
+                "estimate": float(res.estimate[j]),
+                "lo": float(lo),
+                "hi": float(hi),
+                "covered": bool(lo <= truth[lab] <= hi),
+            }
+        rows.append(row)
+        print(
+            f"  realisation {seed:3d}/{n}: "
+            + ", ".join(
+                f"{lab} {row[lab]['estimate']:.6g} {'✓' if row[lab]['covered'] else '✗'}"
+                for lab in res.labels
+            )
+            + f"  ({time.perf_counter() - t0:.0f} s)",
+            flush=True,
+        )
+    summary = {
+        lab: {
+            "coverage": float(np.mean([r[lab]["covered"] for r in rows])),
+            "mean_relative_error": float(
+                np.mean([(r[lab]["estimate"] - truth[lab]) / truth[lab] for r in rows])
+            ),
+            "std_relative_error": float(
+                np.std([(r[lab]["estimate"] - truth[lab]) / truth[lab] for r in rows])
+            ),
+        }
+        for lab in truth
+    }
+    for lab, s in summary.items():
+        print(
+            f"{lab}: 95 % interval covers the truth in {100 * s['coverage']:.0f} % of {n}; "
+            f"error {100 * s['mean_relative_error']:+.3f} ± {100 * s['std_relative_error']:.3f} %"
+        )
+    return {
+        "n": n,
+        "truth": truth,
+        "start": start,
+        "summary": summary,
+        "rows": rows,
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("study", choices=("starts", "coverage"))
+    parser.add_argument("--n", type=int, default=None)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    n = args.n or (16 if args.study == "starts" else 50)
+    result = starts_study(n) if args.study == "starts" else coverage_study(n)
+    out = Path(args.out or f"out/{args.study}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    from jaxhex._io import atomic_path
+
+    with atomic_path(out) as tmp:
+        tmp.write_text(json.dumps(result, indent=1))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
