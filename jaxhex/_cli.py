@@ -84,7 +84,6 @@ def parse_fuzzy(spec: str) -> list[dict]:
 
 
 def _sweep_command(args) -> int:
-    import jax.numpy as jnp
 
     import jaxhex
 
@@ -109,12 +108,8 @@ def _sweep_command(args) -> int:
         alphas = [float(a) for a in args.alpha.split(",")]
     except ValueError:
         raise ValueError(f"--alpha must be comma-separated numbers, got {args.alpha!r}") from None
-    exc_specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
-    excitation = jaxhex.excitation_from_dicts(exc_specs)
-    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
-        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
-    n = int(round(args.duration / args.dt)) + 1
-    ts = jnp.linspace(0.0, (n - 1) * args.dt, n)
+    specs, excitation, ts = _excitation_and_times(args)
+    n = ts.shape[0]
     print(
         f"jaxhex sweep: {len(params)} fuzzy parameter(s) "
         f"({', '.join(p.label for p in params)}), α = {alphas}, method {args.method}, "
@@ -237,6 +232,21 @@ def _identify_command(args) -> int:
     return 0
 
 
+def _excitation_and_times(args):
+    """The `--excitation` tables, their `Excitation`, and the output times of
+    `--duration`/`--dt` (shared by simulate and sweep)."""
+    import jax.numpy as jnp
+
+    import jaxhex
+
+    specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
+    excitation = jaxhex.excitation_from_dicts(specs)
+    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
+        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
+    n = int(round(args.duration / args.dt)) + 1
+    return specs, excitation, jnp.linspace(0.0, (n - 1) * args.dt, n)
+
+
 def _solver(name: str):
     import diffrax
 
@@ -250,7 +260,6 @@ def _solver(name: str):
 
 def _simulate_command(args) -> int:
     import diffrax
-    import jax.numpy as jnp
     import numpy as np
 
     import jaxhex
@@ -260,12 +269,8 @@ def _simulate_command(args) -> int:
 
     model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
     source = args.config or str(jaxhex.prototype_path())
-    specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
-    excitation = jaxhex.excitation_from_dicts(specs)
-    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
-        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
-    n = int(round(args.duration / args.dt)) + 1
-    ts = jnp.linspace(0.0, (n - 1) * args.dt, n)
+    specs, excitation, ts = _excitation_and_times(args)
+    n = ts.shape[0]
     print(
         f"jaxhex simulate: {source} ({model.n_modes} modes/rod, {model.kinematics} kinematics, "
         f"{model.variant} rods); {len(specs)} excitation(s); {n} outputs over "
