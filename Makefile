@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo simulate test lint
+.PHONY: demo simulate test test-slow lint
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,8 +18,11 @@ demo: $(BIN)/.installed  ## main job: identify C and c_h from a shipped record, 
 simulate: $(BIN)/.installed  ## simulate the prototype under an impulse in rod 1
 	$(BIN)/jaxhex simulate --out out/trajectory.csv --plot out/trajectory.png
 
-test: $(BIN)/.installed lint  ## the whole test suite
-	$(BIN)/python -m pytest
+test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
+	$(BIN)/python -m pytest -m "not slow"
+
+test-slow: $(BIN)/.installed  ## the long identification and α-level optimisation tests
+	$(BIN)/python -m pytest -m slow
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check jaxhex tests experiments

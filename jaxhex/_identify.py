@@ -343,7 +343,8 @@ def _lm_step(solver, y, state, problem):
     done, result = solver.terminate(_FN, y, problem, {}, state, frozenset())
     # Jᵀr from the materialised (forward-mode) Jacobian: no transpose through diffrax.
     grad = state.f_info.jac.as_matrix().T @ state.f_info.residual
-    return y, state, done, result, 0.5 * jnp.sum(state.f_info.residual**2), grad
+    cost = 0.5 * jnp.sum(state.f_info.residual**2)
+    return y, state, done, result, cost, grad, state.num_accepted_steps
 
 
 @eqx.filter_jit
@@ -533,7 +534,11 @@ def identify(
     values = [float(start.get(p.label, current_value(model, p))) for p in free]
     strategy = tuple(strategy)
     if "spectrum" in strategy:
-        values = _spectrum_start(model, free, records, values, stream, progress)
+        start_model = model
+        for p, v in zip(free, values):
+            if p.name not in ("offset", "delay"):
+                start_model = _apply(start_model, p, jnp.asarray(v))
+        values = _spectrum_start(start_model, free, records, values, stream, progress)
     references = jnp.asarray([v if v != 0 else 1.0 for v in values])
     if any(p.name not in ("offset", "delay") for p in free):
         references = jnp.asarray(
@@ -673,8 +678,11 @@ def _solve_verbose(problem, solver, z, max_steps, history, progress, stream):
     y = z[0]
     state = _lm_init(solver, y, problem)
     status, k = "max_steps", 0
+    accepted: list[float] = []  # cost after each accepted step
     for k in range(1, max_steps + 1):
-        y, state, done, result, cost, grad = _lm_step(solver, y, state, problem)
+        y, state, done, result, cost, grad, n_acc = _lm_step(solver, y, state, problem)
+        if int(n_acc) > len(accepted):
+            accepted.append(float(cost))
         if k > 1:  # the first step only evaluates the start
             history.append(float(cost))
             if progress:
@@ -690,9 +698,20 @@ def _solve_verbose(problem, solver, z, max_steps, history, progress, stream):
         if bool(done) and k > 2:
             status = "successful" if result == optx.RESULTS.successful else str(result)
             break
-        # Stalled: the cost has not moved by 1e-10 (relative) over the last 4 iterations,
-        # i.e. far below the noise — further trust-region shrinking only costs Jacobians.
-        if len(history) >= 5 and history[-5] - history[-1] <= 1e-10 * abs(history[-1]):
+        # Converged in the statistical sense: three accepted steps lowered the cost
+        # ½χ² by less than 1e-3 together. One standard error moves ½χ² by ½, so the
+        # parameters are fixed to ≪ 0.1 σ; further steps only cost Jacobians.
+        converged = len(accepted) >= 4 and accepted[-4] - accepted[-1] <= max(
+            1e-3, 1e-12 * accepted[-1]
+        )
+        # Or: past the first steps, six iterations in a row (rejected trials while the
+        # trust region shrinks) left the cost where it was.
+        flat = (
+            len(accepted) >= 2
+            and len(history) >= 6
+            and (max(history[-6:]) - min(history[-6:]) <= 1e-3)
+        )
+        if converged or flat:
             status = "successful"
             break
     return y[None], status, k

@@ -126,3 +126,22 @@ def test_identify_command_prints_table_and_writes_report(tmp_path, capsys):
     assert any("strongly correlated" in w for w in report["warnings"])
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert main(["identify", RECORD, "--free", "C", "--start", "c_h=1", "--out", str(out)]) == 2
+
+
+@pytest.mark.slow
+def test_recovers_fuzzy_stiffness_from_the_decay_record():
+    # decay_fuzzy: the FE reference's rods decay through both amplitude regimes.
+    # Targets (issue #5): C_m, C_a within 5 %, A_1, A_2 within 25 %.
+    record = jaxhex.load_record("data/records/decay_fuzzy.csv")
+    free = parse_free("C_m,C_a,A_1[5e-7:5e-6],A_2[4e-6:2e-5]")
+    start = {"C_m": 0.75e6, "C_a": 1.2e6, "A_1": 3e-6, "A_2": 6e-6}
+    res = identify([record], free, start=start, progress=False)
+    for j, (lab, tol) in enumerate((("C_m", 0.05), ("C_a", 0.05), ("A_1", 0.25), ("A_2", 0.25))):
+        t = truth_value(record.truth, lab)
+        err = (res.estimate[j] - t) / t
+        print(
+            f"{lab}: {res.estimate[j]:.6g} (truth {t:.6g}, {100 * err:+.2f} %), "
+            f"95 % [{res.interval[j, 0]:.6g}, {res.interval[j, 1]:.6g}]"
+        )
+        assert abs(err) < tol
+    print(f"{res.steps} LM steps, {res.wall_time:.1f} s")

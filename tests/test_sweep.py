@@ -53,6 +53,7 @@ def test_monte_carlo_inside_transformation_envelope_while_monotonic(sweeps):
         assert over <= 1e-12 and under <= 1e-12
 
 
+@pytest.mark.slow
 def test_alpha_level_optimisation_finds_what_the_vertex_method_misses(prototype, sweeps):
     vertex, general, samples = sweeps
     mc = samples[0.0]
