@@ -8,7 +8,8 @@ sidecar. `--only` takes a record name (`impulse_linear`, `ensemble/e07`) or a gr
 
 "Data that no one can tune to": jaxhex identifies its parameters from these records, so
 they must not come from jaxhex's own model (an inverse crime). The generator shares
-only the robot's parameter *values* with jaxhex (read through `jaxhex.load_config`);
+only the robot's parameter *values* (read through `jaxhex.load_config`) and the atomic
+file writer with jaxhex;
 the model, the integrator, the kinematics and the rotation code are its own:
 
 - **Rods: finite elements, not modes.** Rod k is a chain of `n_e` two-node bar
@@ -67,11 +68,9 @@ import argparse
 import math
 import os
 import sys
-import tempfile
 import time
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -81,6 +80,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from scipy.linalg import eigh
+
+from jaxhex._io import atomic_path  # file writing only, no model code
 
 jax.config.update("jax_enable_x64", True)
 
@@ -827,26 +828,8 @@ def _plain(v):
 # --- output --------------------------------------------------------------------------
 
 
-@contextmanager
-def atomic_write(path: Path) -> Iterator[Path]:
-    """A temporary file beside `path`, renamed to `path` on success."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def write_text(path: Path, text: str) -> None:
-    with atomic_write(path) as tmp:
+    with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
 

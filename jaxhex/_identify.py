@@ -39,7 +39,7 @@ from jaxtyping import Array, Float
 from ._excitation import AbstractSignal, Excitation
 from ._model import Hexapod
 from ._parameters import _LEAVES, _set
-from ._records import POSE_CHANNELS, Record, predict_channels
+from ._records import Record, predict_channels
 from ._simulate import simulate
 
 TRANSFORMS = ("log", "bounded", "none")
@@ -539,14 +539,14 @@ def identify(
             if p.name not in ("offset", "delay"):
                 start_model = _apply(start_model, p, jnp.asarray(v))
         values = _spectrum_start(start_model, free, records, values, stream, progress)
-    references = jnp.asarray([v if v != 0 else 1.0 for v in values])
-    if any(p.name not in ("offset", "delay") for p in free):
-        references = jnp.asarray(
-            [
-                v if (p.transform == "log" or p.name in ("offset", "delay")) else 1.0
-                for p, v in zip(free, values)
-            ]
-        )
+    # Scale of each unconstrained coordinate: log and nuisance parameters are measured
+    # from their start value, bounded ones need none.
+    references = jnp.asarray(
+        [
+            v if (p.transform == "log" or p.name in ("offset", "delay")) else 1.0
+            for p, v in zip(free, values)
+        ]
+    )
     z0 = np.array([p.to_unconstrained(v, float(r)) for p, v, r in zip(free, values, references)])
     if starts > 1:
         rng = np.random.default_rng(seed)
@@ -767,6 +767,3 @@ def write_identification_json(path, result: Identification, *, truth=None, extra
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(report, indent=1, allow_nan=True), encoding="utf-8")
     return path
-
-
-POSE = POSE_CHANNELS
