@@ -1,7 +1,7 @@
 """Identification studies on the FE-reference record `impulse_linear` (issue #5 targets).
 
-    python experiments/identify_studies.py starts   [--n 16]  [--out out/starts.json]
-    python experiments/identify_studies.py coverage [--n 50]  [--out out/coverage.json]
+    python experiments/identify_studies.py starts   [--n 16] [--out F]
+    python experiments/identify_studies.py coverage [--n 50] [--free C,c_h] [--out F]
 
 `starts`: n random starts within ±50 % of the truth for (C, c_h), solved together by
 the vmapped multi-start; counts the starts that reach the global minimum (cost within
@@ -9,8 +9,10 @@ the vmapped multi-start; counts the starts that reach the global minimum (cost w
 
 `coverage`: n fresh noise realisations of the same record — the FE reference's clean
 readings (re-simulated by `experiments/make_records.py`) plus 0.2 µm noise and 0.05 µm
-quantisation with seeds 1…n — each identified from the same start 30 % off; reports how
-often each 95 % interval covers the truth. The fits reuse one compilation.
+quantisation with seeds 1…n — identified all at once (`jaxhex.identify_ensemble`, the n
+Levenberg–Marquardt solves vmapped) from the same start 30 % off; reports how often each
+95 % interval covers the truth, and the scatter of the estimates against the standard
+errors.
 """
 
 from __future__ import annotations
@@ -74,60 +76,70 @@ def starts_study(n: int) -> dict:
     return out
 
 
-def coverage_study(n: int) -> dict:
-    gen = _generator()
+def clean_readings(gen=None):
+    """The FE reference's noise-free readings of `impulse_linear` (re-simulated)."""
+    gen = gen or _generator()
     record = jaxhex.load_record(RECORD)
-    free = parse_free(FREE)
-    truth = {p.label: truth_value(record.truth, p.label) for p in free}
-    spec = next(s for s in gen.record_specs(np.full(6, truth["C"])) if s.name == "impulse_linear")
-    robot = gen.load_robot()
-    clean = gen.run_record(spec, robot, gen.N_ELEMENTS, gen.SUBSTEPS)["clean"]
+    c = truth_value(record.truth, "C")
+    spec = next(s for s in gen.record_specs(np.full(6, c)) if s.name == "impulse_linear")
+    return gen.run_record(spec, gen.load_robot(), gen.N_ELEMENTS, gen.SUBSTEPS)["clean"]
+
+
+def realisations(n: int, clean=None, gen=None, first_seed: int = 1):
+    """`n` noise realisations of `impulse_linear`: its clean readings plus 0.2 µm noise
+    and 0.05 µm quantisation, seeds `[20261214, first_seed…]`."""
+    gen = gen or _generator()
+    clean = clean_readings(gen) if clean is None else clean
+    record = jaxhex.load_record(RECORD)
     sensors = gen.sensor_tables()
-    start = {"C": 1.3 * truth["C"], "c_h": 0.7 * truth["c_h"]}
-    rows = []
-    t0 = time.perf_counter()
-    for seed in range(1, n + 1):
+    out = []
+    for seed in range(first_seed, first_seed + n):
         values = gen.measure(clean, sensors, np.random.default_rng([20261214, seed]))
-        rec = eqx.tree_at(lambda r: r.values, record, jnp.asarray(values))
-        res = identify([rec], free, start=start, progress=False)
-        row = {"seed": seed, "status": res.status}
+        out.append(eqx.tree_at(lambda r: r.values, record, jnp.asarray(values)))
+    return out
+
+
+def coverage_study(n: int, free_spec: str = FREE, records=None) -> dict:
+    """Identify `free_spec` on `n` noise realisations at once (vmapped) from the same
+    start 30 % off the truth; count how often each 95 % interval covers the truth."""
+    records = realisations(n) if records is None else records
+    free = parse_free(free_spec)
+    truth = {p.label: truth_value(records[0].truth, p.label) for p in free}
+    start = {lab: (1.3 if k % 2 == 0 else 0.7) * v for k, (lab, v) in enumerate(truth.items())}
+    t0 = time.perf_counter()
+    res = jaxhex.identify_ensemble(records, free, start=start)
+    rows = []
+    for i in range(len(records)):
+        row = {"seed": i + 1, "converged": bool(res.converged[i])}
         for j, lab in enumerate(res.labels):
-            lo, hi = res.interval[j]
+            lo, hi = res.interval[i, j]
             row[lab] = {
-                "estimate": float(res.estimate[j]),
+                "estimate": float(res.estimate[i, j]),
+                "standard_error": float(res.standard_error[i, j]),
                 "lo": float(lo),
                 "hi": float(hi),
                 "covered": bool(lo <= truth[lab] <= hi),
             }
         rows.append(row)
-        print(
-            f"  realisation {seed:3d}/{n}: "
-            + ", ".join(
-                f"{lab} {row[lab]['estimate']:.6g} {'✓' if row[lab]['covered'] else '✗'}"
-                for lab in res.labels
-            )
-            + f"  ({time.perf_counter() - t0:.0f} s)",
-            flush=True,
-        )
-    summary = {
-        lab: {
+    summary = {}
+    for lab in truth:
+        err = np.array([(r[lab]["estimate"] - truth[lab]) / truth[lab] for r in rows])
+        se = np.array([r[lab]["standard_error"] / truth[lab] for r in rows])
+        summary[lab] = {
             "coverage": float(np.mean([r[lab]["covered"] for r in rows])),
-            "mean_relative_error": float(
-                np.mean([(r[lab]["estimate"] - truth[lab]) / truth[lab] for r in rows])
-            ),
-            "std_relative_error": float(
-                np.std([(r[lab]["estimate"] - truth[lab]) / truth[lab] for r in rows])
-            ),
+            "mean_relative_error": float(err.mean()),
+            "std_relative_error": float(err.std(ddof=1)) if len(err) > 1 else 0.0,
+            "mean_relative_standard_error": float(se.mean()),
         }
-        for lab in truth
-    }
-    for lab, s in summary.items():
+        s = summary[lab]
         print(
             f"{lab}: 95 % interval covers the truth in {100 * s['coverage']:.0f} % of {n}; "
             f"error {100 * s['mean_relative_error']:+.3f} ± {100 * s['std_relative_error']:.3f} %"
+            f" (scatter) vs standard error {100 * s['mean_relative_standard_error']:.3f} %"
         )
     return {
         "n": n,
+        "free": free_spec,
         "truth": truth,
         "start": start,
         "summary": summary,
@@ -142,10 +154,11 @@ def main() -> None:
     )
     parser.add_argument("study", choices=("starts", "coverage"))
     parser.add_argument("--n", type=int, default=None)
+    parser.add_argument("--free", default=FREE, help="free parameters (coverage)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     n = args.n or (16 if args.study == "starts" else 50)
-    result = starts_study(n) if args.study == "starts" else coverage_study(n)
+    result = starts_study(n) if args.study == "starts" else coverage_study(n, args.free)
     out = Path(args.out or f"out/{args.study}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     from jaxhex._io import atomic_path

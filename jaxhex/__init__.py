@@ -13,7 +13,11 @@ from ._config import config_from_dict as config_from_dict
 from ._config import load_config as load_config
 from ._config import load_prototype as load_prototype
 from ._config import prototype_path as prototype_path
-from ._excitation import AbstractSignal as AbstractSignal  # noqa: E402
+from ._ensemble import EnsembleFuzzyNumbers as EnsembleFuzzyNumbers  # noqa: E402
+from ._ensemble import EnsembleIdentification as EnsembleIdentification
+from ._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
+from ._ensemble import identify_ensemble as identify_ensemble
+from ._excitation import AbstractSignal as AbstractSignal
 from ._excitation import Excitation as Excitation
 from ._excitation import HalfSine as HalfSine
 from ._excitation import Harmonic as Harmonic
@@ -48,6 +52,7 @@ from ._identify import Identification as Identification
 from ._identify import identify as identify
 from ._identify import parse_free as parse_free
 from ._identify import predict_records as predict_records
+from ._identify import truth_value as truth_value
 from ._identify import write_identification_json as write_identification_json
 from ._io import load_npz as load_npz
 from ._io import read_trajectory_csv as read_trajectory_csv

@@ -347,14 +347,82 @@ def _lm_step(solver, y, state, problem):
     return y, state, done, result, cost, grad, state.num_accepted_steps
 
 
+class _Convergence(eqx.Module):
+    """Bookkeeping of the statistical stopping rule of one Levenberg–Marquardt run.
+
+    `accepted`: the cost ½χ² after the last four accepted steps (newest last);
+    `recent`: the cost after each of the last six iterations; counts of both."""
+
+    accepted: Float[Array, "4"]
+    n_accepted: Array
+    recent: Float[Array, "6"]
+    n_recent: Array
+
+    @classmethod
+    def empty(cls) -> _Convergence:
+        zero = jnp.zeros((), dtype=int)
+        return cls(jnp.full(4, jnp.inf), zero, jnp.full(6, jnp.inf), zero)
+
+
+def _track(conv: _Convergence, cost, num_accepted, k) -> tuple[_Convergence, Array]:
+    """Record iteration `k` (1-based; the first only evaluates the start) and decide.
+
+    Converged in the statistical sense: three accepted steps lowered ½χ² by less than
+    1e-3 together. One standard error moves ½χ² by ½, so the parameters are then fixed
+    to ≪ 0.1 σ and further steps only cost Jacobians. Or: past the first steps, six
+    iterations in a row (rejected trials while the trust region shrinks) left the cost
+    where it was."""
+    new_acc = num_accepted > conv.n_accepted
+    accepted = jnp.where(new_acc, jnp.append(conv.accepted[1:], cost), conv.accepted)
+    n_acc = jnp.where(new_acc, num_accepted, conv.n_accepted)
+    counted = k > 1
+    recent = jnp.where(counted, jnp.append(conv.recent[1:], cost), conv.recent)
+    n_recent = conv.n_recent + counted.astype(int)
+    drop = accepted[0] - accepted[3]
+    converged = (n_acc >= 4) & (drop <= jnp.maximum(1e-3, 1e-12 * accepted[3]))
+    flat = (n_acc >= 2) & (n_recent >= 6) & (jnp.max(recent) - jnp.min(recent) <= 1e-3)
+    return _Convergence(accepted, n_acc, recent, n_recent), converged | flat
+
+
+def _lm_run(solver, z0, problem, max_steps):
+    """One Levenberg–Marquardt run as a `lax.while_loop` with the statistical stopping
+    rule of `_track` (under `vmap` each member stops on its own test). Returns
+    `(z, ok, iterations, cost)`."""
+    f_struct, aux_struct = jax.eval_shape(_FN, z0, problem)
+    state = solver.init(_FN, z0, problem, {}, f_struct, aux_struct, frozenset())
+    # The solver state holds non-array parts (closed-over jaxprs of its operators):
+    # only the arrays go through the loop, as in optimistix's own iterative solve.
+    dyn_state, static_state = eqx.partition(state, eqx.is_array)
+
+    def cond(carry):
+        *_, k, stop = carry
+        return (k < max_steps) & jnp.logical_not(stop)
+
+    def body(carry):
+        y, dyn, conv, k, _ = carry
+        state = eqx.combine(dyn, static_state)
+        y, state, _ = solver.step(_FN, y, problem, {}, state, frozenset())
+        done, result = solver.terminate(_FN, y, problem, {}, state, frozenset())
+        cost = 0.5 * jnp.sum(state.f_info.residual**2)
+        conv, converged = _track(conv, cost, state.num_accepted_steps, k + 1)
+        # optimistix's own test compares with the previous iterate; in the first two
+        # steps (start evaluation, first descent) it can fire spuriously.
+        stop = converged | (done & (k + 1 > 2) & (result == optx.RESULTS.successful))
+        return y, eqx.filter(state, eqx.is_array), conv, k + 1, stop
+
+    zero = jnp.zeros((), dtype=int)
+    carry = (z0, dyn_state, _Convergence.empty(), zero, jnp.zeros((), dtype=bool))
+    y, _, _, k, stop = jax.lax.while_loop(cond, body, carry)
+    cost = 0.5 * jnp.sum(problem.residuals(y) ** 2)
+    return y, stop, k, cost
+
+
+_track_jit = jax.jit(_track)
+
+
 @eqx.filter_jit
 def _solve_all(solver, zs, problem, max_steps):
-    def one(z0):
-        sol = optx.least_squares(_lm_fn, solver, z0, args=problem, max_steps=max_steps, throw=False)
-        cost = 0.5 * jnp.sum(problem.residuals(sol.value) ** 2)
-        return sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"], cost
-
-    return jax.vmap(one)(zs)
+    return jax.vmap(lambda z0: _lm_run(solver, z0, problem, max_steps))(zs)
 
 
 class Identification(eqx.Module):
@@ -611,21 +679,8 @@ def identify(
     zb = z[best]
     jac = np.asarray(_jacobian(zb, problem))
     r = np.asarray(_residuals(zb, problem))
-    theta = np.asarray(problem.physical(zb))
-    n_res, n_par = r.size, len(free)
-    dof = max(n_res - n_par, 1)
-    s2 = float(r @ r) / dof
-    sv = np.linalg.svd(jac, compute_uv=False)
-    cov_z = s2 * np.linalg.pinv(jac.T @ jac, rcond=1e-14)
-    dtheta = np.asarray(jax.jacfwd(problem.physical)(zb)).diagonal()
-    cov = dtheta[:, None] * cov_z * dtheta[None, :]
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    se_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
-    lo = np.asarray(problem.physical(jnp.asarray(zb - 1.959964 * se_z)))
-    hi = np.asarray(problem.physical(jnp.asarray(zb + 1.959964 * se_z)))
-    interval = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
-    d = np.sqrt(np.maximum(np.diag(cov_z), 1e-300))
-    corr = cov_z / d[:, None] / d[None, :]
+    theta, se, interval, corr, sv = _uncertainty(jac, r, zb, problem.physical)
+    n_res = r.size
     warns = _warnings(free, theta, se, corr, sv, model, records)
     rms = []
     offset = 0
@@ -657,6 +712,31 @@ def identify(
     )
 
 
+def _uncertainty(jac, r, z, physical):
+    """Gauss–Newton uncertainty at the optimum `z` (see the module docstring).
+
+    `jac` (n, p) and `r` (n,) are the weighted residuals' Jacobian and values,
+    `physical` maps unconstrained coordinates to physical values. Returns
+    `(theta, se, interval, corr, sv)`.
+    """
+    jac, r, z = np.asarray(jac), np.asarray(r), jnp.asarray(z)
+    theta = np.asarray(physical(z))
+    dof = max(r.size - z.shape[0], 1)
+    s2 = float(r @ r) / dof
+    sv = np.linalg.svd(jac, compute_uv=False)
+    cov_z = s2 * np.linalg.pinv(jac.T @ jac, rcond=1e-14)
+    dtheta = np.asarray(jax.jacfwd(physical)(z)).diagonal()
+    cov = dtheta[:, None] * cov_z * dtheta[None, :]
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    se_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
+    lo = np.asarray(physical(z - 1.959964 * se_z))
+    hi = np.asarray(physical(z + 1.959964 * se_z))
+    interval = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
+    d = np.sqrt(np.maximum(np.diag(cov_z), 1e-300))
+    corr = cov_z / d[:, None] / d[None, :]
+    return theta, se, interval, corr, sv
+
+
 def _solve_stage(problem, solver, z, max_steps, history, progress, stream):
     if z.shape[0] > 1:
         values, ok, n, costs = _solve_all(solver, z, problem, max_steps)
@@ -678,11 +758,10 @@ def _solve_verbose(problem, solver, z, max_steps, history, progress, stream):
     y = z[0]
     state = _lm_init(solver, y, problem)
     status, k = "max_steps", 0
-    accepted: list[float] = []  # cost after each accepted step
+    conv = _Convergence.empty()
     for k in range(1, max_steps + 1):
         y, state, done, result, cost, grad, n_acc = _lm_step(solver, y, state, problem)
-        if int(n_acc) > len(accepted):
-            accepted.append(float(cost))
+        conv, converged = _track_jit(conv, cost, n_acc, k)
         if k > 1:  # the first step only evaluates the start
             history.append(float(cost))
             if progress:
@@ -693,25 +772,11 @@ def _solve_verbose(problem, solver, z, max_steps, history, progress, stream):
                     file=stream,
                     flush=True,
                 )
-        # optimistix's termination test compares with the previous iterate; in the first
-        # two steps of a stage (start evaluation, first descent) it can fire spuriously.
+        # optimistix's termination test can fire spuriously in a stage's first two steps.
         if bool(done) and k > 2:
             status = "successful" if result == optx.RESULTS.successful else str(result)
             break
-        # Converged in the statistical sense: three accepted steps lowered the cost
-        # ½χ² by less than 1e-3 together. One standard error moves ½χ² by ½, so the
-        # parameters are fixed to ≪ 0.1 σ; further steps only cost Jacobians.
-        converged = len(accepted) >= 4 and accepted[-4] - accepted[-1] <= max(
-            1e-3, 1e-12 * accepted[-1]
-        )
-        # Or: past the first steps, six iterations in a row (rejected trials while the
-        # trust region shrinks) left the cost where it was.
-        flat = (
-            len(accepted) >= 2
-            and len(history) >= 6
-            and (max(history[-6:]) - min(history[-6:]) <= 1e-3)
-        )
-        if converged or flat:
+        if bool(converged):
             status = "successful"
             break
     return y[None], status, k

@@ -1,0 +1,321 @@
+"""An ensemble of records, each identified on its own, and the fuzzy numbers from it.
+
+`identify_ensemble` fits the same free parameters to every record separately (no shared
+values): the records' residual problems are stacked into one PyTree and the
+Levenberg–Marquardt solves run together under `jax.vmap`, so the ensemble costs one
+compilation. Uses: many noise realisations of one experiment (interval coverage), or
+one test series of a machine (scatter of the identified stiffness).
+
+`ensemble_fuzzy_numbers` is paper 000's static-test procedure (Fig. 7) driven by
+dynamic records: each record of an ensemble of impulse responses at different
+amplitudes is identified with the fuzzy stiffness law (`C_m`, `C_a` free), the
+records are grouped by the amplitude class their data determine, and a triangular
+membership function is fitted to each class's values.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ._identify import (
+    FreeParameter,
+    _lm_run,
+    _Problem,
+    _record_data,
+    _uncertainty,
+    current_value,
+    truth_value,
+)
+from ._model import Hexapod
+from ._records import Record
+from ._static_test import MembershipFit, fit_membership
+
+
+class EnsembleIdentification(eqx.Module):
+    """Result of `identify_ensemble`: one row per record (NumPy arrays).
+
+    - `labels`: the free parameters; `names`: the records' file stems.
+    - `estimate`, `standard_error` `(m, p)`; `interval` `(m, p, 2)` (95 %).
+    - `correlation` `(m, p, p)`; `cost` `(m,)`, ½χ² on the whole record.
+    - `converged` `(m,)`: the last stage's solver reported success; `steps` `(m,)`.
+    - `wall_time`: seconds, compile included.
+    """
+
+    labels: tuple[str, ...]
+    names: tuple[str, ...]
+    estimate: np.ndarray
+    standard_error: np.ndarray
+    interval: np.ndarray
+    correlation: np.ndarray
+    cost: np.ndarray
+    converged: np.ndarray
+    steps: np.ndarray
+    wall_time: float
+
+    def relative_standard_error(self) -> np.ndarray:
+        """`standard_error / |estimate|`, `(m, p)`."""
+        return self.standard_error / np.maximum(np.abs(self.estimate), 1e-300)
+
+    def to_dict(self, truths: Sequence[dict] | None = None) -> dict:
+        """JSON-ready rows; with `truths` (one `[truth]` table per record) each entry
+        also has the truth, the relative error and whether the interval covers it."""
+        rows = []
+        for i, name in enumerate(self.names):
+            row = {
+                "record": name,
+                "cost": float(self.cost[i]),
+                "converged": bool(self.converged[i]),
+                "steps": int(self.steps[i]),
+                "parameters": {},
+            }
+            for j, lab in enumerate(self.labels):
+                lo, hi = self.interval[i, j]
+                entry = {
+                    "estimate": float(self.estimate[i, j]),
+                    "standard_error": float(self.standard_error[i, j]),
+                    "interval_95": [float(lo), float(hi)],
+                }
+                t = truth_value(truths[i], lab) if truths else None
+                if t is not None:
+                    entry["truth"] = t
+                    entry["relative_error"] = (entry["estimate"] - t) / t if t else None
+                    entry["truth_in_interval"] = bool(lo <= t <= hi)
+                row["parameters"][lab] = entry
+            rows.append(row)
+        return {"labels": list(self.labels), "records": rows, "wall_time_s": self.wall_time}
+
+
+def _split(problems: Sequence[_Problem], names: Sequence[str]):
+    """Stack the array leaves of `problems`; the rest must agree between them."""
+    dyn0, static = eqx.partition(problems[0], eqx.is_array)
+    tree0 = jax.tree.structure(dyn0)
+    shapes0 = [np.shape(x) for x in jax.tree.leaves(dyn0)]
+    dyns = [dyn0]
+    for problem, name in zip(problems[1:], names[1:]):
+        dyn, st = eqx.partition(problem, eqx.is_array)
+        same = jax.tree.structure(dyn) == tree0 and jax.tree.structure(st) == jax.tree.structure(
+            static
+        )
+        same = same and [np.shape(x) for x in jax.tree.leaves(dyn)] == shapes0
+        if not same:
+            raise ValueError(
+                f"identify_ensemble: record {name!r} differs in structure from "
+                f"{names[0]!r}: the records of an ensemble need the same channels, number "
+                "of samples, sensors, kind of excitation and robot model structure"
+            )
+        dyns.append(dyn)
+    stacked = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *dyns)
+    return stacked, static
+
+
+@eqx.filter_jit
+def _solve_members(solver, zs, dyn, static, max_steps):
+    def one(z0, d):
+        return _lm_run(solver, z0, eqx.combine(d, static), max_steps)
+
+    return jax.vmap(one)(zs, dyn)
+
+
+@eqx.filter_jit
+def _members_jacobian(zs, dyn, static):
+    def one(z, d):
+        problem = eqx.combine(d, static)
+        return jax.jacfwd(problem.residuals)(z), problem.residuals(z)
+
+    return jax.vmap(one)(zs, dyn)
+
+
+def identify_ensemble(
+    records: Sequence[Record],
+    free: Sequence[FreeParameter],
+    *,
+    model: Hexapod | None = None,
+    start: dict[str, float] | None = None,
+    windows: Sequence[float] = (0.25, 0.5, 1.0),
+    max_steps: int = 60,
+    solver_rtol: float = 1e-6,
+    solver_atol: float = 1e-8,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    sim_max_steps: int = 100_000,
+    progress: bool = True,
+    stream=None,
+) -> EnsembleIdentification:
+    """Identify `free` on each record of `records` separately, all records at once.
+
+    **Arguments:**
+
+    - `records`: loaded `Record`s with the same channels, number of samples, sensors
+      and kind of excitation (their values, amplitudes and timing may differ).
+    - `free`: `FreeParameter`s (see `parse_free`); offsets and delays refer to each
+      record's own channels.
+    - `model`: the starting model of every record; default each record's sidecar model.
+    - `start`: starting values by label (default: the model's values), the same for
+      every record.
+    - `windows`: window continuation — fractions of the record fitted in turn, each
+      stage starting from the last (`(1.0,)` fits the whole record at once).
+    - `max_steps`, `solver_rtol`, `solver_atol`: Levenberg–Marquardt settings per
+      stage; `rtol`, `atol`, `sim_max_steps`: the simulation's.
+    - `progress`: print one line per stage to `stream` (default stderr).
+
+    **Returns:** an `EnsembleIdentification`. Raises `ValueError` for an empty ensemble,
+    records of different structure, a record without a model, or a parameter that
+    refers to a record index other than 0.
+    """
+    stream = sys.stderr if stream is None else stream
+    t_start = time.perf_counter()
+    records, free = list(records), tuple(free)
+    if not records:
+        raise ValueError("identify_ensemble: no records")
+    names = tuple(r.path.stem for r in records)
+    for p in free:
+        if p.record != 0:
+            raise ValueError(
+                f"{p.label}: in an ensemble each record is fitted alone; nuisance "
+                "parameters refer to record 0, the record itself"
+            )
+        if p.name == "offset" and p.channel not in records[0].channels:
+            raise ValueError(f"{p.label}: the records have no channel {p.channel!r}")
+    models = []
+    for r in records:
+        m = r.model if model is None else model
+        if m is None:
+            raise ValueError(f"{r.path}: the record names no robot configuration; pass one")
+        models.append(m)
+    labels = [p.label for p in free]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"identify_ensemble: duplicate free parameters {tuple(labels)}")
+    start = dict(start or {})
+
+    def problem(k, frac):
+        values = [float(start.get(p.label, current_value(models[k], p))) for p in free]
+        refs = [
+            v if (p.transform == "log" or p.name in ("offset", "delay")) else 1.0
+            for p, v in zip(free, values)
+        ]
+        z0 = np.array([p.to_unconstrained(v, r) for p, v, r in zip(free, values, refs)])
+        data = (_record_data(records[k], frac),)
+        return _Problem(models[k], free, jnp.asarray(refs), data, rtol, atol, sim_max_steps), z0
+
+    z = jnp.asarray(np.stack([problem(k, 1.0)[1] for k in range(len(records))]))
+    solver = optx.LevenbergMarquardt(rtol=solver_rtol, atol=solver_atol)
+    ok = np.zeros(len(records), bool)
+    steps = np.zeros(len(records), int)
+    for frac in tuple(windows):
+        dyn, static = _split([problem(k, frac)[0] for k in range(len(records))], names)
+        t0 = time.perf_counter()
+        z, ok_, n_, cost_ = _solve_members(solver, z, dyn, static, int(max_steps))
+        ok, steps = np.asarray(ok_), steps + np.asarray(n_)
+        if progress:
+            c = np.asarray(cost_)
+            print(
+                f"  stage {frac:.0%} of each record: {int(ok.sum())}/{len(records)} "
+                f"converged, cost median {np.nanmedian(c):.6g} (max {np.nanmax(c):.6g}), "
+                f"{time.perf_counter() - t0:.1f} s",
+                file=stream,
+                flush=True,
+            )
+    dyn, static = _split([problem(k, 1.0)[0] for k in range(len(records))], names)
+    jac, res = _members_jacobian(z, dyn, static)
+    jac, res, z = np.asarray(jac), np.asarray(res), np.asarray(z)
+    rows = []
+    for k in range(len(records)):
+        member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
+        rows.append(_uncertainty(jac[k], res[k], z[k], member.physical))
+    if not np.all(np.isfinite(res)):
+        bad = [names[k] for k in range(len(records)) if not np.all(np.isfinite(res[k]))]
+        raise RuntimeError(f"identify_ensemble: non-finite residuals for {bad}")
+    return EnsembleIdentification(
+        labels=tuple(labels),
+        names=names,
+        estimate=np.stack([r[0] for r in rows]),
+        standard_error=np.stack([r[1] for r in rows]),
+        interval=np.stack([r[2] for r in rows]),
+        correlation=np.stack([r[3] for r in rows]),
+        cost=0.5 * np.sum(res**2, axis=1),
+        converged=ok,
+        steps=steps,
+        wall_time=time.perf_counter() - t_start,
+    )
+
+
+class EnsembleFuzzyNumbers(eqx.Module):
+    """Fuzzy numbers of the stiffness fitted to an ensemble (`ensemble_fuzzy_numbers`).
+
+    - `fits`: parameter label → `MembershipFit` (triangle and histogram).
+    - `members`: label → indices of the records in that parameter's amplitude class.
+    - `identification`: the per-record `EnsembleIdentification`.
+    """
+
+    fits: dict[str, MembershipFit]
+    members: dict[str, tuple[int, ...]]
+    identification: EnsembleIdentification
+
+    def to_dict(self) -> dict:
+        out = {}
+        for lab, fit in self.fits.items():
+            tri = fit.fuzzy_number()
+            out[lab] = {
+                "peak": float(fit.centre),
+                "half_width": float(fit.half_width),
+                "support": [float(tri.left), float(tri.right)],
+                "records": [self.identification.names[i] for i in self.members[lab]],
+                "values": [
+                    float(self.identification.estimate[i, self._j(lab)]) for i in self.members[lab]
+                ],
+                "sample_mean": float(fit.mean),
+                "sample_std": float(fit.std),
+                "histogram_heights": np.asarray(fit.heights).tolist(),
+                "bin_edges": np.asarray(fit.bin_edges).tolist(),
+            }
+        return out
+
+    def _j(self, lab: str) -> int:
+        return self.identification.labels.index(lab)
+
+
+def ensemble_fuzzy_numbers(
+    identification: EnsembleIdentification,
+    *,
+    parameters: Sequence[str] = ("C_m", "C_a"),
+    max_relative_error: float = 0.02,
+    bins: int | None = None,
+) -> EnsembleFuzzyNumbers:
+    """Group an identified ensemble by amplitude class and fit a triangle to each.
+
+    A record's data determine `C_m` only if it spends long enough in the small-amplitude
+    regime, and `C_a` only in the large-amplitude one; the amplitude class of a
+    parameter is therefore the set of records that determine it to within
+    `max_relative_error` (relative standard error). A triangular membership function is
+    fitted to each class's estimates by `fit_membership` (paper 000 Fig. 7: histogram
+    normalised to its fullest bin, `bins` as there).
+
+    Raises `ValueError` for a parameter that was not identified or a class with fewer
+    than two records.
+    """
+    ident = identification
+    rel = ident.relative_standard_error()
+    fits, members = {}, {}
+    for lab in parameters:
+        if lab not in ident.labels:
+            raise ValueError(f"ensemble_fuzzy_numbers: {lab!r} was not identified")
+        j = ident.labels.index(lab)
+        idx = tuple(
+            int(i) for i in np.flatnonzero((rel[:, j] <= max_relative_error) & ident.converged)
+        )
+        if len(idx) < 2:
+            raise ValueError(
+                f"ensemble_fuzzy_numbers: only {len(idx)} record(s) determine {lab} to "
+                f"{max_relative_error:.0%}; need at least two"
+            )
+        fits[lab] = fit_membership(ident.estimate[list(idx), j], bins=bins)
+        members[lab] = idx
+    return EnsembleFuzzyNumbers(fits, members, ident)
