@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
 import time
 import tomllib
@@ -83,7 +85,20 @@ def parse_fuzzy(spec: str) -> list[dict]:
     return out
 
 
+def _join_processes(args) -> bool:
+    """Join a multi-process run if `--coordinator`/`--num-processes`/`--process-id` or
+    `--distributed` ask for it (before any JAX computation). True in process 0, the
+    process that prints and writes files."""
+    from . import _distributed
+
+    given = (args.coordinator, args.num_processes, args.process_id)
+    if args.distributed or any(v is not None for v in given):
+        _distributed.initialize(*given)
+    return _distributed.is_main_process()
+
+
 def _sweep_command(args) -> int:
+    import jax
 
     import jaxhex
 
@@ -113,7 +128,8 @@ def _sweep_command(args) -> int:
     print(
         f"jaxhex sweep: {len(params)} fuzzy parameter(s) "
         f"({', '.join(p.label for p in params)}), α = {alphas}, method {args.method}, "
-        f"{n} outputs over {float(ts[-1]):g} s",
+        f"{n} outputs over {float(ts[-1]):g} s; {jax.device_count()} device(s) in "
+        f"{jax.process_count()} process(es)",
         file=sys.stderr,
     )
     result = jaxhex.fuzzy_sweep(
@@ -128,7 +144,9 @@ def _sweep_command(args) -> int:
         rtol=args.rtol,
         atol=args.atol,
     )
-    result.save(args.out)
+    main = jax.process_index() == 0  # in a multi-process run only process 0 writes
+    if main:
+        result.save(args.out)
     print(
         f"  {result.members.shape[0]} members ({result.n_evaluated} computed now) in "
         f"{result.wall_time:.1f} s; wrote {args.out}",
@@ -140,13 +158,14 @@ def _sweep_command(args) -> int:
             for k, lab in enumerate(result.labels)
         )
         print(f"  α = {a:g}: influence on x, y, z: {shares}", file=sys.stderr)
-    if args.plot:
+    if args.plot and main:
         plot_sweep(args.plot, result, params)
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0
 
 
 def _identify_command(args) -> int:
+    import jax
     import numpy as np
 
     import jaxhex
@@ -195,9 +214,11 @@ def _identify_command(args) -> int:
         max_steps=args.max_steps,
     )
     truth = records[0].truth if len(records) == 1 else None
-    write_identification_json(
-        args.out, result, truth=truth, extra={"records": [str(r.path) for r in records]}
-    )
+    main = jax.process_index() == 0  # in a multi-process run only process 0 writes
+    if main:
+        write_identification_json(
+            args.out, result, truth=truth, extra={"records": [str(r.path) for r in records]}
+        )
     print(
         f"\n  {'parameter':<12} {'estimate':>13} {'95 % interval':>29} {'truth':>13} {'error':>8}"
     )
@@ -216,7 +237,7 @@ def _identify_command(args) -> int:
     for w in result.warnings:
         print(f"  warning: {w}")
     print(f"  wrote {args.out}", file=sys.stderr)
-    if args.plot:
+    if args.plot and main:
         fitted = predict_records(records, free, result.estimate, model=model)[0]
         r0 = records[0]
         plot_fit(
@@ -313,6 +334,26 @@ def _simulate_command(args) -> int:
     return 0
 
 
+def _add_distributed_arguments(parser) -> None:
+    group = parser.add_argument_group(
+        "multi-process run (docs/cluster.md)",
+        "Start one process per host (or per device group), all with the same arguments "
+        "but their own --process-id; they split the batch, process 0 prints and writes "
+        "the output files.",
+    )
+    group.add_argument(
+        "--coordinator", metavar="HOST:PORT", help="address of process 0's coordinator"
+    )
+    group.add_argument("--num-processes", type=int, metavar="N", help="number of processes")
+    group.add_argument("--process-id", type=int, metavar="I", help="this process, 0…N−1")
+    group.add_argument(
+        "--distributed",
+        action="store_true",
+        help="join a multi-process run, the missing settings detected from the cluster "
+        "environment (SLURM, Open MPI) or JAX_COORDINATOR_ADDRESS",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxhex", description="Hexapod on elastic rods: simulation and identification."
@@ -371,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--atol", type=float, default=1e-12)
     sw.add_argument("--out", required=True, help="output NPZ")
     sw.add_argument("--plot", help="output PNG: nested envelopes and membership functions")
+    _add_distributed_arguments(sw)
     sw.set_defaults(func=_sweep_command)
 
     ide = sub.add_parser(
@@ -404,6 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
     ide.add_argument("--out", required=True, help="output JSON")
     ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
+    _add_distributed_arguments(ide)
     ide.set_defaults(func=_identify_command)
     return parser
 
@@ -414,6 +457,11 @@ def main(argv: list[str] | None = None) -> int:
     from ._simulate import SimulationError
 
     try:
+        if hasattr(args, "coordinator") and not _join_processes(args):
+            # The other processes of a multi-process run compute their share quietly.
+            quiet = io.StringIO()
+            with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
+                return args.func(args)
         return args.func(args)
     except KeyboardInterrupt:
         print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)

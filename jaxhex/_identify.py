@@ -36,6 +36,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
+from . import _distributed
 from ._excitation import AbstractSignal, Excitation
 from ._model import Hexapod
 from ._parameters import _LEAVES, _set
@@ -347,14 +348,21 @@ def _lm_step(solver, y, state, problem):
     return y, state, done, result, cost, grad, state.num_accepted_steps
 
 
-@eqx.filter_jit
-def _solve_all(solver, zs, problem, max_steps):
+def _solve_batch(zs, solver, problem, max_steps):
     def one(z0):
         sol = optx.least_squares(_lm_fn, solver, z0, args=problem, max_steps=max_steps, throw=False)
         cost = 0.5 * jnp.sum(problem.residuals(sol.value) ** 2)
         return sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"], cost
 
     return jax.vmap(one)(zs)
+
+
+# The starts split over all devices (and processes); on one device a plain jitted vmap.
+_solve_batched = _distributed.batch_map(_solve_batch, partition="jit")
+
+
+def _solve_all(solver, zs, problem, max_steps):
+    return _solve_batched(zs, solver, problem, max_steps)
 
 
 class Identification(eqx.Module):

@@ -12,8 +12,9 @@ Three propagation methods (Hanss, *Applied Fuzzy Arithmetic*, 2005):
   started from the best points of a transformation-method sweep.
 
 Members are simulated with `jax.vmap` in chunks of fixed size (one compile, bounded
-memory). With a `workdir` every finished chunk is saved, and an interrupted sweep
-resumes without recomputing or losing finished chunks.
+memory), each chunk split over all devices of all processes (`_distributed`,
+docs/cluster.md). With a `workdir` every finished chunk is saved, and an interrupted
+sweep resumes without recomputing or losing finished chunks.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 import optax
 from jaxtyping import Array
 
+from . import _distributed
 from ._excitation import Excitation
 from ._fuzzy import TriangularFuzzyNumber
 from ._io import atomic_path, load_npz, save_npz
@@ -191,6 +193,10 @@ def evaluate_members(
     raises `SimulationError`-style `RuntimeError` naming its parameter values. With
     `workdir`, finished chunks are saved there and reused by a later call with the same
     specification (a different specification in the same workdir is an error).
+
+    Each chunk's members are split over `jax.devices()`, every device of every process
+    (docs/cluster.md); every process returns all outputs. In a multi-process run only
+    process 0 prints and writes to `workdir`, which must be readable by all processes.
     """
     stream = sys.stderr if stream is None else stream  # resolved now: it may be redirected
     members = np.asarray(members, dtype=float)
@@ -212,7 +218,10 @@ def evaluate_members(
         )
         return output(traj), traj.ok
 
-    batched = eqx.filter_jit(jax.vmap(one))
+    # Members split over all devices (and processes); one device: a plain jitted vmap.
+    batched = _distributed.batch_map(jax.vmap(one))
+    main = _distributed.is_main_process()  # only process 0 writes files and prints
+    progress = progress and main
 
     directory = None
     if workdir is not None:
@@ -237,7 +246,7 @@ def evaluate_members(
                     f"{directory} holds chunks of a different sweep (spec hash "
                     f"{old.get('spec', '?')[:12]} ≠ {digest[:12]}); use another --workdir"
                 )
-        else:
+        elif main:
             with atomic_path(manifest) as tmp:
                 tmp.write_text(
                     json.dumps(
@@ -246,11 +255,23 @@ def evaluate_members(
                     )
                 )
 
+    # Process 0 decides which chunks are done, so every process takes the same branches
+    # (a workdir on several hosts must be a shared filesystem).
+    saved = np.zeros(n_chunks, dtype=bool)
+    if directory is not None:
+        saved = np.array([(directory / f"chunk_{i:05d}.npz").exists() for i in range(n_chunks)])
+        saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
     results, computed = [], 0
     for i in range(n_chunks):
         rows = members[i * chunk : (i + 1) * chunk]
         path = None if directory is None else directory / f"chunk_{i:05d}.npz"
-        if path is not None and path.exists():
+        if saved[i]:
+            if not path.exists():
+                raise FileNotFoundError(
+                    f"process {_distributed.process_index()} cannot see {path}, which "
+                    "process 0 saved: the workdir of a multi-process sweep must be on a "
+                    "filesystem shared by all processes"
+                )
             results.append(load_npz(path)["outputs"])
             continue
         start = time.perf_counter()
@@ -265,7 +286,7 @@ def evaluate_members(
                 f"sweep member {i * chunk + bad} failed to solve (max_steps or non-finite): "
                 f"{dict(zip(labels, rows[bad].tolist()))}"
             )
-        if path is not None:
+        if path is not None and main:
             save_npz(path, outputs=out)
         results.append(out)
         computed += rows.shape[0]
