@@ -36,6 +36,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
+from . import _distributed
 from ._excitation import AbstractSignal, Excitation
 from ._model import Hexapod
 from ._parameters import _LEAVES, _set
@@ -420,9 +421,16 @@ def _lm_run(solver, z0, problem, max_steps):
 _track_jit = jax.jit(_track)
 
 
-@eqx.filter_jit
-def _solve_all(solver, zs, problem, max_steps):
+def _solve_batch(zs, solver, problem, max_steps):
     return jax.vmap(lambda z0: _lm_run(solver, z0, problem, max_steps))(zs)
+
+
+# The starts split over all devices (and processes); on one device a plain jitted vmap.
+_solve_batched = _distributed.batch_map(_solve_batch, partition="jit")
+
+
+def _solve_all(solver, zs, problem, max_steps):
+    return _solve_batched(zs, solver, problem, max_steps)
 
 
 class Identification(eqx.Module):
