@@ -30,13 +30,6 @@ from jaxhex._rod import modal_frequencies, rod_mass
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "experiments" / "out" / "paper000"
 
-# The paper's numbers (DESIGN.md §7, paper 000 text on Figs. 10–11 and conclusion 4).
-PAPER = {
-    "axis_ratio": (1.4, 1.7),
-    "velocity_ratio_stiff_over_soft": (0.6, 0.7),
-    "modal_damping": (0.001, 0.01),
-}
-
 
 def line_angle(u, v) -> float:
     """Angle (deg, 0…90) between the undirected lines along 2-vectors `u` and `v`."""
@@ -302,3 +295,17 @@ def save_figure(fig, path, dpi: int = 100) -> Path:
         fig.savefig(tmp, dpi=dpi, format="png")
     plt.close(fig)
     return Path(path)
+
+
+def crossing_frequencies(ts, s, t_start: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Instantaneous frequency of a signal from its zero crossings after `t_start`.
+
+    Crossings are located by linear interpolation; each pair of consecutive crossings is
+    half a period. Returns `(t_mid (s), f (Hz))`, one entry per half period.
+    """
+    ts, s = np.asarray(ts, float), np.asarray(s, float)
+    keep = ts >= t_start
+    ts, s = ts[keep], s[keep]
+    i = np.nonzero(np.signbit(s[:-1]) != np.signbit(s[1:]))[0]
+    tc = ts[i] - s[i] * (ts[i + 1] - ts[i]) / (s[i + 1] - s[i])
+    return 0.5 * (tc[1:] + tc[:-1]), 0.5 / np.diff(tc)

@@ -15,8 +15,10 @@ amplitudes:
   10 µm).
 
 For each: the loop frequency (`paper000_common.loop_frequency`) over the whole record
-and in consecutive windows (the large run's chirp as its amplitude decays), against the
-lateral modes of the linear model at `C = C_m` and `C = C_a`; the fraction of time the
+and in consecutive windows, and the zero-crossing frequency of the motion along the
+soft stiffness axis (one lateral mode: the large run's chirp as its amplitude decays),
+early (20…100 ms) and late (the last 0.2 s), against the lateral modes of the linear
+model at `C = C_m` and `C = C_a`; the fraction of time the
 rods spend below `A_1` and above `A_2`; and the fuzzy sweep (`jaxhex.fuzzy_sweep`,
 transformation method, the configuration's own stiffness interval `spread` =
 tri(−1, 0, 1), α = 0, 0.5, 1) with the α = 0 loop-frequency interval. Writes
@@ -64,6 +66,20 @@ def _windows(ts, xy, window):
     return out
 
 
+def _soft_frequency(ts, X, soft, early, late):
+    """Zero-crossing frequency of the motion along the soft axis (one lateral mode):
+    its median over `SPIRAL_START…early` and over `late…end` (s), and every half period."""
+    t_mid, f = pc.crossing_frequencies(ts, X[:, :2] @ soft, SPIRAL_START)
+    return {
+        "early_hz": float(np.median(f[t_mid < early])),
+        "late_hz": float(np.median(f[t_mid > late])),
+        "early_window_s": [SPIRAL_START, early],
+        "late_window_s": [late, float(ts[-1])],
+        "t_s": t_mid,
+        "f_hz": f,
+    }
+
+
 def _linear_lateral(model, c):
     """Lateral mode frequencies (Hz) of the model with linear rods of stiffness `c`."""
     linear = eqx.tree_at(lambda m: m.rods.stiffness, model, jaxhex.LinearStiffness(c))
@@ -106,6 +122,13 @@ def main(quick: bool = False, out_dir=None) -> dict:
     print(f"  large run: {time.perf_counter() - start:.1f} s", flush=True)
 
     window = 0.2 if not quick else 0.1
+    soft = pc.inplane_stiffness(model)["soft"]
+    early, late = 0.1, duration - (0.2 if not quick else 0.1)
+    lateral_soft = {}
+    for key, c in (("at_C_m", c_m), ("at_C_a", c_a)):
+        linear = eqx.tree_at(lambda m: m.rods.stiffness, model, jaxhex.LinearStiffness(c))
+        modes = pc.lateral_modes(pc.linear_modes(linear))
+        lateral_soft[key] = min(modes, key=lambda m: pc.line_angle(m["xy"], soft))["f"]
     runs = {}
     for name, amp, X, d in (("small", SMALL, X_s, d_s), ("large", large, X_l, d_l)):
         a = np.abs(d[after])
@@ -113,11 +136,13 @@ def main(quick: bool = False, out_dir=None) -> dict:
             "amplitude_m": amp,
             "peak_xy_m": float(np.abs(X[:, :2]).max()),
             "peak_xy_over_amplitude": float(np.abs(X[:, :2]).max() / amp),
+            "peak_rotation_rad": float(np.abs(X[:, 3:]).max()),
             "peak_elongation_spiral_phase_m": float(a.max()),
             "fraction_below_A1": float(np.mean(a < a_1)),
             "fraction_above_A2": float(np.mean(a > a_2)),
             "loop": pc.loop_frequency(t_np, X[:, :2]),
             "loop_windows": _windows(t_np, X[:, :2], window),
+            "soft_axis_frequency": _soft_frequency(t_np, X, soft, early, late),
             "enclosing_ellipse_ratio": pc.enclosing_ellipse(X[:, :2])["ratio"],
         }
 
@@ -132,16 +157,18 @@ def main(quick: bool = False, out_dir=None) -> dict:
         width = res.upper[:, :, :2] - res.lower[:, :, :2]  # (L, n, 2)
         peak = np.abs(np.stack([res.lower, res.upper])[..., :2]).max()
         # α = 0 ends of the loop frequency: the two extreme members.
-        ends = []
+        ends, soft_ends = [], []
         for shift in (-1.0, 1.0):
             m = jaxhex.apply_parameters(model, [spread], jnp.array([shift]))
             X, _ = _run(m, amp, ts)
             ends.append(pc.loop_frequency(t_np, X[:, :2])["f"])
+            soft_ends.append(_soft_frequency(t_np, X, soft, early, late)["early_hz"])
         sweeps[name] = {
             "alphas": list(ALPHAS),
             "members": res.members[:, 0].tolist(),
             "max_width_over_peak": [float(width[j].max() / peak) for j in range(len(ALPHAS))],
             "loop_frequency_alpha0_hz": sorted(ends),
+            "soft_axis_early_frequency_alpha0_hz": sorted(soft_ends),
             "wall_time_s": float(res.wall_time),
         }
         print(f"  sweep {name}: {time.perf_counter() - start:.1f} s", flush=True)
@@ -158,11 +185,14 @@ def main(quick: bool = False, out_dir=None) -> dict:
             "ratio_C_a_over_C_m": c_a / c_m,
         },
         "linear_lateral_modes_hz": {"at_C_m": f_cm, "at_C_a": f_ca},
+        "linear_soft_axis_mode_hz": lateral_soft,
         "excitation": {"rod": 1, "duration_s": PULSE, "small_m": SMALL, "large_m": large},
         "duration_s": duration,
         "dt_s": dt,
         "runs": runs,
         "loop_ratio_large_over_small": runs["large"]["loop"]["f"] / runs["small"]["loop"]["f"],
+        "soft_axis_early_ratio_large_over_small": runs["large"]["soft_axis_frequency"]["early_hz"]
+        / runs["small"]["soft_axis_frequency"]["early_hz"],
         "sweep": sweeps,
         "sweep_duration_s": sweep_duration,
         "wall_time_s": 0.0,
@@ -171,6 +201,14 @@ def main(quick: bool = False, out_dir=None) -> dict:
     result["wall_time_s"] = time.perf_counter() - start
     pc.write_json(out / "fuzzy.json", result)
     s, g = runs["small"], runs["large"]
+    print(
+        f"soft-axis frequency early/late: small {s['soft_axis_frequency']['early_hz']:.2f}/"
+        f"{s['soft_axis_frequency']['late_hz']:.2f} Hz, large "
+        f"{g['soft_axis_frequency']['early_hz']:.2f}/{g['soft_axis_frequency']['late_hz']:.2f} Hz "
+        f"(linear soft mode {lateral_soft['at_C_m']:.2f} Hz at C_m, "
+        f"{lateral_soft['at_C_a']:.2f} Hz at C_a)",
+        flush=True,
+    )
     print(
         f"loop frequency: small {s['loop']['f']:.2f} Hz, large {g['loop']['f']:.2f} Hz "
         f"(linear model: {min(f_cm):.2f}…{max(f_cm):.2f} Hz at C_m, {min(f_ca):.2f}…"
@@ -211,24 +249,25 @@ def _plot(path, ts, X_s, X_l, result):
     ax_t.legend(fontsize=7, loc="upper right")
     ax_f = fig.add_subplot(grid[1, 1], sharex=ax_t)
     for name, colour in (("small", "tab:blue"), ("large", "tab:red")):
-        w = runs[name]["loop_windows"]
+        sf = runs[name]["soft_axis_frequency"]
         ax_f.plot(
-            [e["t_mid_s"] * 1e3 for e in w],
-            [e["f_hz"] for e in w],
-            "o-",
-            ms=3,
+            np.asarray(sf["t_s"]) * 1e3,
+            sf["f_hz"],
+            ".",
+            ms=2,
             color=colour,
-            label=f"{name}",
+            label=f"{name}: {sf['early_hz']:.1f} Hz early, {sf['late_hz']:.1f} Hz late",
         )
-    lm = result["linear_lateral_modes_hz"]
-    for key, style in (("at_C_m", ":"), ("at_C_a", "--")):
-        for f in lm[key]:
-            ax_f.axhline(f, color="k", lw=0.6, ls=style)
-    ax_f.set_xlabel("t (ms)")
-    ax_f.set_ylabel("loop frequency (Hz)")
-    ax_f.set_title(
-        "windowed loop frequency; lines: linear lateral modes at C_m (:) and C_a (--)", fontsize=8
+    ls = result["linear_soft_axis_mode_hz"]
+    ax_f.axhline(
+        ls["at_C_m"], color="k", lw=0.7, ls=":", label=f"linear, C_m: {ls['at_C_m']:.1f} Hz"
     )
+    ax_f.axhline(
+        ls["at_C_a"], color="k", lw=0.7, ls="--", label=f"linear, C_a: {ls['at_C_a']:.1f} Hz"
+    )
+    ax_f.set_xlabel("t (ms)")
+    ax_f.set_ylabel("soft-axis frequency (Hz)")
+    ax_f.set_title("zero-crossing frequency of the motion along the soft axis", fontsize=8)
     ax_f.legend(fontsize=7, loc="upper right")
     pc.save_figure(fig, path)
 

@@ -50,6 +50,7 @@ def measure(ts, X, V, axes) -> dict:
     box = pc.enclosing_ellipse(xy)
     cov = pc.covariance_ellipse(xy)
     v_soft, v_stiff = pc.peak_along(V, axes["soft"]), pc.peak_along(V, axes["stiff"])
+    late = V[np.asarray(ts) >= 0.1]
     return {
         "enclosing_ellipse": {
             "semi_axes_m": box["semi_axes"],
@@ -66,6 +67,9 @@ def measure(ts, X, V, axes) -> dict:
         "peak_velocity_soft_m_s": v_soft,
         "peak_velocity_stiff_m_s": v_stiff,
         "velocity_ratio_stiff_over_soft": v_stiff / v_soft,
+        # The same after the fast components (rod modes, 40–90 Hz platform modes) faded.
+        "velocity_ratio_after_0.1s": pc.peak_along(late, axes["stiff"])
+        / pc.peak_along(late, axes["soft"]),
         "loop": pc.loop_frequency(ts, xy),
     }
 

@@ -4,10 +4,11 @@ Usage: python experiments/paper000_packets.py [--quick] [--out-dir DIR]
 
 Simulates the shipped prototype (data/prototype.toml, unchanged) under jaxhex's default
 packet (half-sine pulses of 10 µm, 0.5 ms, in rods 1…6, 20 ms apart) for 1 s
-(`--quick`: 0.3 s) and measures what the paper reports about Fig. 11:
+(`--quick`: 0.4 s) and measures what the paper reports about Fig. 11:
 
-- **kinks** at the impulse instants: the turn of the in-plane velocity direction across
-  each pulse, against the turn over an equally long window half-way between pulses;
+- **kinks** at the impulse instants: the change of the in-plane velocity (magnitude
+  `|Δv|` and turn of direction) across each pulse, against the same over an equally
+  long window half-way between pulses;
 - the **near-circular region**: the minimum-area enclosing ellipse (and covariance
   ellipse) of the trajectory while the packet acts, `[0, t_6 + τ + spacing]`, against
   the single impulse of Fig. 10 over the same window;
@@ -38,6 +39,7 @@ AMPLITUDE = 10e-6  # m: jaxhex's default packet (jaxhex._excitation._DEFAULTS, t
 PULSE = 0.5e-3  # s
 SPACING = 20e-3  # s
 RODS = (1, 2, 3, 4, 5, 6)
+OUTPUTS = ("state",)  # the same outputs in every solve: one compile
 SCAN_SPACINGS = (5e-3, 10e-3, 15e-3, 25e-3, 30e-3, 40e-3)  # s, besides the default 20 ms
 
 
@@ -48,21 +50,34 @@ def _turn_deg(v_before, v_after) -> float:
 
 
 def kinks(ts, V, starts, pulse, spacing) -> list[dict]:
-    """Turn of the velocity direction across each pulse `[t_j − g, t_j + τ + g]` (g: one
-    output step), and over a window as long at `t_j + spacing/2` (a control)."""
+    """The in-plane velocity across each pulse `[t_j − g, t_j + τ + g]` (g: one output
+    step): the change `|Δv|` (m/s) and the turn of its direction (deg), and the same over
+    an equally long window at `t_j + spacing/2` (a control on the smooth spiral)."""
     dt = ts[1] - ts[0]
     out = []
     for j, t_j in enumerate(starts):
 
-        def turn(t0, t1):
+        def change(t0, t1):
             i0, i1 = int(np.searchsorted(ts, t0)), int(np.searchsorted(ts, t1))
-            return _turn_deg(V[i0, :2], V[i1, :2])
+            a, b = V[i0, :2], V[i1, :2]
+            # At t = 0 the platform is at rest: no direction before the first pulse.
+            turn = _turn_deg(a, b) if np.linalg.norm(a) > 0 else None
+            return float(np.linalg.norm(b - a)), turn
 
-        # At t = 0 the platform is at rest: no direction before the first pulse.
-        at = turn(t_j - dt, t_j + pulse + dt) if t_j - dt >= ts[0] else None
+        dv, turn = change(max(t_j - dt, ts[0]), t_j + pulse + dt)
         mid = t_j + 0.5 * spacing
-        control = turn(mid - dt, mid + pulse + dt)
-        out.append({"rod": RODS[j], "t_s": float(t_j), "turn_deg": at, "control_turn_deg": control})
+        dv_c, turn_c = change(mid - dt, mid + pulse + dt)
+        out.append(
+            {
+                "rod": RODS[j],
+                "t_s": float(t_j),
+                "dv_m_s": dv,
+                "turn_deg": turn,
+                "control_dv_m_s": dv_c,
+                "control_turn_deg": turn_c,
+                "dv_over_control": dv / dv_c,
+            }
+        )
     return out
 
 
@@ -76,6 +91,11 @@ def envelope_decay(ts, xy, t0, window) -> dict:
         s = (ts >= a) & (ts < a + window)
         t_mid.append(a + 0.5 * window)
         peak.append(float(r[s].max()))
+    if len(peak) < 3:
+        raise ValueError(
+            f"envelope_decay: need at least 3 windows of {window:.3g} s after t = {t0:.3g} s, "
+            f"the record ends at {ts[-1]:.3g} s"
+        )
     slope, _ = np.polyfit(t_mid, np.log(peak), 1)
     return {"tau_s": float(-1.0 / slope), "window_s": window, "t_s": t_mid, "peak_radius_m": peak}
 
@@ -84,7 +104,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     """Run the Fig. 11 study; write `packets.json` and `packets.png`; return the dict."""
     start = time.perf_counter()
     out = Path(out_dir) if out_dir is not None else pc.DEFAULT_OUT
-    duration, dt = (0.3, 1e-4) if quick else (1.0, 5e-5)
+    duration, dt = (0.4, 1e-4) if quick else (1.0, 5e-5)
     ts = jnp.linspace(0.0, duration, int(round(duration / dt)) + 1)
     t_np = np.asarray(ts)
 
@@ -93,11 +113,11 @@ def main(quick: bool = False, out_dir=None) -> dict:
     lateral = pc.lateral_modes(pc.linear_modes(model))
 
     exc = jaxhex.Excitation(drive=jaxhex.packet(AMPLITUDE, PULSE, SPACING, rods=RODS))
-    traj = jaxhex.simulate(model, exc, ts, outputs=("state",))
+    traj = jaxhex.simulate(model, exc, ts, outputs=OUTPUTS)
     X, V = np.asarray(traj.X), np.asarray(traj.state.platform.velocity)
     print(f"  packet simulated: {time.perf_counter() - start:.1f} s", flush=True)
     single = jaxhex.Excitation(drive=jaxhex.impulse(rod=1, amplitude=AMPLITUDE, duration=PULSE))
-    X1 = np.asarray(jaxhex.simulate(model, single, ts).X)
+    X1 = np.asarray(jaxhex.simulate(model, single, ts, outputs=OUTPUTS).X)
     print(f"  single impulse simulated: {time.perf_counter() - start:.1f} s", flush=True)
 
     starts = [j * SPACING for j in range(len(RODS))]
@@ -122,7 +142,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
         if t_end >= 0.8 * duration:
             continue
         e = jaxhex.Excitation(drive=jaxhex.packet(AMPLITUDE, PULSE, spacing, rods=RODS))
-        Xs = np.asarray(jaxhex.simulate(model, e, ts).X)
+        Xs = np.asarray(jaxhex.simulate(model, e, ts, outputs=OUTPUTS).X)
         part = t_np <= t_end
         scan.append(
             {
@@ -134,8 +154,8 @@ def main(quick: bool = False, out_dir=None) -> dict:
     print(f"  spacing scan: {time.perf_counter() - start:.1f} s", flush=True)
 
     k = kinks(t_np, V, starts, PULSE, SPACING)
-    # Decay windows of two periods of the slower lateral mode: the envelope, not the cycle.
-    window = 2.0 / lateral[0]["f"]
+    # Decay windows of one period of the slower lateral mode: the envelope, not the cycle.
+    window = 1.0 / lateral[0]["f"]
     decay = envelope_decay(t_np, X[:, :2], t_split, window)
     modal_tau = [1.0 / (2 * np.pi * m["f"] * m["zeta"]) for m in lateral]
     result = {
@@ -151,6 +171,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
         "duration_s": duration,
         "dt_s": dt,
         "kinks": k,
+        "kink_dv_over_control_median": float(np.median([e["dv_over_control"] for e in k])),
         "kink_turn_median_deg": float(np.median([e["turn_deg"] for e in k[1:]])),
         "control_turn_median_deg": float(np.median([e["control_turn_deg"] for e in k[1:]])),
         "packet_phase_end_s": t_split,
@@ -167,7 +188,9 @@ def main(quick: bool = False, out_dir=None) -> dict:
     pc.write_json(out / "packets.json", result)
     p, f = result["packet_phase"], result["fading_phase"]
     print(
-        f"kinks: median turn {result['kink_turn_median_deg']:.1f}° at the pulses vs "
+        f"kinks: |Δv| across a pulse / between pulses, median "
+        f"{result['kink_dv_over_control_median']:.1f}; median turn "
+        f"{result['kink_turn_median_deg']:.1f}° at the pulses vs "
         f"{result['control_turn_median_deg']:.1f}° between them; packet phase ellipse ratio "
         f"{p['enclosing_ratio']:.3f} (single impulse "
         f"{result['single_impulse_same_window']['enclosing_ratio']:.3f}); "
@@ -276,7 +299,7 @@ def _plot(path, ts, X, starts, t_split, axes, result):
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="0.3 s records (smoke test)")
+    parser.add_argument("--quick", action="store_true", help="0.4 s records (smoke test)")
     parser.add_argument("--out-dir", default=None, help="default experiments/out/paper000")
     args = parser.parse_args()
     main(quick=args.quick, out_dir=args.out_dir)

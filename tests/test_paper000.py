@@ -139,9 +139,9 @@ def test_packet_study(packets):
     for key in ("kinks", "packet_phase", "single_impulse_same_window", "fading_phase"):
         assert key in on_disk
     assert _finite(on_disk) and len(on_disk["kinks"]) == 6
-    # Kinks: each later pulse turns the velocity more than the same time between pulses.
-    for k in on_disk["kinks"][1:]:
-        assert k["turn_deg"] > k["control_turn_deg"]
+    # Kinks: each pulse changes the velocity far more than the same time between pulses.
+    for k in on_disk["kinks"]:
+        assert k["dv_m_s"] > 3 * k["control_dv_m_s"]
     # The envelope fades at the rate of the lateral modes' damping (within a factor 2).
     tau = on_disk["fading_phase"]["decay"]["tau_s"]
     modal = on_disk["lateral_modes_tau_s"]
@@ -164,12 +164,15 @@ def test_fuzzy_study(fuzzy):
         assert key in on_disk
     assert _finite(on_disk)
     small, large = on_disk["runs"]["small"], on_disk["runs"]["large"]
-    # The fuzzy law is stiffer at large amplitude (C_a > C_m): the large run loops faster.
-    assert large["loop"]["f"] > small["loop"]["f"] + small["loop"]["resolution"]
-    # The small run stays below A_1 most of the time and loops at a C_m lateral mode.
-    assert small["fraction_below_A1"] > 0.9
-    lm = on_disk["linear_lateral_modes_hz"]
-    assert min(abs(small["loop"]["f"] - f) for f in lm["at_C_m"]) <= small["loop"]["resolution"]
+    # The small run stays below A_1: its soft-axis mode is the linear one at C_m (±3 %).
+    assert small["fraction_below_A1"] > 0.99
+    lin = on_disk["linear_soft_axis_mode_hz"]
+    assert small["soft_axis_frequency"]["early_hz"] == pytest.approx(lin["at_C_m"], rel=0.03)
+    # The fuzzy law is stiffer at large amplitude (C_a > C_m): the large run starts
+    # faster, between the C_m and C_a frequencies, and slows down as it decays.
+    f_large = large["soft_axis_frequency"]
+    assert small["soft_axis_frequency"]["early_hz"] + 1.0 < f_large["early_hz"] < lin["at_C_a"]
+    assert f_large["late_hz"] < f_large["early_hz"]
     # α = 0 is the widest envelope, α = 1 the crisp run (zero width).
     for name in ("small", "large"):
         w = on_disk["sweep"][name]["max_width_over_peak"]
