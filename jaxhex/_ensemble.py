@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from . import _distributed
 from ._identify import (
     FreeParameter,
     _lm_run,
@@ -116,12 +117,22 @@ def _split(problems: Sequence[_Problem], names: Sequence[str]):
     return stacked, static
 
 
-@eqx.filter_jit
-def _solve_members(solver, zs, dyn, static, max_steps):
-    def one(z0, d):
-        return _lm_run(solver, z0, eqx.combine(d, static), max_steps)
+def _solve_indexed(index, solver, zs, dyn, static, max_steps):
+    def one(i):
+        d = jax.tree.map(lambda x: x[i], dyn)
+        return _lm_run(solver, zs[i], eqx.combine(d, static), max_steps)
 
-    return jax.vmap(one)(zs, dyn)
+    return jax.vmap(one)(index)
+
+
+# The members split over all devices (and processes): the batch is the member index,
+# the stacked data are replicated.
+_solve_members_batched = _distributed.batch_map(_solve_indexed, partition="jit")
+
+
+def _solve_members(solver, zs, dyn, static, max_steps):
+    index = jnp.arange(zs.shape[0])
+    return _solve_members_batched(index, solver, zs, dyn, static, max_steps)
 
 
 @eqx.filter_jit

@@ -180,7 +180,14 @@ def current_value(model: Hexapod, p: FreeParameter) -> float:
         c = np.asarray(model.rods.stiffness.C) * np.asarray(model.rod_lengths)
         value = c / np.asarray(model.rods.area)
     else:
-        value = np.asarray(_LEAVES[p.name][0](model))
+        try:
+            value = np.asarray(_LEAVES[p.name][0](model))
+        except AttributeError:
+            law = type(model.rods.stiffness).__name__
+            raise ValueError(
+                f"{p.label}: the model has no such parameter (its rods' stiffness law is "
+                f"{law}; C_m, C_a, A_1, A_2 need a fuzzy law, C a linear one)"
+            ) from None
     value = np.atleast_1d(value)
     if value.ndim == 2:  # ξ: (6, N) → per rod
         value = value.mean(axis=1)
@@ -376,7 +383,7 @@ def _track(conv: _Convergence, cost, num_accepted, k) -> tuple[_Convergence, Arr
     new_acc = num_accepted > conv.n_accepted
     accepted = jnp.where(new_acc, jnp.append(conv.accepted[1:], cost), conv.accepted)
     n_acc = jnp.where(new_acc, num_accepted, conv.n_accepted)
-    counted = k > 1
+    counted = jnp.asarray(k) > 1
     recent = jnp.where(counted, jnp.append(conv.recent[1:], cost), conv.recent)
     n_recent = conv.n_recent + counted.astype(int)
     drop = accepted[0] - accepted[3]

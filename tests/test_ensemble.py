@@ -1,0 +1,175 @@
+"""Ensemble identification: the stopping rule, stacking checks, the fuzzy-number step,
+and (slow) recovery and interval coverage on FE-reference records."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxhex
+from jaxhex._identify import _Convergence, _track
+
+ROOT = Path(__file__).resolve().parents[1]
+ENSEMBLE = sorted((ROOT / "data" / "records" / "ensemble").glob("e*.csv"))
+
+
+def _run_rule(costs, accepted):
+    """Feed iterations (cost, accepted?) to the rule; return the 1-based stop index."""
+    conv, n_acc = _Convergence.empty(), 0
+    for k, (cost, acc) in enumerate(zip(costs, accepted), start=1):
+        n_acc += int(acc)
+        conv, stop = _track(conv, jnp.asarray(cost), jnp.asarray(n_acc), k)
+        if bool(stop):
+            return k
+    return None
+
+
+def test_stopping_rule_statistical():
+    # Accepted steps lowering ½χ² by 10, then by 1e-4: stops once three accepted steps
+    # together lower it by less than 1e-3 (the fourth small-step iteration).
+    costs = [1000.0, 990.0, 980.0, 970.0] + [970.0 - 1e-4 * i for i in range(1, 10)]
+    assert _run_rule(costs, [True] * len(costs)) == 7
+    # Three steps lowering it by 4e-4 each (1.2e-3 together) are not converged yet.
+    costs = [1000.0, 990.0] + [990.0 - 4e-4 * i for i in range(1, 4)] + [900.0]
+    assert _run_rule(costs, [True] * len(costs)) is None
+
+
+def test_stopping_rule_flat_cost():
+    # Two accepted steps, then rejected trials at an unchanged cost: the first counted
+    # iteration is k = 2, so six flat counted iterations end at k = 7.
+    costs = [500.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
+    accepted = [True, True, False, False, False, False, False, False]
+    assert _run_rule(costs, accepted) == 7
+    # A cost moving by more than 1e-3 within the last six does not stop: the 399.99 at
+    # k = 4 leaves the window only at k = 10.
+    costs = [500.0, 400.0, 400.0, 399.99, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
+    assert _run_rule(costs, accepted + [False] * 3) == 10
+
+
+@pytest.fixture(scope="module")
+def ensemble_records():
+    return [jaxhex.load_record(p) for p in ENSEMBLE[:3]]
+
+
+def test_ensemble_rejects_bad_input(ensemble_records, prototype):
+    free = jaxhex.parse_free("C_m,C_a")
+    with pytest.raises(ValueError, match="no records"):
+        jaxhex.identify_ensemble([], free)
+    other = jaxhex.load_record(ROOT / "data" / "records" / "impulse_linear.csv")
+    # Same channels, different length (0.3 s vs 0.15 s): named in the message.
+    with pytest.raises(ValueError, match="impulse_linear.*differs in structure"):
+        jaxhex.identify_ensemble(
+            [ensemble_records[0], other], [jaxhex.FreeParameter("C")], model=prototype
+        )
+    with pytest.raises(ValueError, match="C_m: the model has no such parameter"):
+        jaxhex.identify_ensemble([other], free)
+    with pytest.raises(ValueError, match="record 0"):
+        jaxhex.identify_ensemble(ensemble_records, [jaxhex.FreeParameter("delay", record=1)])
+    with pytest.raises(ValueError, match="duplicate"):
+        jaxhex.identify_ensemble(ensemble_records, jaxhex.parse_free("C_m,C_m"))
+
+
+def _fake_ensemble(estimate, se):
+    m, p = estimate.shape
+    return jaxhex.EnsembleIdentification(
+        labels=("C_m", "C_a"),
+        names=tuple(f"r{i}" for i in range(m)),
+        estimate=estimate,
+        standard_error=se,
+        interval=np.stack([estimate - 2 * se, estimate + 2 * se], axis=-1),
+        correlation=np.tile(np.eye(p), (m, 1, 1)),
+        cost=np.zeros(m),
+        converged=np.ones(m, bool),
+        steps=np.ones(m, int),
+        wall_time=0.0,
+    )
+
+
+def test_fuzzy_numbers_group_by_what_the_data_determine():
+    rng = np.random.default_rng(7)
+    c_m = rng.triangular(0.5e6, 0.6e6, 0.7e6, size=40)
+    c_a = rng.triangular(1.3e6, 1.5e6, 1.7e6, size=40)
+    est = np.stack([c_m, c_a], axis=1)
+    se = np.stack([0.001 * c_m, 0.001 * c_a], axis=1)
+    se[:10, 1] = 0.5 * c_a[:10]  # small-amplitude records: C_a undetermined
+    se[30:, 0] = 0.3 * c_m[30:]  # large-amplitude records: C_m undetermined
+    result = jaxhex.ensemble_fuzzy_numbers(_fake_ensemble(est, se))
+    assert result.members["C_m"] == tuple(range(30))
+    assert result.members["C_a"] == tuple(range(10, 40))
+    # Same numbers as fitting the class's values directly.
+    direct = jaxhex.fit_membership(c_m[:30])
+    assert float(result.fits["C_m"].centre) == pytest.approx(float(direct.centre), rel=1e-12)
+    d = result.to_dict()
+    assert d["C_a"]["records"][0] == "r10" and len(d["C_a"]["values"]) == 30
+    # 30 draws of tri(1.3, 1.5, 1.7)e6: peak within 0.1e6, half-width within 50 %.
+    assert abs(float(result.fits["C_a"].centre) - 1.5e6) < 0.1e6
+    assert 0.1e6 < float(result.fits["C_a"].half_width) < 0.3e6
+    with pytest.raises(ValueError, match="only 1 record"):
+        se2 = se.copy()
+        se2[1:, 0] = 1e9
+        jaxhex.ensemble_fuzzy_numbers(_fake_ensemble(est, se2))
+    with pytest.raises(ValueError, match="not identified"):
+        jaxhex.ensemble_fuzzy_numbers(_fake_ensemble(est, se), parameters=("A_1",))
+
+
+@pytest.mark.slow
+def test_ensemble_recovers_each_records_stiffness(ensemble_records):
+    """Three FE-reference records with their own C_m, C_a, fitted together (vmapped):
+    each estimate within 2 % of its record's truth and inside 4 standard errors."""
+    res = jaxhex.identify_ensemble(
+        ensemble_records, jaxhex.parse_free("C_m,C_a"), windows=(0.25, 1.0), progress=False
+    )
+    for i, rec in enumerate(ensemble_records):
+        for j, lab in enumerate(res.labels):
+            truth = jaxhex.truth_value(rec.truth, lab)
+            err = res.estimate[i, j] - truth
+            print(
+                f"{res.names[i]} {lab}: {100 * err / truth:+.3f} % (se "
+                f"{100 * res.standard_error[i, j] / truth:.3f} %)"
+            )
+            assert abs(err) < 0.02 * truth
+            assert abs(err) < 4 * res.standard_error[i, j]
+    assert res.converged.all()
+
+
+def _studies():
+    spec = importlib.util.spec_from_file_location(
+        "identify_studies", ROOT / "experiments" / "identify_studies.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["identify_studies"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_interval_coverage_reduced():
+    """Ten fresh noise realisations of the FE-reference record `impulse_linear`, fitted
+    together: the 95 % intervals of C and c_h cover the truth in ≥ 8 of 10 (the full
+    50-realisation study is experiments/identify_studies.py coverage)."""
+    studies = _studies()
+    result = studies.coverage_study(10)
+    for lab, s in result["summary"].items():
+        print(lab, s)
+        assert s["coverage"] >= 0.8, (lab, s)
+        # Intervals are honest: the scatter of the estimates matches the standard error.
+        assert 0.5 < s["std_relative_error"] / s["mean_relative_standard_error"] < 2.0
+    rows = result["rows"]
+    assert all(r["converged"] for r in rows)
+    assert len({round(r["C"]["estimate"], 3) for r in rows}) == 10  # distinct noise
+
+
+def test_coverage_realisations_differ_only_by_noise():
+    studies = _studies()
+    clean = np.zeros((601, 6))
+    recs = studies.realisations(2, clean=clean)
+    a, b = (np.asarray(r.values) for r in recs)
+    assert a.shape == (601, 6) and not np.array_equal(a, b)
+    # 0.2 µm noise, quantised to 0.05 µm
+    assert 0.15e-6 < a.std() < 0.25e-6
+    np.testing.assert_allclose(a / 5e-8, np.round(a / 5e-8), atol=1e-6)
+    assert eqx.tree_equal(recs[0].ts, recs[1].ts)
