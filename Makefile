@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo simulate test test-slow lint
+.PHONY: demo simulate test test-slow lint papers ensemble coverage
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +17,19 @@ demo: $(BIN)/.installed  ## main job: identify C and c_h from a shipped record, 
 
 simulate: $(BIN)/.installed  ## simulate the prototype under an impulse in rod 1
 	$(BIN)/jaxhex simulate --out out/trajectory.csv --plot out/trajectory.png
+
+papers: $(BIN)/.installed  ## both papers' studies (experiments/README.md): JSON + PNG in out/papers
+	$(BIN)/python experiments/paper000_impulse.py --out-dir out/papers/paper000
+	$(BIN)/python experiments/paper000_packets.py --out-dir out/papers/paper000
+	$(BIN)/python experiments/paper000_fuzzy.py --out-dir out/papers/paper000
+	$(BIN)/python experiments/paper001_stop.py --out-dir out/papers/paper001
+	$(BIN)/python experiments/paper001_timescales.py --out-dir out/papers/paper001
+
+ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m, C_a (out/ensemble)
+	$(BIN)/python experiments/ensemble_fuzzy.py --out-dir out/ensemble
+
+coverage: $(BIN)/.installed  ## 95 % interval coverage over 50 noise realisations (out/coverage.json)
+	$(BIN)/python experiments/identify_studies.py coverage --n 50 --out out/coverage.json
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
 	$(BIN)/python -m pytest -m "not slow"

@@ -198,6 +198,8 @@ def _identify_command(args) -> int:
     if unknown:
         raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
     strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
+    if args.each:
+        return _identify_each(args, records, model, free, start, strategy)
     print(
         f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
         f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "
@@ -250,6 +252,60 @@ def _identify_command(args) -> int:
             + ", ".join(f"{lab} = {v:.4g}" for lab, v in zip(result.labels, result.estimate)),
         )
         print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def _identify_each(args, records, model, free, start, strategy) -> int:
+    """`identify --each`: every record fitted on its own, all solves vmapped; with
+    `C_m` and `C_a` free, their fuzzy numbers from the ensemble."""
+    import json
+
+    import jax
+
+    import jaxhex
+
+    from ._io import atomic_path
+
+    if len(records) < 2:
+        raise ValueError("--each needs at least two records")
+    if args.starts != 1:
+        raise ValueError("--each fits one start per record; drop --starts")
+    windows = (0.25, 0.5, 1.0) if "window" in strategy else (1.0,)
+    print(
+        f"jaxhex identify --each: {len(records)} records, each fitted alone (vmapped); free "
+        f"{', '.join(p.label for p in free)}",
+        file=sys.stderr,
+    )
+    result = jaxhex.identify_ensemble(
+        records, free, model=model, start=start, windows=windows, max_steps=args.max_steps
+    )
+    report = result.to_dict([r.truth for r in records])
+    labels = set(result.labels)
+    if {"C_m", "C_a"} <= labels:
+        fuzzy = jaxhex.ensemble_fuzzy_numbers(result)
+        report["fuzzy_numbers"] = fuzzy.to_dict()
+    print(f"\n  {'record':<14}" + "".join(f" {lab:>26}" for lab in result.labels))
+    for row in report["records"]:
+        cells = []
+        for lab in result.labels:
+            e = row["parameters"][lab]
+            err = (
+                f" {100 * e['relative_error']:+.2f}%" if e.get("relative_error") is not None else ""
+            )
+            cells.append(f"{e['estimate']:.5g} ± {e['standard_error']:.2g}{err}")
+        print(f"  {row['record']:<14}" + "".join(f" {c:>26}" for c in cells))
+    for lab, f in report.get("fuzzy_numbers", {}).items():
+        print(
+            f"  fuzzy number {lab}: tri({f['support'][0]:.5g}, {f['peak']:.5g}, "
+            f"{f['support'][1]:.5g}) from {len(f['records'])} records"
+        )
+    print(f"  {result.wall_time:.1f} s")
+    if jax.process_index() == 0:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out) as tmp:
+            tmp.write_text(json.dumps(report, indent=1))
+        print(f"  wrote {args.out}", file=sys.stderr)
     return 0
 
 
@@ -444,6 +500,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="'spectrum,window' (default), 'spectrum', 'window' or 'none'",
     )
     ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
+    ide.add_argument(
+        "--each",
+        action="store_true",
+        help="fit each record on its own (an ensemble, solves vmapped) instead of jointly; "
+        "with C_m and C_a free, also fit their fuzzy numbers to the ensemble",
+    )
     ide.add_argument("--out", required=True, help="output JSON")
     ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
     _add_distributed_arguments(ide)

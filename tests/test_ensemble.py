@@ -173,3 +173,13 @@ def test_coverage_realisations_differ_only_by_noise():
     assert 0.15e-6 < a.std() < 0.25e-6
     np.testing.assert_allclose(a / 5e-8, np.round(a / 5e-8), atol=1e-6)
     assert eqx.tree_equal(recs[0].ts, recs[1].ts)
+
+
+def test_cli_each_rejects_a_single_record(tmp_path, capsys):
+    from jaxhex._cli import main
+
+    rec = str(ENSEMBLE[0])
+    code = main(["identify", rec, "--each", "--free", "C_m", "--out", str(tmp_path / "e.json")])
+    assert code == 2
+    assert "--each needs at least two records" in capsys.readouterr().err
+    assert not (tmp_path / "e.json").exists()
