@@ -1,8 +1,9 @@
 """The linearised hexapod as second-order matrices `M q̈ + D q̇ + K q = f`.
 
 Coordinates, in order: platform `X` (6), rod top ends `u_R` (6), modal coordinates
-`q` (6·N, rod-major). Assembled from the energies of DESIGN.md §3 about the nominal
-pose at rest, with the stiffness law linearised at zero amplitude.
+`q` (6·N, rod-major; 6·(N + 2) with the static correction's residual modes). Assembled
+from the energies of DESIGN.md §3 about the nominal pose at rest, with the stiffness
+law linearised at zero amplitude.
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ from jaxtyping import Array, Float
 from ._geometry import inverse_jacobian
 from ._model import Hexapod
 from ._rod import coupling_constants, modal_frequencies, rod_mass
+from ._static_correction import N_RESIDUAL, residual_constants, residual_damping
 
 
 class LinearSystem(eqx.Module):
-    """Mass `M`, damping `D` and stiffness `K` matrices, size `12 + 6N`."""
+    """Mass `M`, damping `D` and stiffness `K` matrices, size `12 + 6N` (`12 + 6(N + 2)`
+    for the static-correction variant)."""
 
     M: Float[Array, "n n"]
     D: Float[Array, "n n"]
@@ -36,18 +39,24 @@ class LinearSystem(eqx.Module):
 def assemble_linear(model: Hexapod) -> LinearSystem:
     """Assemble `M`, `D`, `K` of the consistent model linearised about rest.
 
-    Valid for both kinematics (they coincide to first order at rest) and any stiffness
-    law (taken at zero amplitude). Raises `ValueError` for the printed variant, which
-    has no mass matrix.
+    Valid for both kinematics (they coincide to first order at rest), any stiffness
+    law (taken at zero amplitude) and the static-correction variant (its residual modes
+    follow the retained ones). Raises `ValueError` for the printed variant, which has
+    no mass matrix.
     """
-    if model.variant != "consistent":
+    if model.variant == "printed":
         raise ValueError("assemble_linear: only the consistent rod model has M, D, K")
     rods, n = model.rods, model.n_modes
     lengths = model.rod_lengths
     m_r = rod_mass(rods, lengths)
     c = rods.stiffness.nominal()
-    p = modal_frequencies(c, m_r, n)
-    g_r, _, _ = coupling_constants(m_r, n)
+    if model.variant == "static_correction":
+        g_r, _, _, p = residual_constants(m_r, c, n)
+        xi, n = residual_damping(rods.modal_damping), n + N_RESIDUAL
+    else:
+        p = modal_frequencies(c, m_r, n)
+        g_r, _, _ = coupling_constants(m_r, n)
+        xi = rods.modal_damping
     alpha = inverse_jacobian(model.geometry)
 
     m_platform = block_diag(model.platform.mass * jnp.eye(3), model.platform.inertia)
@@ -74,5 +83,5 @@ def assemble_linear(model: Hexapod) -> LinearSystem:
         return block_diag(jnp.concatenate([top, mid], axis=0), jnp.diag(modal.reshape(-1)))
 
     stiffness = spring(rods.hinge_stiffness, c, p * p)
-    damping = spring(rods.hinge_damping, rods.drive_damping, 2 * rods.modal_damping * p)
+    damping = spring(rods.hinge_damping, rods.drive_damping, 2 * xi * p)
     return LinearSystem(mass, damping, stiffness)

@@ -34,13 +34,19 @@ from ._rod import (
     printed_rod_outputs,
     rod_mass,
 )
+from ._static_correction import (
+    N_RESIDUAL,
+    static_correction_midsection,
+    static_correction_rod_rates,
+)
 
-VARIANTS = ("consistent", "printed")
+VARIANTS = ("consistent", "printed", "static_correction")
 
 
 class State(eqx.Module):
     """Full model state: `platform` (a `PlatformState`) and `rods` (a `RodState` for the
-    consistent model, a `PrintedRodState` for the printed variant)."""
+    consistent model — with `N + 2` modal coordinates for the static correction — a
+    `PrintedRodState` for the printed variant)."""
 
     platform: PlatformState
     rods: RodState | PrintedRodState
@@ -58,7 +64,10 @@ class Hexapod(eqx.Module):
       fast path; `"finite"` — quaternion attitude, exact rod lengths and current rod
       axes, full Euler equations.
     - `variant` (static): `"consistent"` — the modal rod model of DESIGN.md §3 (default);
-      `"printed"` — paper 000 eq. 8–12 as printed (§5), kept for comparison.
+      `"printed"` — paper 000 eq. 8–12 as printed (§5), kept for comparison;
+      `"static_correction"` — the consistent model plus two residual modes per rod that
+      carry the quasi-static response of the truncated modes `i > N` (jaxhex/
+      _static_correction.py): `N + 2` modal coordinates per rod.
     """
 
     geometry: Geometry
@@ -116,7 +125,9 @@ class Hexapod(eqx.Module):
         """The model at rest in its nominal pose."""
         n = self.n_modes
         zero = jnp.zeros((6, n))
-        if self.variant == "consistent":
+        if self.variant == "static_correction":
+            zero = jnp.zeros((6, n + N_RESIDUAL))
+        if self.variant != "printed":
             rods = RodState(jnp.zeros(6), jnp.zeros(6), zero, zero)
         else:
             rods = PrintedRodState(zero, zero)
@@ -157,7 +168,7 @@ class Hexapod(eqx.Module):
 
     def _rods_top(self, state: State, inputs: RodInputs):
         """Top-end motion `(u_R, u̇_R)` and, for the printed variant, the filter rates."""
-        if self.variant == "consistent":
+        if self.variant != "printed":
             return state.rods.top, state.rods.top_rate, None
         return printed_rod_outputs(self.rods, self.rod_lengths, state.rods, inputs)
 
@@ -171,6 +182,10 @@ class Hexapod(eqx.Module):
         d_platform = platform_rates(self.platform, state.platform, f, moment, self.kinematics)
         if self.variant == "consistent":
             d_rods = consistent_rod_rates(self.rods, self.rod_lengths, state.rods, inputs, force)
+        elif self.variant == "static_correction":
+            d_rods = static_correction_rod_rates(
+                self.rods, self.rod_lengths, state.rods, inputs, force
+            )
         else:
             d_rods = PrintedRodState(state.rods.modal_rate, printed_accel)
         return State(d_platform, d_rods)
@@ -193,6 +208,10 @@ class Hexapod(eqx.Module):
                 inputs.base,
                 top,
                 state.rods.modal,
+            )
+        elif self.variant == "static_correction":
+            mid = static_correction_midsection(
+                rod_mass(self.rods, self.rod_lengths), inputs.base, top, state.rods.modal
             )
         else:
             mid = inputs.drive  # the printed variant imposes u at the midsection
