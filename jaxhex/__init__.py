@@ -13,6 +13,13 @@ from ._config import config_from_dict as config_from_dict
 from ._config import load_config as load_config
 from ._config import load_prototype as load_prototype
 from ._config import prototype_path as prototype_path
+from ._damper import DampedHexapod as DampedHexapod  # noqa: E402
+from ._damper import DampedState as DampedState
+from ._damper import DamperState as DamperState
+from ._damper import InertialDamper as InertialDamper
+from ._damper import assemble_linear_damped as assemble_linear_damped
+from ._damper import den_hartog as den_hartog
+from ._damper import tmd_receptance as tmd_receptance
 from ._excitation import AbstractSignal as AbstractSignal  # noqa: E402
 from ._excitation import Excitation as Excitation
 from ._excitation import HalfSine as HalfSine
