@@ -15,7 +15,8 @@ at the level of the modal model's N ≥ 4, so the full run uses the Richardson
 extrapolation `X_60 + (X_60 − X_30)/3` of 30 and 60 elements per rod and reports
 `fe_floor`, the distance of X_60 from it (the error the plain 60-element reference would
 carry). Solve time: the compile (first call minus a run) apart, then the median of a
-few runs.
+few runs; on a shared machine the wall times are noisy, the accepted solver steps
+(`steps`) are the load-independent cost.
 
 Writes `convergence_modes.json` and `convergence_modes.png` (error vs N, log scale).
 """
@@ -30,6 +31,7 @@ import sys
 import time
 from pathlib import Path
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -51,19 +53,30 @@ def fe_module():
     return module
 
 
+def solve(fe, model, ts):
+    """`fe.jaxhex_simulate` (modal damping zero, the test's tolerances), with its steps."""
+    model = eqx.tree_at(lambda m: m.rods.modal_damping, model, jnp.zeros((6, model.n_modes)))
+    excitation = jaxhex.Excitation(
+        jaxhex.impulse(rod=fe.ROD, amplitude=fe.AMPLITUDE, duration=fe.DURATION)
+    )
+    traj = jaxhex.simulate(model, excitation, ts, rtol=fe.RTOL, atol=1e-16)
+    return np.asarray(traj.X), int(traj.num_steps)
+
+
 def timed_solve(fe, model, n_modes, variant, ts, repeats):
-    """Pose `X(ts)` and (compile, median run) seconds of one jaxhex configuration."""
+    """Pose `X(ts)`, accepted steps and (compile, median run) seconds of one jaxhex
+    configuration."""
     m = model.with_options(n_modes=n_modes, variant=variant)
     start = time.perf_counter()
-    x = fe.jaxhex_simulate(m, n_modes, ts=ts)
+    x, steps = solve(fe, m, ts)
     first = time.perf_counter() - start
     runs = []
     for _ in range(repeats):
         start = time.perf_counter()
-        fe.jaxhex_simulate(m, n_modes, ts=ts)
+        solve(fe, m, ts)
         runs.append(time.perf_counter() - start)
     run = statistics.median(runs)
-    return x, max(first - run, 0.0), run
+    return x, steps, max(first - run, 0.0), run
 
 
 def plot(result, path):
@@ -120,7 +133,9 @@ def main(quick: bool = False, out_dir=None) -> dict:
     for variant in VARIANTS:
         rows = []
         for n in ns:
-            x, compile_s, run_s = timed_solve(fe, model, n, variant, jnp.asarray(ts), repeats)
+            x, steps, compile_s, run_s = timed_solve(
+                fe, model, n, variant, jnp.asarray(ts), repeats
+            )
             err = fe.relative_error(x, ref)
             rows.append(
                 {
@@ -128,13 +143,14 @@ def main(quick: bool = False, out_dir=None) -> dict:
                     "error": dict(zip(fe.CHANNELS, map(float, err))),
                     "error_max": float(np.max(err)),
                     "error_rms": float(np.sqrt(np.mean(err**2))),
+                    "steps": steps,
                     "compile_s": compile_s,
                     "run_s": run_s,
                 }
             )
             print(
                 f"{variant:>17} N={n:<2}: max err {np.max(err):.2e}, "
-                f"compile {compile_s:.1f} s, run {run_s:.3f} s"
+                f"{steps} steps, compile {compile_s:.1f} s, run {run_s:.3f} s"
             )
         variants[variant] = rows
     result = {
