@@ -19,9 +19,9 @@ Excitation: a 10 µm, 0.5 ms half-sine drive pulse in rod 1 (the CLI's default i
    (µrad); settling time = last time the norm exceeds 5 % of the no-damper peak.
 2. Gradient tuning: the stiffness k and damping c of the single damper with the larger
    μ (of D_xyz and D_ψθφ), minimising `J = ∫ η(t)² dt`, η the dominant mode's coordinate
-   read from the platform pose over 0.6 s (≈ 2 decay times of the undamped mode), by
-   20 Adam steps through `jaxhex.simulate` (reverse mode), from 20 % soft and twice
-   Den Hartog's damping.
+   read from the platform pose (mass-weighted projection) over 0.6 s (≈ 2 decay times
+   of the undamped mode), by 30 Adam steps through `jaxhex.simulate` (reverse mode),
+   from 20 % soft and twice Den Hartog's damping.
    Compared, as `f = √(k/m)/ω_1` and `ξ = c/(2 m ω_1)`, with Den Hartog's H∞ formulas
    (undamped primary, harmonic force) and with the H2 optimum of the same criterion
    (impulse, ∫x²) for the two-mass reduction of the dominant mode, primary damping
@@ -158,12 +158,13 @@ def plot(result, curves, path):
 def main(quick: bool = False, out_dir=None) -> dict:
     """Run both studies; write JSON and PNG into `out_dir` (default out/modelext)."""
     out_dir = Path(out_dir) if out_dir is not None else ROOT / "out" / "modelext"
-    t_end, t_tune, steps = (0.1, 0.05, 2) if quick else (1.5, 0.6, 20)
+    t_end, t_tune, steps = (0.1, 0.05, 2) if quick else (1.5, 0.6, 30)
     model = jaxhex.load_prototype()
     exc = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))
     ts = jnp.arange(int(round(t_end / DT)) + 1) * DT
-    omega1, zeta1, phi, _ = dominant_mode(model)
+    omega1, zeta1, phi, mass_matrix = dominant_mode(model)
     phi_x = phi[:6]
+    m_x = mass_matrix[:6, :6]  # the platform's mass matrix
     m_total = MASS_RATIO * float(model.platform.mass)
     print(f"dominant mode {omega1 / 2 / np.pi:.2f} Hz, ζ = {zeta1:.4f}, X = {np.round(phi_x, 3)}")
 
@@ -175,6 +176,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     x0 = np.asarray(traj.X)
     peak_ref = (np.linalg.norm(x0[:, :3], axis=1).max(), np.linalg.norm(x0[:, 3:], axis=1).max())
     rows["no damper"] = measures(np.asarray(ts), x0, peak_ref) | {"mu": 0.0}
+    print(f"{'no damper':>24}: {rows['no damper']}")
     curves["no damper"] = (np.asarray(ts), x0)
     for name, positions in configurations(model, phi_x).items():
         masses = [m_total / len(positions)] * len(positions)
@@ -203,7 +205,9 @@ def main(quick: bool = False, out_dir=None) -> dict:
     position = np.asarray(single[name]["positions_m"][0])
     mu = single[name]["mu"]
     f_dh, xi_dh = (float(v) for v in jaxhex.den_hartog(mu))
-    weight = phi_x / (phi_x @ phi_x)  # η ≈ φ_X·X/|φ_X|²: the mode's coordinate from the pose
+    # η = φ_Xᵀ M_X X / (φ_Xᵀ M_X φ_X): the mode's coordinate from the pose, by the
+    # platform's share of mass-orthogonality (≈ 99 % of the mode's mass is the platform's).
+    weight = m_x @ phi_x / (phi_x @ m_x @ phi_x)
     ts_tune = jnp.arange(int(round(t_tune / DT)) + 1) * DT
     base = jaxhex.DampedHexapod(model, [jaxhex.InertialDamper(m_total, position, 1.0, 1.0)])
 
@@ -222,7 +226,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
 
     # Start well off Den Hartog: 20 % soft, twice the damping.
     p = jnp.log(jnp.array([m_total * (0.8 * f_dh * omega1) ** 2, 2 * 2 * xi_dh * m_total * omega1]))
-    opt = optax.adam(optax.exponential_decay(0.08, steps, 0.1))
+    opt = optax.adam(optax.exponential_decay(0.08, steps, 0.25))
     state = opt.init(p)
     history = []
     start = time.perf_counter()
