@@ -5,7 +5,7 @@ and what is wrong with it. Schema (SI units; per-rod entries take a scalar or a 
 of six; see `data/prototype.toml` for a commented example):
 
     [model]     n_modes (int ≥ 1), kinematics ("linear" | "finite"),
-                variant ("consistent" | "printed")
+                variant ("consistent" | "printed" | "static_correction")
     [geometry]  kind = "six_six": base_radius, platform_radius, height,
                        base_gap_deg, platform_gap_deg, [base_stretch = [sx, sy]]
                 kind = "joints": base_joints (6×3), platform_joints (6×3), pole (3)
