@@ -24,6 +24,8 @@ papers: $(BIN)/.installed  ## both papers' studies (experiments/README.md): JSON
 	$(BIN)/python experiments/paper000_fuzzy.py --out-dir out/papers/paper000
 	$(BIN)/python experiments/paper001_stop.py --out-dir out/papers/paper001
 	$(BIN)/python experiments/paper001_timescales.py --out-dir out/papers/paper001
+	$(BIN)/python experiments/convergence_modes.py --out-dir out/papers/modelext
+	$(BIN)/python experiments/paper001_dampers.py --out-dir out/papers/modelext
 
 ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m, C_a (out/ensemble)
 	$(BIN)/python experiments/ensemble_fuzzy.py --out-dir out/ensemble
