@@ -149,6 +149,7 @@ def _plot(path, fuzzy, comparison, truths) -> None:
         j = fuzzy.identification.labels.index(lab)
         ax.plot(fuzzy.identification.estimate[idx, j], np.full(len(idx), 0.02), "C0|", ms=12)
         ax.set_xlabel(f"{lab} (N/m)")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
         ax.set_ylabel("membership / relative frequency")
         ax.set_ylim(0, 1.1)
         ax.set_title(f"{lab}: {len(idx)} records")
