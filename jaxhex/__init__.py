@@ -13,6 +13,9 @@ from ._config import config_from_dict as config_from_dict
 from ._config import load_config as load_config
 from ._config import load_prototype as load_prototype
 from ._config import prototype_path as prototype_path
+from ._discrete import LinearDiscretisation as LinearDiscretisation  # noqa: E402
+from ._discrete import discretise as discretise
+from ._discrete import simulate_linear as simulate_linear
 from ._excitation import AbstractSignal as AbstractSignal  # noqa: E402
 from ._excitation import Excitation as Excitation
 from ._excitation import HalfSine as HalfSine

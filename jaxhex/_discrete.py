@@ -1,0 +1,556 @@
+"""The linear fast path: an exact discretisation of the linear model at the output rate.
+
+For a linear model (small-angle kinematics, `LinearStiffness` rods, the consistent rod
+model) the equations of motion are `M z̈ + D ż + K z = f(t)` (`assemble_linear`) with
+the excitation entering as
+
+    f = B_e e + B_ė ė + B_a ü_0,    e = u_0 + d,
+
+(rows of the rod top ends: `C e + b_r ė − (m_r/6) ü_0`; modal rows: `−g^0_i ü_0`;
+DESIGN.md §3). Over one output sample `h` the state advances as
+`x_{n+1} = Φ x_n + ∫_0^h e^{A(h−s)} B w(t_n + s) ds` with `Φ = e^{Ah}`. The input
+`w = (e, ė, ü_0)` is interpolated on each of `substeps` equal sub-steps by a polynomial
+of degree `degree` through Gauss–Legendre nodes, and that polynomial is integrated
+against the kernel exactly (Van Loan's augmented exponential), so the only error is the
+interpolation error of the input, independent of how fast the modes are.
+
+Samples that contain a kink of the input (`excitation.breakpoints()`, plus the ends of
+`Sampled` signals, where the held value makes `ḋ` jump) are split at each kink. A
+piece of arbitrary length is composed exactly from dyadic pieces `h/2^j`,
+`j ≤ levels`, whose rules come from one Taylor series at the finest level and repeated
+squaring of the augmented exponential; the remainder (`< h/2^levels`) is a third-order
+Taylor step.
+
+Internally the state is balanced — mass-normalised coordinates `y = Lᵀ z`
+(`M = L Lᵀ`), velocities divided by a frequency scale, time in units of `h` — so the
+exponentials are well scaled whatever the units of the coordinates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._excitation import AbstractSignal, Excitation, Sampled, Sum, Zero
+from ._geometry import inverse_jacobian
+from ._linear import assemble_linear
+from ._model import Hexapod, State
+from ._platform import PlatformState
+from ._rod import RodState, coupling_constants, midsection_displacement, rod_mass
+from ._simulate import OUTPUTS, Trajectory
+from ._stiffness import LinearStiffness
+
+_TAYLOR_TERMS = 12  # finest-level series; exact to 1e-14 while ‖Ã‖₁ h/2^levels ≤ 0.5
+
+
+def check_linear(model: Hexapod, who: str = "simulate_linear") -> None:
+    """Raise `ValueError` unless `model` is linear (the conditions of the fast path)."""
+    if model.variant != "consistent":
+        raise ValueError(
+            f"{who}: the printed variant (variant={model.variant!r}) has no linear "
+            "second-order form; use jaxhex.simulate"
+        )
+    if model.kinematics != "linear":
+        raise ValueError(
+            f"{who}: finite kinematics (kinematics={model.kinematics!r}) are not linear; "
+            "use jaxhex.simulate"
+        )
+    if not isinstance(model.rods.stiffness, LinearStiffness):
+        raise ValueError(
+            f"{who}: the rod stiffness {type(model.rods.stiffness).__name__} depends on "
+            "the amplitude, so the model is not linear; use jaxhex.simulate"
+        )
+
+
+def input_matrices(model: Hexapod) -> tuple[Array, Array, Array]:
+    """How the excitation enters `M z̈ + D ż + K z = f` (coordinates of `assemble_linear`).
+
+    **Returns:** `(B_e, B_ė, B_a)`, each `(12 + 6N, 6)`: `f = B_e e + B_ė ė + B_a ü_0`
+    with `e = u_0 + d` the imposed end-to-end length change (m), `ė` (m/s) and the
+    base-end acceleration `ü_0` (m/s²); `f` in N on the `u_R` rows, √kg·m/s² on the
+    modal rows.
+    """
+    rods, n = model.rods, model.n_modes
+    m_r = rod_mass(rods, model.rod_lengths)
+    _, g_0, _ = coupling_constants(m_r, n)
+    size = 12 + 6 * n
+    top = jnp.arange(6) + 6
+    modal = 12 + jnp.arange(6 * n)
+    b_e = jnp.zeros((size, 6)).at[top, jnp.arange(6)].set(rods.stiffness.nominal())
+    b_rate = jnp.zeros((size, 6)).at[top, jnp.arange(6)].set(rods.drive_damping)
+    b_acc = jnp.zeros((size, 6)).at[top, jnp.arange(6)].set(-m_r / 6.0)
+    b_acc = b_acc.at[modal, jnp.repeat(jnp.arange(6), n)].set(-g_0.reshape(-1))
+    return b_e, b_rate, b_acc
+
+
+def state_to_vector(state: State) -> Float[Array, " 2n"]:
+    """`(z, ż)` in the coordinates of `assemble_linear` from a small-angle `State`."""
+    p, r = state.platform, state.rods
+    z = jnp.concatenate([p.position, p.attitude, r.top, r.modal.reshape(-1)])
+    zd = jnp.concatenate([p.velocity, p.angular_velocity, r.top_rate, r.modal_rate.reshape(-1)])
+    return jnp.concatenate([z, zd])
+
+
+def vector_to_state(x: Float[Array, "... 2n"], n_modes: int) -> State:
+    """Inverse of `state_to_vector` (any leading axes)."""
+    size = 12 + 6 * n_modes
+    z, zd = x[..., :size], x[..., size:]
+    lead = x.shape[:-1]
+    platform = PlatformState(z[..., :3], zd[..., :3], z[..., 3:6], zd[..., 3:6])
+    rods = RodState(
+        z[..., 6:12],
+        zd[..., 6:12],
+        z[..., 12:].reshape(*lead, 6, n_modes),
+        zd[..., 12:].reshape(*lead, 6, n_modes),
+    )
+    return State(platform, rods)
+
+
+def _gauss_nodes(degree: int) -> np.ndarray:
+    nodes, _ = np.polynomial.legendre.leggauss(degree + 1)
+    return 0.5 * (nodes + 1.0)
+
+
+def _node_weights_map(degree: int) -> np.ndarray:
+    # Interpolant u(σ) = Σ_k u_k σ^k/k! through the nodes: u_k = Σ_i V⁻¹[k, i] w_i.
+    c = _gauss_nodes(degree)
+    k = np.arange(degree + 1)
+    fact = np.array([float(np.prod(np.arange(1, i + 1))) for i in k])
+    vander = c[:, None] ** k[None, :] / fact[None, :]
+    return np.linalg.inv(vander)
+
+
+def _factorial(n: int) -> float:
+    return float(np.prod(np.arange(1, n + 1, dtype=float)))
+
+
+class LinearDiscretisation(eqx.Module):
+    """Exact sample-rate discretisation of a linear hexapod model (`discretise`).
+
+    Balanced state `x̃ = (Lᵀ z, Lᵀ ż / ω_s)` (`M = L Lᵀ`); dimensionless time `t/dt`;
+    dimensionless inputs `w̃ = (e, dt·ė, dt²·ü_0)`.
+
+    - `dt`: sample interval (s).
+    - `phi`: `Φ = e^{Ã}`, the one-sample transition of `x̃`, `(2n, 2n)`.
+    - `gamma`: `(Q, 2n, 18)` weights of the input at the `Q = substeps·(degree+1)`
+      `nodes` (fractions of a sample): `x̃_{n+1} = Φ x̃_n + Σ_q Γ_q w̃(t_n + ν_q dt)`.
+    - `nodes`: `(Q,)`.
+    - `level_phi`, `level_gamma`: the same for the dyadic pieces `dt/2^j`,
+      `j = log2(substeps) … levels`, used in samples that contain a kink.
+    - `a`, `b`: `Ã`, `B̃` of `dx̃/dτ = Ã x̃ + B̃ w̃` (τ = t/dt).
+    - `to_balanced`, `from_balanced`: `x̃ = T (z, ż)` and its inverse `(2n, 2n)`.
+    - `degree`, `substeps`, `levels` (static): interpolation degree per sub-step,
+      sub-steps per sample (a power of two), finest dyadic level.
+    """
+
+    dt: Float[Array, ""]
+    phi: Float[Array, "m m"]
+    gamma: Float[Array, "q m 18"]
+    nodes: Float[Array, " q"]
+    level_phi: Float[Array, "j m m"]
+    level_gamma: Float[Array, "j k m 18"]
+    a: Float[Array, "m m"]
+    b: Float[Array, "m 18"]
+    to_balanced: Float[Array, "m m"]
+    from_balanced: Float[Array, "m m"]
+    degree: int = eqx.field(static=True)
+    substeps: int = eqx.field(static=True)
+    levels: int = eqx.field(static=True)
+
+
+def _lower_inverse(chol):
+    """`L⁻¹` of a lower-triangular `L`, solved 16 columns at a time: XLA's CPU triangular
+    solve is ~1000× slower with more than 32 right-hand sides (measured: 20 ms vs 14 µs
+    for a 36×36 factor)."""
+    n = chol.shape[0]
+    eye = jnp.eye(n)
+    cols = [
+        jax.scipy.linalg.solve_triangular(chol, eye[:, i : i + 16], lower=True)
+        for i in range(0, n, 16)
+    ]
+    return jnp.concatenate(cols, axis=1)
+
+
+def _balanced_system(model: Hexapod, dt):
+    system = assemble_linear(model)
+    b_e, b_rate, b_acc = input_matrices(model)
+    n = system.M.shape[0]
+    chol = jnp.linalg.cholesky(system.M)
+    l_inv = _lower_inverse(chol)
+    k_t = l_inv @ system.K @ l_inv.T
+    d_t = l_inv @ system.D @ l_inv.T
+    # Any positive scale is an exact similarity; √max diag(K̃) balances the two
+    # off-diagonal blocks of Ã. Its derivative is irrelevant, hence stop_gradient.
+    omega = jax.lax.stop_gradient(jnp.sqrt(jnp.max(jnp.diag(k_t))))
+    eye, zero = jnp.eye(n), jnp.zeros((n, n))
+    a = dt * jnp.block([[zero, omega * eye], [-k_t / omega, -d_t]])
+    forcing = jnp.concatenate([b_e, b_rate / dt, b_acc / dt**2], axis=1)
+    b = jnp.concatenate([jnp.zeros((n, 18)), dt / omega * (l_inv @ forcing)])
+    to_bal = jax.scipy.linalg.block_diag(chol.T, chol.T / omega)
+    from_bal = jax.scipy.linalg.block_diag(l_inv.T, omega * l_inv.T)
+    return a, b, to_bal, from_bal
+
+
+def _finest_rule(a, b, delta, degree):
+    """Φ and Ψ_k (k ≤ degree) of a piece of dimensionless length `delta` by Taylor series:
+    `Φ = Σ_m a^m/m!`, `Ψ_k = ∫_0^1 e^{a(1−σ)} b σ^k/k! dσ = Σ_m a^m b/(m+k+1)!` with
+    `a = Ã δ`, `b = B̃ δ`, summed by Horner's rule."""
+    a, b = a * delta, b * delta
+    m = np.arange(_TAYLOR_TERMS, -1, -1)
+    k = np.arange(degree + 1)
+    inv_fact = np.array([1.0 / _factorial(i) for i in range(_TAYLOR_TERMS + degree + 2)])
+
+    def horner(carry, mm):
+        phi, psi = carry
+        phi = a @ phi + jnp.eye(a.shape[0]) * jnp.asarray(inv_fact)[mm]
+        coef = jnp.asarray(inv_fact)[mm + k + 1]
+        psi = jnp.einsum("ij,kjm->kim", a, psi) + coef[:, None, None] * b[None]
+        return (phi, psi), None
+
+    zero = (jnp.zeros_like(a), jnp.zeros((degree + 1, *b.shape)))
+    (phi, psi), _ = jax.lax.scan(horner, zero, jnp.asarray(m))
+    return phi, psi
+
+
+def _double(phi, psi):
+    """The rule of a piece twice as long: square the augmented exponential
+    `[[Φ, Ψ], [0, N]]` (N the exponential of the shift of the input polynomial) and
+    rescale the polynomial blocks back to the local time of the longer piece."""
+    degree = psi.shape[0] - 1
+    shift = np.array(
+        [
+            [1.0 / _factorial(j - k) if j >= k else 0.0 for j in range(degree + 1)]
+            for k in range(degree + 1)
+        ]
+    )
+    psi_n = jnp.einsum("kl,kij->lij", shift, psi)
+    scale = 2.0 ** -np.arange(degree + 1)
+    new_psi = (jnp.einsum("ij,kjm->kim", phi, psi) + psi_n) * scale[:, None, None]
+    return phi @ phi, new_psi
+
+
+def discretise(
+    model: Hexapod, dt: float | ArrayLike, *, degree: int = 5, substeps: int = 1, levels: int = 12
+) -> LinearDiscretisation:
+    """Discretise the linear model exactly at the sample interval `dt`.
+
+    **Arguments:**
+
+    - `model`: a linear `Hexapod` (consistent variant, small-angle kinematics,
+      `LinearStiffness`); anything else raises `ValueError`.
+    - `dt`: sample interval (s), may be traced.
+    - `degree`: degree of the input polynomial on each sub-step (static).
+    - `substeps`: sub-steps per sample, a power of two (static); the input is
+      interpolated on each, the kernel is integrated exactly.
+    - `levels`: finest dyadic level `dt/2^levels` for splitting samples at kinks
+      (static); a kink is located to within the third-order remainder step below it.
+
+    **Returns:** a `LinearDiscretisation`.
+    """
+    check_linear(model, "discretise")
+    _check_config(degree, substeps, levels)
+    return _discretise_jit(
+        model, jnp.asarray(dt, dtype=float), int(degree), int(substeps), int(levels)
+    )
+
+
+def _check_config(degree, substeps, levels):
+    s = int(np.log2(substeps)) if substeps >= 1 else -1
+    if s < 0 or 2**s != substeps:
+        raise ValueError(f"substeps must be a power of two, got {substeps}")
+    if not 0 <= int(degree) <= 12:
+        raise ValueError(f"degree must be 0…12, got {degree}")
+    if int(levels) < s + 1 or int(levels) > 30:
+        raise ValueError(f"levels must be log2(substeps)+1…30, got {levels}")
+
+
+def _discretise(model, dt, degree, substeps, levels):
+    s = int(np.log2(substeps))
+    a, b, to_bal, from_bal = _balanced_system(model, dt)
+    norm = jnp.max(jnp.sum(jnp.abs(a), axis=0))
+    a_checked = eqx.error_if(
+        a,
+        norm * 2.0**-levels > 0.5,
+        "discretise: ‖Ã‖₁·2^-levels > 0.5, the finest-level series is not accurate; "
+        "raise levels or use a shorter dt",
+    )
+    phi, psi = _finest_rule(a_checked, b, 2.0**-levels, degree)
+
+    def double(carry, _):
+        return _double(*carry), carry
+
+    # Levels `levels`, …, s, coarsest first in the stacks (index 0 ↔ level s).
+    _, (level_phi, level_psi) = jax.lax.scan(double, (phi, psi), None, length=levels - s + 1)
+    level_phi, level_psi = level_phi[::-1], level_psi[::-1]
+    level_gamma = jnp.einsum("jkim,kq->jqim", level_psi, jnp.asarray(_node_weights_map(degree)))
+    # One sample = `substeps` sub-steps of level s: Γ of sub-step r carries Φ_s^{S−1−r}.
+    phi_s, gamma_s = level_phi[0], level_gamma[0]
+    carry, weights = jnp.eye(phi_s.shape[0]), []
+    for _ in range(substeps):
+        weights.append(jnp.einsum("ij,qjm->qim", carry, gamma_s))
+        carry = carry @ phi_s
+    gamma = jnp.concatenate(weights[::-1])
+    c = _gauss_nodes(degree)
+    nodes = jnp.asarray(np.concatenate([(r + c) / substeps for r in range(substeps)]))
+    return LinearDiscretisation(
+        dt=dt,
+        phi=carry,
+        gamma=gamma,
+        nodes=nodes,
+        level_phi=level_phi,
+        level_gamma=level_gamma,
+        a=a,
+        b=b,
+        to_balanced=to_bal,
+        from_balanced=from_bal,
+        degree=int(degree),
+        substeps=int(substeps),
+        levels=int(levels),
+    )
+
+
+_discretise_jit = eqx.filter_jit(_discretise)
+
+
+# --- inputs -------------------------------------------------------------------------
+
+
+def _inputs(excitation: Excitation, t, dt):
+    """`w̃ = (e, dt ė, dt² ü_0)` at times `t` (any shape), last axis 18. Only the
+    derivatives the model uses are formed (`d̈` is not), and `Zero` signals are skipped."""
+    flat = jnp.reshape(jnp.asarray(t, dtype=float), (-1,))
+    ones = jnp.ones_like(flat)
+    parts = [jnp.zeros((flat.shape[0], 6))] * 3
+    if not isinstance(excitation.drive, Zero):
+        d, d_rate = jax.jvp(jax.vmap(excitation.drive), (flat,), (ones,))
+        parts = [d, dt * d_rate, parts[2]]
+    if not isinstance(excitation.base, Zero):
+        u, u_rate, u_acc = jax.vmap(excitation.base.derivatives)(flat)
+        parts = [parts[0] + u, parts[1] + dt * u_rate, dt**2 * u_acc]
+    return jnp.concatenate(parts, axis=-1).reshape(*jnp.shape(t), 18)
+
+
+def _signal_kinks(signal: AbstractSignal) -> list[Array]:
+    # A Sampled signal holds its end values: ḋ jumps at its first and last sample.
+    if isinstance(signal, Sampled):
+        return [signal.times[:1], signal.times[-1:]]
+    if isinstance(signal, Sum):
+        return [k for term in signal.terms for k in _signal_kinks(term)]
+    return []
+
+
+def kinks(excitation: Excitation) -> Array:
+    """Times (s) where an input or its derivative jumps: `excitation.breakpoints()`
+    and the ends of `Sampled` signals."""
+    extra = _signal_kinks(excitation.drive) + _signal_kinks(excitation.base)
+    return jnp.concatenate([excitation.breakpoints(), *extra])
+
+
+# --- pieces of a sample, for samples with kinks ---------------------------------------
+
+
+def _walk(disc: LinearDiscretisation, excitation, t_start, length, x0, use_input):
+    """Advance `x0` over `[t_start, t_start + length·dt]` (`0 ≤ length ≤ 1`) by dyadic
+    pieces, the input weighted by `use_input` (0 or 1)."""
+    s = int(np.log2(disc.substeps))
+    j = disc.levels
+    count = jnp.floor(length * 2.0**j)
+    rest = length - count * 2.0**-j
+    count = count.astype(jnp.int64)
+    # Steps: `substeps` pieces of level s (dt/S each), then one of each finer level.
+    step_level = np.concatenate([np.zeros(disc.substeps, int), np.arange(1, j - s + 1)])
+    full = count >> (j - s)
+    active = jnp.concatenate(
+        [
+            jnp.arange(disc.substeps) < full,
+            ((count >> (j - s - np.arange(1, j - s + 1))) & 1) == 1,
+        ]
+    )
+    c = jnp.asarray(_gauss_nodes(disc.degree))
+    dt = disc.dt
+
+    def step(carry, item):
+        x, pos = carry
+        level, on = item
+        size = 2.0 ** -(level + s)
+        w = _inputs(excitation, t_start + (pos + c * size) * dt, dt) * use_input
+        new = disc.level_phi[level] @ x + jnp.einsum("qij,qj->i", disc.level_gamma[level], w)
+        return (jnp.where(on, new, x), pos + jnp.where(on, size, 0.0)), None
+
+    (x, pos), _ = jax.lax.scan(step, (x0, jnp.zeros(())), (jnp.asarray(step_level), active))
+    # Remainder below the finest level: third-order Taylor step, midpoint input.
+    a = disc.a * rest
+    w = _inputs(excitation, t_start + (pos + 0.5 * rest) * dt, dt) * use_input
+    ax = a @ x
+    a2x = a @ ax
+    bw = disc.b @ w
+    abw = a @ bw
+    x = x + ax + a2x / 2 + a @ a2x / 6 + rest * (bw + abw / 2 + a @ abw / 6)
+    return x
+
+
+def _kink_corrections(disc, excitation, t0, n_samples):
+    """Contributions of the samples that contain kinks, and which samples they are."""
+    dt = disc.dt
+    times = jnp.sort(kinks(excitation))
+    size = disc.phi.shape[0]
+    if times.shape[0] == 0:
+        return jnp.zeros((n_samples, size)), jnp.zeros(n_samples)
+    u = (times - t0) / dt
+    index = jnp.floor(u)
+    valid = (index >= 0) & (index < n_samples)
+    frac = jnp.clip(u - index, 0.0, 1.0)
+    same_prev = jnp.concatenate([jnp.array([False]), index[1:] == index[:-1]])
+    last = jnp.concatenate([index[1:] != index[:-1], jnp.array([True])])
+    start_frac = jnp.where(same_prev, jnp.concatenate([jnp.zeros(1), frac[:-1]]), 0.0)
+    sample_t0 = t0 + index * dt
+
+    def one(ts0, f0, f1, is_last):
+        head = _walk(disc, excitation, ts0 + f0 * dt, f1 - f0, jnp.zeros(size), 1.0)
+        return _walk(disc, excitation, ts0 + f1 * dt, 1.0 - f1, head, is_last * 1.0)
+
+    contrib = jax.vmap(one)(sample_t0, start_frac, frac, last)
+    where = jnp.clip(index, 0, n_samples - 1).astype(jnp.int64)
+    contrib = contrib * valid[:, None]
+    total = jnp.zeros((n_samples, size)).at[where].add(contrib)
+    mask = jnp.zeros(n_samples).at[where].max(valid * 1.0)
+    return total, mask
+
+
+@eqx.filter_jit
+def _run(model, disc, excitation, ts, y0, config, outputs):
+    n_samples = ts.shape[0] - 1
+    t0, dt = ts[0], (ts[-1] - ts[0]) / n_samples
+    if disc is None:
+        disc = _discretise(model, dt, *config)
+    starts = t0 + dt * jnp.arange(n_samples)
+    w = _inputs(excitation, starts[:, None] + disc.nodes[None, :] * dt, dt)
+    drive = jnp.einsum("nqj,qij->ni", w, disc.gamma)
+    fix, mask = _kink_corrections(disc, excitation, t0, n_samples)
+    drive = drive * (1.0 - mask[:, None]) + fix
+
+    def step(x, g):
+        new = disc.phi @ x + g
+        return new, new
+
+    x0 = disc.to_balanced @ state_to_vector(model.rest_state() if y0 is None else y0)
+    _, xs = jax.lax.scan(step, x0, drive)
+    xs = jnp.concatenate([x0[None], xs]) @ disc.from_balanced.T
+    return _trajectory(model, excitation, ts, xs, outputs)
+
+
+def _check_ts(ts) -> tuple[int, float | None]:
+    if isinstance(ts, jax.core.Tracer):
+        return ts.shape[0], None
+    ts_np = np.asarray(ts, dtype=float)
+    if ts_np.ndim != 1 or ts_np.shape[0] < 2:
+        raise ValueError(
+            f"simulate_linear: ts must be 1-D with at least 2 times, got shape {ts_np.shape}"
+        )
+    steps = np.diff(ts_np)
+    if not np.all(np.isfinite(ts_np)) or not np.all(steps > 0):
+        raise ValueError("simulate_linear: ts must be finite and strictly increasing")
+    h = (ts_np[-1] - ts_np[0]) / (ts_np.shape[0] - 1)
+    worst = float(np.max(np.abs(steps - h)))
+    if worst > 1e-9 * h:
+        raise ValueError(
+            f"simulate_linear: ts must be uniformly spaced (the discretisation is at one "
+            f"sample interval); steps differ from {h:.6g} s by up to {worst:.3g} s"
+        )
+    return ts_np.shape[0], h
+
+
+def simulate_linear(
+    model: Hexapod,
+    excitation: Excitation,
+    ts: Float[ArrayLike, " n"],
+    *,
+    y0: State | None = None,
+    outputs: Sequence[str] = (),
+    discretisation: LinearDiscretisation | None = None,
+    degree: int = 5,
+    substeps: int = 1,
+    levels: int = 12,
+) -> Trajectory:
+    """Simulate a linear hexapod model by its exact discretisation at the output rate.
+
+    The fast path of `simulate` for linear models: the same trajectory (to the input
+    interpolation error, ≈ 1e-9 relative on the prototype) at a fraction of the cost,
+    differentiable, and vmappable over parameters.
+
+    **Arguments:**
+
+    - `model`: a `Hexapod` with `variant="consistent"`, `kinematics="linear"` and
+      `LinearStiffness` rods; otherwise `ValueError` (use `jaxhex.simulate`).
+    - `excitation`: an `Excitation`.
+    - `ts`: output times (s), uniformly spaced (`ValueError` otherwise), at least 2.
+    - `y0`: initial `State` at `ts[0]`; default `model.rest_state()`.
+    - `outputs`: extra outputs as in `simulate`: `"hinge_force"`, `"midsection"`,
+      `"elongation"`, `"state"`.
+    - `discretisation`: a precomputed `discretise(model, dt)` to reuse (its `dt` must
+      be the spacing of `ts`); default computed here.
+    - `degree`, `substeps`, `levels`: see `discretise` (static).
+
+    **Returns:** a `Trajectory` (`num_steps` = number of samples, `num_rejected` = 0).
+    """
+    check_linear(model)
+    unknown = set(outputs) - set(OUTPUTS)
+    if unknown:
+        raise ValueError(
+            f"simulate_linear: unknown outputs {sorted(unknown)}; choose from {OUTPUTS}"
+        )
+    n, h = _check_ts(ts)
+    ts = jnp.asarray(ts, dtype=float)
+    if discretisation is None:
+        _check_config(degree, substeps, levels)
+    elif h is not None and not isinstance(discretisation.dt, jax.core.Tracer):
+        if abs(float(discretisation.dt) - h) > 1e-9 * h:
+            raise ValueError(
+                f"simulate_linear: discretisation.dt = {float(discretisation.dt):.6g} s but "
+                f"ts is spaced by {h:.6g} s"
+            )
+    config = (int(degree), int(substeps), int(levels))
+    return _run(model, discretisation, excitation, ts, y0, config, tuple(outputs))
+
+
+def _trajectory(model, excitation, ts, xs, outputs) -> Trajectory:
+    size = 12 + 6 * model.n_modes
+    z, zd = xs[:, :size], xs[:, size:]
+    extra = {}
+    if {"hinge_force", "midsection", "elongation"} & set(outputs):
+        alpha = inverse_jacobian(model.geometry)
+        rods = model.rods
+        rod_in = jax.vmap(excitation.inputs)(ts)
+        top, top_rate = z[:, 6:12], zd[:, 6:12]
+        if "hinge_force" in outputs:
+            extra["hinge_force"] = rods.hinge_stiffness * (top - z[:, :6] @ alpha.T) + (
+                rods.hinge_damping * (top_rate - zd[:, :6] @ alpha.T)
+            )
+        if "elongation" in outputs:
+            extra["elongation"] = top - rod_in.base - rod_in.drive
+        if "midsection" in outputs:
+            m_r = rod_mass(rods, model.rod_lengths)
+            modal = z[:, 12:].reshape(-1, 6, model.n_modes)
+            extra["midsection"] = jax.vmap(midsection_displacement, (None, 0, 0, 0))(
+                m_r, rod_in.base, top, modal
+            )
+    if "state" in outputs:
+        extra["state"] = vector_to_state(xs, model.n_modes)
+    return Trajectory(
+        ts=ts,
+        X=z[:, :6],
+        hinge_force=extra.get("hinge_force"),
+        midsection=extra.get("midsection"),
+        elongation=extra.get("elongation"),
+        state=extra.get("state"),
+        result=diffrax.RESULTS.successful,
+        ok=jnp.all(jnp.isfinite(xs)),
+        num_steps=jnp.asarray(ts.shape[0] - 1),
+        num_rejected=jnp.asarray(0),
+    )

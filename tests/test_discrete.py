@@ -1,0 +1,218 @@
+"""The linear fast path (`simulate_linear`) against the adaptive solve and the model.
+
+Every excitation here has the same PyTree structure (a half-sine drive and a harmonic
+base motion, some amplitudes zero) so that `simulate` and `simulate_linear` compile
+once for the whole module. The initial-state, gradient and vmap tests compile their
+own functions and are marked slow.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxhex
+from jaxhex import _discrete
+from jaxhex._rod import RodInputs
+
+DT = 0.5e-3
+TS = jnp.linspace(0.0, 0.05, 101)
+OUT = ("hinge_force", "midsection", "elongation")
+
+
+def _excitation(drive_amp=0.0, rod=1, start=0.0, duration=0.5e-3, base_amp=0.0, freq=50.0):
+    mask = np.eye(6)[rod - 1]
+    drive = jaxhex.HalfSine(mask * drive_amp, start, duration)
+    base = jaxhex.Harmonic(np.eye(6)[0] * base_amp, 2 * np.pi * freq, 0.3)
+    return jaxhex.Excitation(drive, base)
+
+
+CASES = {
+    # Paper 000 Fig. 10: a 10 µm, 0.5 ms pulse in rod 1; its kinks fall on samples.
+    "impulse rod 1": _excitation(drive_amp=10e-6),
+    # Base-end harmonic of rod 1 (ü_0 enters the modal rows).
+    "base harmonic": _excitation(base_amp=1e-6, freq=120.0),
+    # A shorter pulse whose start and end lie inside samples, on top of base motion.
+    "off-grid pulse + base": _excitation(
+        drive_amp=5e-6, rod=2, start=1.13e-3, duration=0.37e-3, base_amp=0.5e-6
+    ),
+}
+
+
+@pytest.fixture(scope="module")
+def runs(prototype):
+    out = {}
+    for name, exc in CASES.items():
+        ref = jaxhex.simulate(prototype, exc, TS, rtol=1e-11, atol=1e-18, outputs=OUT)
+        fast = jaxhex.simulate_linear(prototype, exc, TS, outputs=OUT)
+        out[name] = (ref, fast)
+    return out
+
+
+def _rel(fast, ref):
+    fast, ref = np.asarray(fast), np.asarray(ref)
+    return float(np.max(np.max(np.abs(fast - ref), axis=0) / np.max(np.abs(ref), axis=0)))
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_agrees_with_adaptive_solve(runs, name):
+    ref, fast = runs[name]
+    # Per channel: max over time of |X_fast − X_ref| / max|X_ref| (issue #4: ≤ 1e-6).
+    assert _rel(fast.X, ref.X) < 1e-6
+    assert np.max(np.abs(np.asarray(ref.X))) > 1e-9  # the response is not trivially zero
+    for key in OUT:
+        assert _rel(getattr(fast, key), getattr(ref, key)) < 1e-6, key
+
+
+@pytest.mark.slow
+def test_initial_state(prototype):
+    # A free vibration from a displaced, moving State (exercises the State ↔ (z, ż) map).
+    y0 = prototype.rest_state()
+    y0 = eqx.tree_at(
+        lambda s: (s.platform.attitude, s.platform.velocity, s.rods.top, s.rods.modal_rate),
+        y0,
+        (
+            jnp.array([1e-6, -2e-6, 0.5e-6]),
+            jnp.array([0.0, 1e-4, -2e-4]),
+            jnp.linspace(-1e-6, 1e-6, 6),
+            jnp.full((6, prototype.n_modes), 1e-5),
+        ),
+    )
+    exc = _excitation()
+    ref = jaxhex.simulate(prototype, exc, TS, y0=y0, rtol=1e-10, atol=1e-18, outputs=OUT)
+    fast = jaxhex.simulate_linear(prototype, exc, TS, y0=y0, outputs=OUT)
+    assert _rel(fast.X, ref.X) < 1e-6
+    np.testing.assert_allclose(np.asarray(fast.X[0]), np.asarray(prototype.pose(y0)), atol=0)
+
+
+def test_state_matrix_and_inputs_match_vector_field(prototype):
+    # d(ẋ)/dx and d(ẋ)/d(inputs) of the model's own vector field at rest.
+    class Fixed(eqx.Module):
+        rod: RodInputs
+
+        def inputs(self, t):
+            return self.rod
+
+    n_modes = prototype.n_modes
+
+    def field(x, rod):
+        state = _discrete.vector_to_state(x, n_modes)
+        return _discrete.state_to_vector(prototype.vector_field(0.0, state, Fixed(rod)))
+
+    x0 = _discrete.state_to_vector(prototype.rest_state())
+    zero = RodInputs(*[jnp.zeros(6)] * 5)
+    system = jaxhex.assemble_linear(prototype)
+    jac_x, jac_w = jax.jit(jax.jacfwd(field, argnums=(0, 1)))(x0, zero)
+    assert float(jnp.max(jnp.abs(jac_x - system.state_matrix()))) < 1e-12 * float(
+        jnp.max(jnp.abs(jac_x))
+    )
+    b_e, b_rate, b_acc = _discrete.input_matrices(prototype)
+    n = system.M.shape[0]
+
+    def accel(f):
+        return jnp.linalg.solve(system.M, f)
+
+    pairs = [
+        (jac_w.drive, b_e),
+        (jac_w.base, b_e),
+        (jac_w.drive_rate, b_rate),
+        (jac_w.base_rate, b_rate),
+        (jac_w.base_accel, b_acc),
+    ]
+    for jac, mine in pairs:
+        assert float(jnp.max(jnp.abs(jac[:n]))) == 0.0  # inputs never enter dz/dt
+        scale = float(jnp.max(jnp.abs(jac[n:])))
+        assert scale > 0
+        assert float(jnp.max(jnp.abs(jac[n:] - accel(mine)))) < 1e-12 * scale
+
+
+def test_discretisation_is_exact(prototype):
+    # Φ = e^{Ã}, and the node weights integrate polynomial inputs exactly: for
+    # w̃(σ) = w0 + w1 σ + w2 σ², Σ_q Γ_q w̃(ν_q) equals the input blocks of Van Loan's
+    # augmented exponential (jax.scipy.linalg.expm on the balanced, well-scaled matrix).
+    disc = jaxhex.discretise(prototype, DT)
+    n, m = disc.b.shape
+    aug = jnp.zeros((n + 3 * m, n + 3 * m))
+    aug = aug.at[:n, :n].set(disc.a).at[:n, n : n + m].set(disc.b)
+    aug = aug.at[n : n + m, n + m : n + 2 * m].set(jnp.eye(m))
+    aug = aug.at[n + m : n + 2 * m, n + 2 * m :].set(jnp.eye(m))
+    e = jax.scipy.linalg.expm(aug)
+    assert float(jnp.max(jnp.abs(disc.phi - e[:n, :n]))) < 1e-10
+    w = jax.random.normal(jax.random.PRNGKey(0), (3, m))
+    exact = e[:n, n:] @ jnp.concatenate([w[0], w[1], 2 * w[2]])  # u_k = k-th derivative
+    nu = disc.nodes[:, None]
+    mine = jnp.einsum("qij,qj->i", disc.gamma, w[0] + w[1] * nu + w[2] * nu**2)
+    assert float(jnp.max(jnp.abs(mine - exact))) < 1e-10 * float(jnp.max(jnp.abs(exact)))
+
+
+GRAD_TS = jnp.linspace(0.0, 0.01, 21)
+
+
+def _loss(model, c, h_h, exc):
+    model = eqx.tree_at(lambda m: (m.rods.stiffness.C, m.rods.hinge_damping), model, (c, h_h))
+    x = jaxhex.simulate_linear(model, exc, GRAD_TS).X
+    return jnp.sum((x[:, 2] * 1e7) ** 2 + (x[:, 3] * 1e6) ** 2)
+
+
+@pytest.mark.slow
+def test_gradient_matches_finite_differences(prototype):
+    exc = CASES["off-grid pulse + base"]
+    c0, h0 = prototype.rods.stiffness.C, prototype.rods.hinge_damping
+    grad = jax.jit(jax.grad(_loss, argnums=(1, 2)))
+    g_c, g_h = grad(prototype, c0, h0, exc)
+    loss = jax.jit(_loss)
+    for k in (0, 4):
+        dc = jnp.zeros(6).at[k].set(1e-5 * c0[k])
+        fd = (loss(prototype, c0 + dc, h0, exc) - loss(prototype, c0 - dc, h0, exc)) / (2 * dc[k])
+        assert abs(float(g_c[k] - fd)) < 1e-6 * abs(float(fd)), (k, g_c[k], fd)
+        dh = jnp.zeros(6).at[k].set(1e-4 * h0[k])
+        fd = (loss(prototype, c0, h0 + dh, exc) - loss(prototype, c0, h0 - dh, exc)) / (2 * dh[k])
+        assert abs(float(g_h[k] - fd)) < 1e-5 * abs(float(fd)), (k, g_h[k], fd)
+    assert float(jnp.min(jnp.abs(g_c))) > 0
+
+
+@pytest.mark.slow
+def test_vmap_over_parameters_equals_loop(prototype):
+    exc = CASES["impulse rod 1"]
+    scales = jnp.array([0.8, 1.0, 1.25])
+
+    def run(scale):
+        model = eqx.tree_at(
+            lambda m: (m.rods.stiffness.C, m.rods.hinge_damping),
+            prototype,
+            (prototype.rods.stiffness.C * scale, prototype.rods.hinge_damping / scale),
+        )
+        return jaxhex.simulate_linear(model, exc, TS).X
+
+    batched = jax.vmap(run)(scales)
+    looped = jnp.stack([run(s) for s in scales])
+    assert float(jnp.max(jnp.abs(batched - looped))) <= 1e-12 * float(jnp.max(jnp.abs(looped)))
+    assert float(jnp.max(jnp.abs(batched[0] - batched[2]))) > 1e-3 * float(jnp.max(jnp.abs(looped)))
+
+
+def test_errors(prototype):
+    exc = CASES["impulse rod 1"]
+    fuzzy = eqx.tree_at(
+        lambda m: m.rods.stiffness,
+        prototype,
+        jaxhex.FuzzyStiffness(1e7, 2e7, 1e6, 1e6, 1e-6, 5e-6),
+    )
+    with pytest.raises(ValueError, match="FuzzyStiffness.*use jaxhex.simulate"):
+        jaxhex.simulate_linear(fuzzy, exc, TS)
+    with pytest.raises(ValueError, match="finite kinematics.*use jaxhex.simulate"):
+        jaxhex.simulate_linear(prototype.with_options(kinematics="finite"), exc, TS)
+    with pytest.raises(ValueError, match="printed variant.*use jaxhex.simulate"):
+        jaxhex.simulate_linear(prototype.with_options(variant="printed"), exc, TS)
+    with pytest.raises(ValueError, match="uniformly spaced"):
+        jaxhex.simulate_linear(prototype, exc, jnp.array([0.0, 1e-3, 2.5e-3]))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        jaxhex.simulate_linear(prototype, exc, jnp.array([0.0, 1e-3, 1e-3]))
+    with pytest.raises(ValueError, match="unknown outputs"):
+        jaxhex.simulate_linear(prototype, exc, TS, outputs=("velocity",))
+    with pytest.raises(ValueError, match="substeps must be a power of two"):
+        jaxhex.discretise(prototype, DT, substeps=3)
+    with pytest.raises(ValueError, match="discretisation.dt"):
+        jaxhex.simulate_linear(
+            prototype, exc, TS, discretisation=jaxhex.discretise(prototype, 1e-3)
+        )
