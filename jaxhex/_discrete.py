@@ -14,8 +14,10 @@ of degree `degree` through Gauss–Legendre nodes, and that polynomial is integr
 against the kernel exactly (Van Loan's augmented exponential), so the only error is the
 interpolation error of the input, independent of how fast the modes are.
 
-Samples that contain a kink of the input (`excitation.breakpoints()`, plus the ends of
-`Sampled` signals, where the held value makes `ḋ` jump) are split at each kink. A
+Samples that contain a kink of the input (`excitation.breakpoints()`, plus the knots
+of `Sampled` signals: cubics between knots, held beyond the ends) are split at each
+kink, so piecewise-cubic inputs are integrated exactly; the cost grows with the number
+of kinks inside the record. A
 piece of arbitrary length is composed exactly from dyadic pieces `h/2^j`,
 `j ≤ levels`, whose rules come from one Taylor series at the finest level and repeated
 squaring of the augmented exponential; the remainder (`< h/2^levels`) is a third-order
@@ -24,6 +26,16 @@ Taylor step.
 Internally the state is balanced — mass-normalised coordinates `y = Lᵀ z`
 (`M = L Lᵀ`), velocities divided by a frequency scale, time in units of `h` — so the
 exponentials are well scaled whatever the units of the coordinates.
+
+Accuracy at the defaults (`degree=5`, `substeps=1`, `levels=12`), measured on the
+prototype at 0.5 ms against `simulate` at rtol 1e-12 over 1 s (worst channel of
+max|ΔX|/max|X|): 1.1e-8 for the 0.5 ms rod-1 impulse and a 6-rod packet, 1.4e-10 for
+an off-grid 0.37 ms pulse, 1e-10 for a 50 Hz base harmonic; `degree=5, substeps=2`
+brings all four to ≈ 1.4e-10 at about twice the input evaluations. The squaring chain
+costs ≈ 2^levels·eps in `Φ` (6e-12 at `levels=12`).
+
+References: DESIGN.md §2–3 (the equations); C. Van Loan, "Computing integrals
+involving the matrix exponential", IEEE TAC 23 (1978) (the augmented exponential).
 """
 
 from __future__ import annotations
@@ -322,32 +334,34 @@ _discretise_jit = eqx.filter_jit(_discretise)
 
 
 def _inputs(excitation: Excitation, t, dt):
-    """`w̃ = (e, dt ė, dt² ü_0)` at times `t` (any shape), last axis 18. Only the
-    derivatives the model uses are formed (`d̈` is not), and `Zero` signals are skipped."""
+    """`w̃ = (e, dt ė, dt² ü_0)` at times `t` (any shape), last axis 18, from each
+    signal's `derivatives` as in `Excitation.inputs`; `Zero` signals are skipped (and
+    `d̈`, which the model does not use, is removed by the compiler)."""
     flat = jnp.reshape(jnp.asarray(t, dtype=float), (-1,))
-    ones = jnp.ones_like(flat)
-    parts = [jnp.zeros((flat.shape[0], 6))] * 3
+    e = e_rate = u_acc = jnp.zeros((flat.shape[0], 6))
     if not isinstance(excitation.drive, Zero):
-        d, d_rate = jax.jvp(jax.vmap(excitation.drive), (flat,), (ones,))
-        parts = [d, dt * d_rate, parts[2]]
+        d, d_rate, _ = jax.vmap(excitation.drive.derivatives)(flat)
+        e, e_rate = e + d, e_rate + d_rate
     if not isinstance(excitation.base, Zero):
         u, u_rate, u_acc = jax.vmap(excitation.base.derivatives)(flat)
-        parts = [parts[0] + u, parts[1] + dt * u_rate, dt**2 * u_acc]
-    return jnp.concatenate(parts, axis=-1).reshape(*jnp.shape(t), 18)
+        e, e_rate = e + u, e_rate + u_rate
+    w = jnp.concatenate([e, dt * e_rate, dt**2 * u_acc], axis=-1)
+    return w.reshape(*jnp.shape(t), 18)
 
 
 def _signal_kinks(signal: AbstractSignal) -> list[Array]:
-    # A Sampled signal holds its end values: ḋ jumps at its first and last sample.
+    # A Sampled signal is a cubic between knots: its third derivative jumps at every
+    # knot, and ḋ jumps at the first and last knot, where the end value is held.
     if isinstance(signal, Sampled):
-        return [signal.times[:1], signal.times[-1:]]
+        return [signal.times]
     if isinstance(signal, Sum):
         return [k for term in signal.terms for k in _signal_kinks(term)]
     return []
 
 
 def kinks(excitation: Excitation) -> Array:
-    """Times (s) where an input or its derivative jumps: `excitation.breakpoints()`
-    and the ends of `Sampled` signals."""
+    """Times (s) where an input or one of its derivatives jumps:
+    `excitation.breakpoints()` and the knots of `Sampled` signals."""
     extra = _signal_kinks(excitation.drive) + _signal_kinks(excitation.base)
     return jnp.concatenate([excitation.breakpoints(), *extra])
 
@@ -481,8 +495,10 @@ def simulate_linear(
     """Simulate a linear hexapod model by its exact discretisation at the output rate.
 
     The fast path of `simulate` for linear models: the same trajectory (to the input
-    interpolation error, ≈ 1e-9 relative on the prototype) at a fraction of the cost,
-    differentiable, and vmappable over parameters.
+    interpolation error, ≈ 1e-8 relative on the prototype at the defaults, see the
+    module notes) at a fraction of the cost; works under `jit`, `vmap`, `jax.grad` and
+    `jax.jacfwd`. Every output time is a sample of the discretisation, so the cost is
+    independent of the tolerances and of the stiffness of the rod modes.
 
     **Arguments:**
 

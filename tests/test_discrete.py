@@ -216,3 +216,22 @@ def test_errors(prototype):
         jaxhex.simulate_linear(
             prototype, exc, TS, discretisation=jaxhex.discretise(prototype, 1e-3)
         )
+
+
+@pytest.mark.slow
+def test_sampled_signal_and_jacfwd(prototype):
+    # A natural-spline drive held outside its samples: ḋ jumps at both ends and the
+    # third derivative at each knot, none in `breakpoints()`; `simulate_linear` splits
+    # those samples as well (knots off the sample grid).
+    times = jnp.linspace(1.1e-3, 6.3e-3, 14)
+    values = jnp.zeros((14, 6)).at[:, 2].set(3e-6 * jnp.sin(jnp.linspace(0.0, 4.0, 14)) + 1e-6)
+    exc = jaxhex.Excitation(jaxhex.Sampled(times, values))
+    ref = jaxhex.simulate(prototype, exc, TS, rtol=1e-11, atol=1e-18)
+    fast = jaxhex.simulate_linear(prototype, exc, TS)
+    assert _rel(fast.X, ref.X) < 1e-6
+    # Forward mode agrees with reverse mode.
+    c0, h0 = prototype.rods.stiffness.C, prototype.rods.hinge_damping
+    exc = CASES["off-grid pulse + base"]
+    fwd = jax.jacfwd(_loss, argnums=1)(prototype, c0, h0, exc)
+    rev = jax.grad(_loss, argnums=1)(prototype, c0, h0, exc)
+    assert float(jnp.max(jnp.abs(fwd - rev))) < 1e-10 * float(jnp.max(jnp.abs(rev)))
