@@ -398,9 +398,13 @@ def _walk(disc: LinearDiscretisation, excitation, t_start, length, x0, use_input
         return (jnp.where(on, new, x), pos + jnp.where(on, size, 0.0)), None
 
     (x, pos), _ = jax.lax.scan(step, (x0, jnp.zeros(())), (jnp.asarray(step_level), active))
-    # Remainder below the finest level: third-order Taylor step, midpoint input.
+    # Remainder below the finest level, at the end of the walk: third-order Taylor step,
+    # input at its midpoint but at least 2^-(levels+10) before the end. A walk ends at a
+    # kink or a sample time; the input there is one-sided, and d(walk)/d(length) must
+    # see the value before it even when the remainder is empty (a kink on a sample).
     a = disc.a * rest
-    w = _inputs(excitation, t_start + (pos + 0.5 * rest) * dt, dt) * use_input
+    back = jnp.maximum(0.5 * rest, 2.0 ** -(j + 10))
+    w = _inputs(excitation, t_start + (pos + rest - back) * dt, dt) * use_input
     ax = a @ x
     a2x = a @ ax
     bw = disc.b @ w
@@ -419,7 +423,9 @@ def _kink_corrections(disc, excitation, t0, n_samples):
     u = (times - t0) / dt
     index = jnp.floor(u)
     valid = (index >= 0) & (index < n_samples)
-    frac = jnp.clip(u - index, 0.0, 1.0)
+    # In [0, 1) exactly; no clip, whose derivative is halved or lost at a bound (a kink
+    # on a sample time, frac = 0, must keep d frac / d t = 1/dt).
+    frac = u - index
     same_prev = jnp.concatenate([jnp.array([False]), index[1:] == index[:-1]])
     last = jnp.concatenate([index[1:] != index[:-1], jnp.array([True])])
     start_frac = jnp.where(same_prev, jnp.concatenate([jnp.zeros(1), frac[:-1]]), 0.0)

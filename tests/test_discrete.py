@@ -235,3 +235,19 @@ def test_sampled_signal_and_jacfwd(prototype):
     fwd = jax.jacfwd(_loss, argnums=1)(prototype, c0, h0, exc)
     rev = jax.grad(_loss, argnums=1)(prototype, c0, h0, exc)
     assert float(jnp.max(jnp.abs(fwd - rev))) < 1e-10 * float(jnp.max(jnp.abs(rev)))
+
+
+@pytest.mark.slow
+def test_gradient_with_respect_to_kink_times(prototype):
+    # The pulse ends exactly on a sample time (1.13 + 0.37 = 1.5 ms), where the split
+    # of a sample at a kink has an empty remainder: the derivative must still see the
+    # input just before the kink. Off the grid (0.4 ms) as a control.
+    def loss(duration):
+        exc = jaxhex.Excitation(jaxhex.HalfSine(np.eye(6)[0] * 5e-6, 1.13e-3, duration))
+        return jnp.sum((jaxhex.simulate_linear(prototype, exc, GRAD_TS).X[:, 2] * 1e7) ** 2)
+
+    value, grad = jax.jit(loss), jax.jit(jax.grad(loss))
+    for duration in (0.37e-3, 0.4e-3):
+        h = 1e-9
+        fd = (value(duration + h) - value(duration - h)) / (2 * h)
+        assert abs(float(grad(duration) - fd)) < 1e-5 * abs(float(fd)), (duration, grad, fd)
