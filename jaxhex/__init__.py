@@ -20,6 +20,9 @@ from ._damper import InertialDamper as InertialDamper
 from ._damper import assemble_linear_damped as assemble_linear_damped
 from ._damper import den_hartog as den_hartog
 from ._damper import tmd_receptance as tmd_receptance
+from ._discrete import LinearDiscretisation as LinearDiscretisation
+from ._discrete import discretise as discretise
+from ._discrete import simulate_linear as simulate_linear
 from ._ensemble import EnsembleFuzzyNumbers as EnsembleFuzzyNumbers
 from ._ensemble import EnsembleIdentification as EnsembleIdentification
 from ._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
