@@ -65,8 +65,9 @@ def check_linear(model: Hexapod, who: str = "simulate_linear") -> None:
     """Raise `ValueError` unless `model` is linear (the conditions of the fast path)."""
     if model.variant != "consistent":
         raise ValueError(
-            f"{who}: the printed variant (variant={model.variant!r}) has no linear "
-            "second-order form; use jaxhex.simulate"
+            f"{who}: only the consistent rod variant has a fast path (variant="
+            f"{model.variant!r}: the printed one has no second-order form, the "
+            "static-correction inputs are not derived); use jaxhex.simulate"
         )
     if model.kinematics != "linear":
         raise ValueError(

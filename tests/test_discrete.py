@@ -202,8 +202,9 @@ def test_errors(prototype):
         jaxhex.simulate_linear(fuzzy, exc, TS)
     with pytest.raises(ValueError, match="finite kinematics.*use jaxhex.simulate"):
         jaxhex.simulate_linear(prototype.with_options(kinematics="finite"), exc, TS)
-    with pytest.raises(ValueError, match="printed variant.*use jaxhex.simulate"):
-        jaxhex.simulate_linear(prototype.with_options(variant="printed"), exc, TS)
+    for variant in ("printed", "static_correction"):
+        with pytest.raises(ValueError, match=f"variant='{variant}'.*use jaxhex.simulate"):
+            jaxhex.simulate_linear(prototype.with_options(variant=variant), exc, TS)
     with pytest.raises(ValueError, match="uniformly spaced"):
         jaxhex.simulate_linear(prototype, exc, jnp.array([0.0, 1e-3, 2.5e-3]))
     with pytest.raises(ValueError, match="strictly increasing"):
