@@ -39,14 +39,15 @@ def sweep_setup():
 
 
 class ToyProblem(eqx.Module):
-    """Residuals of `a exp(−b t)` against fixed data: a cheap stand-in for `_Problem`
-    (the multi-start solver only calls `residuals`)."""
+    """Residuals of `a exp(−b t)` against fixed data, in units of a σ = 1 mm noise (as
+    `_Problem`'s are weighted): a cheap stand-in for `_Problem` (the multi-start solver
+    only calls `residuals`, and its stopping rule reads ½χ² in σ units)."""
 
     t: jnp.ndarray
     y: jnp.ndarray
 
     def residuals(self, z):
-        return z[0] * jnp.exp(-z[1] * self.t) - self.y
+        return (z[0] * jnp.exp(-z[1] * self.t) - self.y) / 1e-3
 
 
 def toy_problem() -> ToyProblem:
