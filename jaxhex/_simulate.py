@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import diffrax
 import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
@@ -44,14 +45,22 @@ class Trajectory(eqx.Module):
     num_rejected: Int[Array, ""]
 
 
-def _vector_field(t, y, args):
-    model, excitation = args
-    return model.vector_field(t, y, excitation)
-
-
-def _save(outputs):
+def _flat_vector_field(unravel):
     def fn(t, y, args):
         model, excitation = args
+        return _ravel(model.vector_field(t, unravel(y), excitation))
+
+    return fn
+
+
+def _ravel(tree) -> Array:
+    return jnp.concatenate([jnp.ravel(leaf) for leaf in jax.tree_util.tree_leaves(tree)])
+
+
+def _save(outputs, unravel):
+    def fn(t, y, args):
+        model, excitation = args
+        y = unravel(y)
         out = model.outputs(t, y, excitation)
         saved = {"X": out["pose"]}
         for name in outputs:
@@ -65,15 +74,20 @@ def _save(outputs):
 def _solve(
     model, excitation, ts, y0, solver, controller, dt0, adjoint, max_steps, outputs, progress
 ):
+    # The solver steps one flat vector, not the State PyTree: XLA:CPU's thunk runtime
+    # pays per operation, and every Runge-Kutta stage, error norm and step update acts
+    # leaf by leaf, so 8 leaves cost ≈ 3x the run time of one (experiments/bench/RESULTS.md).
+    y0 = jax.tree_util.tree_map(lambda leaf: jnp.asarray(leaf, dtype=float), y0)
+    flat0, unravel = jax.flatten_util.ravel_pytree(y0)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_vector_field),
+        diffrax.ODETerm(_flat_vector_field(unravel)),
         solver,
         ts[0],
         ts[-1],
         dt0,
-        y0,
+        flat0,
         args=(model, excitation),
-        saveat=diffrax.SaveAt(ts=ts, fn=_save(outputs)),
+        saveat=diffrax.SaveAt(ts=ts, fn=_save(outputs, unravel)),
         stepsize_controller=controller,
         adjoint=adjoint,
         max_steps=max_steps,
