@@ -1,7 +1,8 @@
 """Wall time of one 1 s simulation of the shipped prototype: compile, then run.
 
 Usage: python experiments/time_simulation.py [--repeats 5]
-Prints the compile time (first call minus a run) and the median run time.
+Prints the compile time (first call minus a run) and the median run time. The full
+benchmark (SciPy baseline, gradients, sweeps, scaling) is experiments/bench/bench.py.
 """
 
 import argparse

@@ -16,6 +16,9 @@ from ._excitation import Excitation
 from ._model import Hexapod, State
 
 OUTPUTS = ("hinge_force", "midsection", "elongation", "state")
+# Reverse-mode checkpoints of the default adjoint: solves up to this many steps are
+# differentiated without recomputation; each costs one solver state (≈ 1 kB here).
+CHECKPOINTS = 16_384
 
 
 class SimulationError(RuntimeError):
@@ -144,8 +147,9 @@ def simulate(
       excitation's kinks (`excitation.breakpoints()`); with a custom controller (e.g.
       `ConstantStepSize`) a kink inside a step costs first-order accuracy.
     - `dt0`: initial step (s); default chosen by diffrax.
-    - `adjoint`: a diffrax adjoint; default `RecursiveCheckpointAdjoint()` (reverse mode
-      through the solver). Use `diffrax.ForwardMode()` for `jax.jacfwd`.
+    - `adjoint`: a diffrax adjoint; default `RecursiveCheckpointAdjoint` (reverse mode
+      through the solver) with `min(max_steps, 16384)` checkpoints, so a solve of up to
+      16384 steps is not recomputed. Use `diffrax.ForwardMode()` for `jax.jacfwd`.
     - `max_steps`: step limit (static).
     - `progress_meter`: a diffrax progress meter (e.g. `diffrax.TextProgressMeter()`)
       for long solves; default none.
@@ -185,7 +189,11 @@ def simulate(
             # FSAL stage there: otherwise the last stage before a jump in ḋ is reused
             # after it, and the controller rejects steps to find the kink.
             stepsize_controller = diffrax.ClipStepSizeController(stepsize_controller, jump_ts=jumps)
-    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    if adjoint is None:
+        # diffrax's default keeps log2(max_steps) ≈ 18 checkpoints, so reverse mode
+        # recomputes the solve many times (≈ 10x a forward solve for the 1 s prototype);
+        # one checkpoint per step up to CHECKPOINTS makes it ≈ 2x (RESULTS.md, levers).
+        adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=min(int(max_steps), CHECKPOINTS))
     ys, result, ok, n_acc, n_rej = _solve(
         model,
         excitation,

@@ -66,7 +66,7 @@ def settings(quick: bool) -> dict:
         duration=1.0,
         reps=7,
         scipy_reps=5,
-        lsoda_reps=2,
+        lsoda_reps=1,
         fd_solves=3,
         batches=[1, 16, 256, 1024],
         loop_members=32,
@@ -228,6 +228,7 @@ def section_gradients(cfg):
     f_c, f_compile = _compile(loss, params)
     g_c, g_compile = _compile(jax.grad(loss), params)
     j_c, j_compile = _compile(jax.jacfwd(residuals), theta)
+    g_mem = g_c.memory_analysis()
     f_runs = _run_times(f_c, params, reps=cfg["reps"])
     g_runs = _run_times(g_c, params, reps=cfg["reps"])
     j_runs = _run_times(j_c, theta, reps=cfg["reps"])
@@ -261,6 +262,7 @@ def section_gradients(cfg):
             "compile_s": g_compile,
             **_stats(g_runs),
             "x_forward": statistics.median(g_runs) / f_med,
+            "xla_temp_mb": None if g_mem is None else g_mem.temp_size_in_bytes / 2**20,
         },
         "jacfwd_6": {
             "compile_s": j_compile,
