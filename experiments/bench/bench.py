@@ -57,9 +57,10 @@ def settings(quick: bool) -> dict:
             batches=[1, 4],
             loop_members=4,
             sweep_duration=0.02,
-            modes=[1, 2, 4],
-            durations=[0.01, 0.02, 0.04],
+            modes=[1, 2],
+            durations=[0.01, 0.02],
             flags=False,
+            all_levers=False,
         )
     return dict(
         quick=False,
@@ -74,6 +75,7 @@ def settings(quick: bool) -> dict:
         modes=[1, 2, 4, 8, 16, 32],
         durations=[0.125, 0.25, 0.5, 1.0, 2.0],
         flags=True,
+        all_levers=True,
     )
 
 
@@ -507,21 +509,26 @@ def section_levers(cfg):
 
     out = {"solvers": {}, "controllers": {}}
     out["state"] = {"flat (default now)": measure(sim()), "pytree (before)": measure(pytree_state)}
-    for name, solver in (
+    solvers = (
         ("Tsit5", diffrax.Tsit5()),
         ("Dopri5", diffrax.Dopri5()),
         ("Dopri8", diffrax.Dopri8()),
         ("Bosh3", diffrax.Bosh3()),
-    ):
+    )
+    for name, solver in solvers if cfg["all_levers"] else solvers[2:3]:
         out["solvers"][name] = measure(sim(solver=solver))
-    out["controllers"] = {
-        "PI (0.3, 0.3) + clip (default)": measure(sim()),
-        "PI (0.3, 0.3), no clip": measure(sim(stepsize_controller=pid(pcoeff=0.3, icoeff=0.3))),
-        "I + clip": measure(sim(stepsize_controller=clip(pid()))),
-        "PID (0.2, 0.4, 0.0) + clip": measure(
-            sim(stepsize_controller=clip(pid(pcoeff=0.2, icoeff=0.4)))
-        ),
-    }
+    out["controllers"] = (
+        {}
+        if not cfg["all_levers"]
+        else {
+            "PI (0.3, 0.3) + clip (default)": measure(sim()),
+            "PI (0.3, 0.3), no clip": measure(sim(stepsize_controller=pid(pcoeff=0.3, icoeff=0.3))),
+            "I + clip": measure(sim(stepsize_controller=clip(pid()))),
+            "PID (0.2, 0.4, 0.0) + clip": measure(
+                sim(stepsize_controller=clip(pid(pcoeff=0.2, icoeff=0.4)))
+            ),
+        }
+    )
 
     # The vector field alone: n evaluations in one compiled loop.
     y = jax.tree_util.tree_map(lambda x: x + 1e-7, model.rest_state())
@@ -844,6 +851,30 @@ def tables(r: dict, markdown: bool = False) -> str:
         table("Linear fast path", ["key", "value"], rows)
     rows = [[name, text, "met" if ok else "missed"] for name, text, _, ok in targets(r)]
     table("Targets (ratios measured in this run)", ["target", "measured", ""], rows)
+    m = r.get("machine")
+    if m:
+        rows = [
+            ["CPU", f"{m['cpu']}, {m['nproc']} cores, {m['ram_gib']} GiB"],
+            ["Python", m["python"]],
+            ["XLA_FLAGS", m["xla_flags"] or "(none)"],
+        ]
+        rows += [[k, v] for k, v in m["versions"].items()]
+        table("Machine and versions", ["", ""], rows)
+    rows = [
+        [
+            name,
+            f"{v['wall_s']:.0f}",
+            " / ".join(f"{x:.1f}" for x in v["loadavg_before"]),
+            " / ".join(f"{x:.1f}" for x in v["loadavg_after"]),
+        ]
+        for name, v in r.items()
+        if isinstance(v, dict) and "loadavg_before" in v
+    ]
+    table(
+        "Sections: wall time and load average (1/5/15 min) before and after",
+        ["section", "wall (s)", "load before", "load after"],
+        rows,
+    )
     return "\n".join(lines)
 
 
