@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import diffrax
 import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
@@ -15,6 +16,9 @@ from ._excitation import Excitation
 from ._model import Hexapod, State
 
 OUTPUTS = ("hinge_force", "midsection", "elongation", "state")
+# Reverse-mode checkpoints of the default adjoint: solves up to this many steps are
+# differentiated without recomputation; each costs one solver state (≈ 1 kB here).
+CHECKPOINTS = 16_384
 
 
 class SimulationError(RuntimeError):
@@ -44,14 +48,22 @@ class Trajectory(eqx.Module):
     num_rejected: Int[Array, ""]
 
 
-def _vector_field(t, y, args):
-    model, excitation = args
-    return model.vector_field(t, y, excitation)
-
-
-def _save(outputs):
+def _flat_vector_field(unravel):
     def fn(t, y, args):
         model, excitation = args
+        return _ravel(model.vector_field(t, unravel(y), excitation))
+
+    return fn
+
+
+def _ravel(tree) -> Array:
+    return jnp.concatenate([jnp.ravel(leaf) for leaf in jax.tree_util.tree_leaves(tree)])
+
+
+def _save(outputs, unravel):
+    def fn(t, y, args):
+        model, excitation = args
+        y = unravel(y)
         out = model.outputs(t, y, excitation)
         saved = {"X": out["pose"]}
         for name in outputs:
@@ -65,15 +77,20 @@ def _save(outputs):
 def _solve(
     model, excitation, ts, y0, solver, controller, dt0, adjoint, max_steps, outputs, progress
 ):
+    # The solver steps one flat vector, not the State PyTree: XLA:CPU's thunk runtime
+    # pays per operation, and every Runge-Kutta stage, error norm and step update acts
+    # leaf by leaf, so 8 leaves cost ≈ 3x the run time of one (experiments/bench/RESULTS.md).
+    y0 = jax.tree_util.tree_map(lambda leaf: jnp.asarray(leaf, dtype=float), y0)
+    flat0, unravel = jax.flatten_util.ravel_pytree(y0)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_vector_field),
+        diffrax.ODETerm(_flat_vector_field(unravel)),
         solver,
         ts[0],
         ts[-1],
         dt0,
-        y0,
+        flat0,
         args=(model, excitation),
-        saveat=diffrax.SaveAt(ts=ts, fn=_save(outputs)),
+        saveat=diffrax.SaveAt(ts=ts, fn=_save(outputs, unravel)),
         stepsize_controller=controller,
         adjoint=adjoint,
         max_steps=max_steps,
@@ -130,8 +147,9 @@ def simulate(
       excitation's kinks (`excitation.breakpoints()`); with a custom controller (e.g.
       `ConstantStepSize`) a kink inside a step costs first-order accuracy.
     - `dt0`: initial step (s); default chosen by diffrax.
-    - `adjoint`: a diffrax adjoint; default `RecursiveCheckpointAdjoint()` (reverse mode
-      through the solver). Use `diffrax.ForwardMode()` for `jax.jacfwd`.
+    - `adjoint`: a diffrax adjoint; default `RecursiveCheckpointAdjoint` (reverse mode
+      through the solver) with `min(max_steps, 16384)` checkpoints, so a solve of up to
+      16384 steps is not recomputed. Use `diffrax.ForwardMode()` for `jax.jacfwd`.
     - `max_steps`: step limit (static).
     - `progress_meter`: a diffrax progress meter (e.g. `diffrax.TextProgressMeter()`)
       for long solves; default none.
@@ -171,7 +189,11 @@ def simulate(
             # FSAL stage there: otherwise the last stage before a jump in ḋ is reused
             # after it, and the controller rejects steps to find the kink.
             stepsize_controller = diffrax.ClipStepSizeController(stepsize_controller, jump_ts=jumps)
-    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    if adjoint is None:
+        # diffrax's default keeps log2(max_steps) ≈ 18 checkpoints, so reverse mode
+        # recomputes the solve many times (≈ 10x a forward solve for the 1 s prototype);
+        # one checkpoint per step up to CHECKPOINTS makes it ≈ 2x (RESULTS.md, levers).
+        adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=min(int(max_steps), CHECKPOINTS))
     ys, result, ok, n_acc, n_rej = _solve(
         model,
         excitation,
