@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo simulate test test-slow lint papers ensemble coverage
+.PHONY: demo simulate test test-slow lint papers ensemble coverage bench
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,9 @@ ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m,
 
 coverage: $(BIN)/.installed  ## 95 % interval coverage over 50 noise realisations (out/coverage.json)
 	$(BIN)/python experiments/identify_studies.py coverage --n 50 --out out/coverage.json
+
+bench: $(BIN)/.installed  ## issue #4 benchmarks: table + experiments/bench/results.json
+	$(BIN)/python experiments/bench/bench.py
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
 	$(BIN)/python -m pytest -m "not slow"
