@@ -31,6 +31,7 @@ from ._identify import (
     _lm_run,
     _Problem,
     _record_data,
+    _start_point,
     _uncertainty,
     current_value,
     truth_value,
@@ -206,22 +207,21 @@ def identify_ensemble(
         raise ValueError(f"identify_ensemble: duplicate free parameters {tuple(labels)}")
     start = dict(start or {})
 
-    def problem(k, frac):
-        values = [float(start.get(p.label, current_value(models[k], p))) for p in free]
-        refs = [
-            v if (p.transform == "log" or p.name in ("offset", "delay")) else 1.0
-            for p, v in zip(free, values)
-        ]
-        z0 = np.array([p.to_unconstrained(v, r) for p, v, r in zip(free, values, refs)])
-        data = (_record_data(records[k], frac),)
-        return _Problem(models[k], free, jnp.asarray(refs), data, rtol, atol, sim_max_steps), z0
+    points = [
+        _start_point(free, [float(start.get(p.label, current_value(m, p))) for p in free])
+        for m in models
+    ]
 
-    z = jnp.asarray(np.stack([problem(k, 1.0)[1] for k in range(len(records))]))
+    def problem(k, frac):
+        data = (_record_data(records[k], frac),)
+        return _Problem(models[k], free, points[k][0], data, rtol, atol, sim_max_steps)
+
+    z = jnp.asarray(np.stack([z0 for _, z0 in points]))
     solver = optx.LevenbergMarquardt(rtol=solver_rtol, atol=solver_atol)
     ok = np.zeros(len(records), bool)
     steps = np.zeros(len(records), int)
     for frac in tuple(windows):
-        dyn, static = _split([problem(k, frac)[0] for k in range(len(records))], names)
+        dyn, static = _split([problem(k, frac) for k in range(len(records))], names)
         t0 = time.perf_counter()
         z, ok_, n_, cost_ = _solve_members(solver, z, dyn, static, int(max_steps))
         ok, steps = np.asarray(ok_), steps + np.asarray(n_)
@@ -234,7 +234,7 @@ def identify_ensemble(
                 file=stream,
                 flush=True,
             )
-    dyn, static = _split([problem(k, 1.0)[0] for k in range(len(records))], names)
+    dyn, static = _split([problem(k, 1.0) for k in range(len(records))], names)
     jac, res = _members_jacobian(z, dyn, static)
     jac, res, z = np.asarray(jac), np.asarray(res), np.asarray(z)
     rows = []

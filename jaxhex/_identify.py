@@ -555,6 +555,19 @@ def _spectrum_start(model, free, records, values, stream, progress):
     return new
 
 
+def _start_point(free, values) -> tuple[Array, np.ndarray]:
+    """References and unconstrained coordinates of the start `values` (physical units).
+
+    Log and nuisance parameters are measured from their start value (the reference),
+    bounded ones need none."""
+    refs = [
+        v if (p.transform == "log" or p.name in ("offset", "delay")) else 1.0
+        for p, v in zip(free, values)
+    ]
+    z0 = np.array([p.to_unconstrained(v, r) for p, v, r in zip(free, values, refs)])
+    return jnp.asarray(refs), z0
+
+
 def identify(
     records: Sequence[Record],
     free: Sequence[FreeParameter],
@@ -622,15 +635,7 @@ def identify(
             if p.name not in ("offset", "delay"):
                 start_model = _apply(start_model, p, jnp.asarray(v))
         values = _spectrum_start(start_model, free, records, values, stream, progress)
-    # Scale of each unconstrained coordinate: log and nuisance parameters are measured
-    # from their start value, bounded ones need none.
-    references = jnp.asarray(
-        [
-            v if (p.transform == "log" or p.name in ("offset", "delay")) else 1.0
-            for p, v in zip(free, values)
-        ]
-    )
-    z0 = np.array([p.to_unconstrained(v, float(r)) for p, v, r in zip(free, values, references)])
+    references, z0 = _start_point(free, values)
     if starts > 1:
         rng = np.random.default_rng(seed)
         factors = np.exp(

@@ -39,7 +39,7 @@ def sweep_setup():
 
 
 class ToyProblem(eqx.Module):
-    """Residuals of `a exp(−b t)` against fixed data, in units of a σ = 1 mm noise (as
+    """Residuals of `a exp(−b t)` against fixed data, in units of a σ = 0.1 µm noise (as
     `_Problem`'s are weighted): a cheap stand-in for `_Problem` (the multi-start solver
     only calls `residuals`, and its stopping rule reads ½χ² in σ units)."""
 
@@ -47,7 +47,7 @@ class ToyProblem(eqx.Module):
     y: jnp.ndarray
 
     def residuals(self, z):
-        return (z[0] * jnp.exp(-z[1] * self.t) - self.y) / 1e-3
+        return (z[0] * jnp.exp(-z[1] * self.t) - self.y) / 1e-7
 
 
 def toy_problem() -> ToyProblem:

@@ -104,9 +104,9 @@ def _check(result, single, same_chunk=False):
     for key, ref in single["toy"].items():
         assert np.array_equal(result[f"toy_{key}"], ref), f"multi-start {key} differs"
     assert single["toy"]["ok"].all()  # the toy fit converged from every start
-    # The least-squares optimum, to well within 0.1 standard error (≈ 1e-3 here): the
-    # statistical stopping rule of the multi-start solver.
-    np.testing.assert_allclose(single["toy"]["values"], [[2.00744159, 3.00441877]] * 5, rtol=1e-5)
+    # The least-squares optimum; with σ = 0.1 µm the statistical stopping rule (≪ 0.1
+    # standard error) fixes it to better than 1e-8.
+    np.testing.assert_allclose(single["toy"]["values"], [[2.00744159, 3.00441877]] * 5, rtol=1e-8)
 
 
 @pytest.fixture
