@@ -309,3 +309,72 @@ def crossing_frequencies(ts, s, t_start: float = 0.0) -> tuple[np.ndarray, np.nd
     i = np.nonzero(np.signbit(s[:-1]) != np.signbit(s[1:]))[0]
     tc = ts[i] - s[i] * (ts[i + 1] - ts[i]) / (s[i + 1] - s[i])
     return 0.5 * (tc[1:] + tc[:-1]), 0.5 / np.diff(tc)
+
+
+def spiral_measures(ts, xy, centre, period, *, open_ratio: float = 0.2, active=0.1) -> dict:
+    """Is a planar path a fading spiral? Measures per loop, in windows of one `period`.
+
+    The path `xy` (n, 2) is cut into consecutive windows of length `period` (s) from
+    `ts[0]`. In each window: the peak radius `r_w = max |xy − centre|` and the
+    *openness* `ρ_w` = minor/major axis ratio of the window's covariance ellipse (about
+    the window's mean): 0 for motion along a line, 1 for a circle, b/a for an elliptic
+    orbit a × b. Windows with `r_w ≥ active · max r_w` are the *active* ones (the part
+    of the record in which the path has not yet faded into the noise floor).
+
+    Returns `open_loops` (active windows with `ρ_w ≥ open_ratio`), `flat_windows`
+    (active windows below it), `median_openness` (over active windows), the total
+    turning of the radius vector `turns_absolute = Σ|Δangle|/2π` and `turns_net`
+    (signed; counter-clockwise positive), the envelope decay time `tau_s` (least squares
+    of `log r_w` over active windows; `None` if it does not decay), `final_over_peak`
+    (`r` of the last window over the largest) and the per-window arrays. The path is
+    called a fading spiral when `median_openness ≥ open_ratio`, it decays (`tau_s` not
+    `None`) and `final_over_peak < active`.
+    """
+    ts, p = np.asarray(ts, float), np.asarray(xy, float) - np.asarray(centre, float)[None]
+    edges = np.arange(ts[0], ts[-1] - 0.5 * period + 1e-15, period)
+    rad, rho, mid = [], [], []
+    for a in edges:
+        s = (ts >= a) & (ts < a + period)
+        if np.count_nonzero(s) < 4:
+            continue
+        w = np.linalg.eigvalsh(np.cov(p[s].T, bias=True))
+        rho.append(float(np.sqrt(max(w[0], 0.0) / w[1])) if w[1] > 0 else 0.0)
+        rad.append(float(np.max(np.linalg.norm(p[s], axis=1))))
+        mid.append(a + 0.5 * period)
+    rad, rho, mid = np.array(rad), np.array(rho), np.array(mid)
+    on = rad >= active * rad.max()
+    angle = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
+    tau = None
+    if np.count_nonzero(on) >= 3:
+        slope = np.polyfit(mid[on], np.log(rad[on]), 1)[0]
+        tau = float(-1.0 / slope) if slope < 0 else None
+    median = float(np.median(rho[on]))
+    return {
+        "window_s": float(period),
+        "open_ratio": open_ratio,
+        "open_loops": int(np.count_nonzero(on & (rho >= open_ratio))),
+        "flat_windows": int(np.count_nonzero(on & (rho < open_ratio))),
+        "active_windows": int(np.count_nonzero(on)),
+        "median_openness": median,
+        "turns_absolute": float(np.sum(np.abs(np.diff(angle))) / (2 * np.pi)),
+        "turns_net": float((angle[-1] - angle[0]) / (2 * np.pi)),
+        "tau_s": tau,
+        "final_over_peak": float(rad[-1] / rad.max()),
+        "fading_spiral": bool(
+            median >= open_ratio and tau is not None and rad[-1] / rad.max() < active
+        ),
+        "t_s": mid,
+        "openness": rho,
+        "peak_radius_m": rad,
+    }
+
+
+def covariance_ellipsoid(points) -> dict:
+    """Principal semi-axes (2σ, m, descending) and axis ratios of a 3-D point cloud."""
+    w = np.linalg.eigvalsh(np.cov(np.asarray(points, float).T, bias=True))[::-1]
+    semi = 2 * np.sqrt(np.maximum(w, 0.0))
+    return {
+        "semi_axes_m": semi.tolist(),
+        "middle_over_major": float(semi[1] / semi[0]),
+        "minor_over_major": float(semi[2] / semi[0]),
+    }

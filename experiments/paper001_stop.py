@@ -27,10 +27,13 @@ Transient measures (`transient_metrics`, per channel `x(t)` with final value `x_
   end of the record (the time is then the record length);
 - overshoot (%): `100 · max(0, max_t s(x(t) − x_∞))/|x_∞|`, `s = sign(x_∞)`, how far the
   channel goes beyond its final value, relative to it (null if `|x_∞| < 1e-3 A`);
-- period: `1/f_p`, `f_p` the peak of the amplitude spectrum of `x − x_∞` (Hann window,
-  zero-padded ×8, DC excluded): the dominant oscillation;
-- oscillations: settling time / period, the number of full dominant oscillations in
-  the transient (paper 001: "about 2.5 oscillations during the transient process").
+- oscillations and period, counted inside the channel's own transient `[0, t_settle]`
+  (paper 001: "about 2.5 oscillations during the transient process"): oscillations =
+  zero crossings of `x − x_∞` in the window / 2; period = twice the mean spacing of
+  those crossings (`window_oscillations`);
+- record period: `1/f_p`, `f_p` the peak of the amplitude spectrum of `x − x_∞` over
+  the whole record (Hann window, zero-padded ×8, DC excluded), kept for reference: in a
+  channel that mixes two modes it is the longer-lived one, not what the transient shows.
 
 `main(quick=False, out_dir=None) -> dict` writes `paper001_stop.json` and the PNGs into
 `out_dir` (default `out/paper001`), each atomically. `--quick` shortens the record
@@ -41,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 import tomllib
 from pathlib import Path
@@ -55,6 +59,9 @@ from jaxtyping import Array, Float
 import jaxhex
 from jaxhex._io import atomic_path
 from jaxhex._stop import stop_ode_rhs
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import paper000_common as pc  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OCTAHEDRON = ROOT / "data" / "octahedron.toml"
@@ -233,7 +240,7 @@ def transient_metrics(ts, x, final, band: float = BAND) -> dict:
     spectrum = np.abs(np.fft.rfft(dev * np.hanning(ts.size), n_fft))
     freqs = np.fft.rfftfreq(n_fft, float(ts[1] - ts[0]))
     f_peak = float(freqs[1 + int(np.argmax(spectrum[1:]))])
-    period = 1.0 / f_peak
+    window = window_oscillations(ts, dev, t_settle)
     i_peak = int(np.argmax(np.abs(x)))
     return {
         "final": float(final),
@@ -243,8 +250,58 @@ def transient_metrics(ts, x, final, band: float = BAND) -> dict:
         "overshoot_pct": overshoot,
         "settling_time_s": t_settle,
         "settled": bool(settled),
-        "oscillations": t_settle / period,
-        "period_s": period,
+        "oscillations": window["oscillations"],
+        "period_s": window["period_s"],
+        "crossings_in_transient": window["crossings"],
+        "record_period_s": 1.0 / f_peak,
+        "oscillations_at_record_period": t_settle * f_peak,
+    }
+
+
+def window_oscillations(ts, dev, t_end) -> dict:
+    """Oscillations of `dev = x − x_∞` inside the channel's own transient `[0, t_end]`.
+
+    The zero crossings of `dev` (linear interpolation) in the window are counted:
+    `oscillations = crossings/2` (two crossings per full oscillation) and
+    `period = 2 (t_last − t_first)/(crossings − 1)`, the mean spacing of successive
+    crossings doubled (`None` with fewer than two crossings). For a damped sinusoid the
+    crossings are exactly half a period apart, so both are exact there.
+    """
+    ts, dev = np.asarray(ts, dtype=float), np.asarray(dev, dtype=float)
+    keep = ts <= t_end
+    t, d = ts[keep], dev[keep]
+    i = np.nonzero(np.signbit(d[:-1]) != np.signbit(d[1:]))[0]
+    i = i[d[i] != d[i + 1]]
+    tc = t[i] - d[i] * (t[i + 1] - t[i]) / (d[i + 1] - d[i])
+    period = float(2.0 * (tc[-1] - tc[0]) / (tc.size - 1)) if tc.size >= 2 else None
+    return {"crossings": int(tc.size), "oscillations": 0.5 * tc.size, "period_s": period}
+
+
+def path_shapes(geometry: jaxhex.Geometry, ts, X, final, rod: int = MASTER) -> dict:
+    """What Figs. 9 and 12 show, measured.
+
+    - Fig. 9 (pole path from O₁ to O₂ "within an ellipsoidal region"): the 2σ
+      covariance ellipsoid of the pole path (semi-axes, middle/major and minor/major
+      ratios: a straight segment has middle/major → 0) and the minimum-area x–y
+      ellipse.
+    - Fig. 12 (hinge A in the y–z plane, "spiral character, completed when the platform
+      enters the position"): `paper000_common.spiral_measures` of the hinge path about
+      its final point, in windows of the path's loop period (strongest rotating
+      component of y + i z).
+    """
+    ts = np.asarray(ts)
+    pole = np.asarray(X)[:, :3]
+    xy = pc.enclosing_ellipse(pole[:, :2])
+    hinge = hinge_displacement(geometry, X, rod)
+    hinge_final = hinge_displacement(geometry, np.asarray(final)[None, :], rod)[0]
+    yz = hinge[:, 1:] - hinge_final[1:]
+    loop = pc.loop_frequency(ts, yz)
+    spiral = pc.spiral_measures(ts, yz, np.zeros(2), 1.0 / loop["f"])
+    return {
+        "pole_covariance_ellipsoid": pc.covariance_ellipsoid(pole),
+        "pole_xy_enclosing_ratio": xy["ratio"],
+        "hinge_yz_loop_frequency_hz": loop["f"],
+        "hinge_yz_spiral": spiral,
     }
 
 
@@ -324,6 +381,21 @@ def drive_report(drive: jaxhex.StopDrive) -> tuple[dict, dict]:
         ),
     }
     return report, {"ts": ts, "closed": closed, "ode": ode, "printed": printed}
+
+
+def mechanical_bandwidth(model: jaxhex.Hexapod) -> dict:
+    """Paper 001 Table 1 puts the mechanical part (with the hydraulic drives) at
+    1…20 Hz and 50…500 ms. Returned: the six platform-dominated mode frequencies (Hz) of
+    the octahedron and of the shipped prototype (`assemble_linear`, share of kinetic
+    energy in the platform > 0.5), the lowest rod-dominated mode of each, and the
+    drive-on-the-stop frequency is in the `drive` entry."""
+    out = {"paper_band_hz": [1.0, 20.0], "paper_time_ms": [50.0, 500.0]}
+    for name, m in (("octahedron", model), ("prototype", jaxhex.load_prototype())):
+        modes = pc.linear_modes(m)
+        plat = [x["f"] for x in modes if x["platform_share"] > 0.5]
+        rods = [x["f"] for x in modes if x["platform_share"] <= 0.5]
+        out[name] = {"platform_modes_hz": plat[:6], "lowest_rod_mode_hz": rods[0]}
+    return out
 
 
 def _save_png(fig, path: Path) -> None:
@@ -451,6 +523,8 @@ def main(quick: bool = False, out_dir=None) -> dict:
     trans_settle = max(metrics[c]["settling_time_s"] for c in ("x", "y", "z"))
     ratio = metrics["psi"]["settling_time_s"] / metrics["phi"]["settling_time_s"]
 
+    shapes = path_shapes(model.geometry, ts, X, final)
+    table1 = mechanical_bandwidth(model)
     result = {
         "quick": quick,
         "duration_s": duration,
@@ -460,8 +534,9 @@ def main(quick: bool = False, out_dir=None) -> dict:
             "deviation_scale": "A = max_t |x(t) - x_inf|",
             "settling_time_s": "last time |x - x_inf| > band*A (band 0.05)",
             "overshoot_pct": "100 max(0, max_t sign(x_inf)(x - x_inf)) / |x_inf|",
-            "period_s": "1/f_peak of the Hann-windowed amplitude spectrum of x - x_inf",
-            "oscillations": "settling time / period",
+            "oscillations": "zero crossings of x - x_inf in [0, settling time] / 2",
+            "period_s": "2 x mean spacing of those zero crossings",
+            "record_period_s": "1/f_peak of the Hann-windowed spectrum of x - x_inf, whole record",
             "drive_fade": "envelope R exp(-xi t/T) below 2 % (1 %) of K; band: as channels",
         },
         "paper": PAPER,
@@ -489,15 +564,21 @@ def main(quick: bool = False, out_dir=None) -> dict:
             ),
         },
     }
+    result["shapes"] = shapes
+    result["table1_mechanical_part"] = {
+        **table1,
+        "translation_settling_s": trans_settle,
+        "rotation_settling_s": max(metrics[c]["settling_time_s"] for c in CHANNELS[3:]),
+    }
     result["figures"] = _plots(
         out, drive_curves, kin, np.asarray(ts), X, final, hinge, hinge_final, drive
     )
     with atomic_path(out / "paper001_stop.json") as tmp:
-        tmp.write_text(json.dumps(result, indent=2), encoding="utf-8")
+        tmp.write_text(json.dumps(pc.to_jsonable(result), indent=2), encoding="utf-8")
     for name in CHANNELS:
         m = metrics[name]
         ov = "—" if m["overshoot_pct"] is None else f"{m['overshoot_pct']:.0f} %"
-        per = f"{m['period_s'] * 1e3:.1f} ms"
+        per = "—" if m["period_s"] is None else f"{m['period_s'] * 1e3:.1f} ms"
         _progress(
             f"{name:>5}: final {m['final']:+.3e}, overshoot {ov}, settling "
             f"{m['settling_time_s']:.3f} s{'' if m['settled'] else ' (not settled)'}, "

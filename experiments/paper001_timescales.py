@@ -5,7 +5,9 @@
 The same case as `experiments/paper001_stop.py` (octahedron of `data/octahedron.toml`,
 master drive on its stop from `data/paper001_stop.toml`), three ways:
 
-- **sequential** — paper 001's method, each process alone, each started at `t = 0`:
+- **sequential** — paper 001's method, each process alone, each started at `t = 0`
+  (two variants: finals from eq. 5 as the paper states it, or from each stage's own
+  statics, see `sequential`):
   (1) the drive on the stop, closed form (corrected eq. 4), taken as infinitely fast,
   so the platform sees the step `δ_m 1(t)`; (2) translation alone, rotations held at
   zero: along each principal axis `e_j` of the translational stiffness `K_tt` a
@@ -120,23 +122,46 @@ def _rotation_rhs(t, y, args):
     return jnp.concatenate([omega, rate])
 
 
-def sequential(model, drive, ts) -> dict:
-    """Paper 001's sequential method; returns `X (n, 6)` and the stage finals."""
+def sequential(model, drive, ts, finals: str = "eq5") -> dict:
+    """Paper 001's sequential method; returns `X (n, 6)` and the stage finals.
+
+    `finals` says where each stage ends:
+
+    - `"eq5"` — as paper 001 states it: the translation oscillators run "to their
+      finite values x_m, y_m, z_m" of the static pose, eq. 5 (`J[:, 1]·(−δ_m)`), and the
+      rotation stage to eq. 5's angles. Each oscillator along a principal axis `e_j`
+      of `K_tt` is driven by `f_j = k_j e_j·x_eq5`, the rotation stage by
+      `M_r = K_rr θ_eq5`, so that each ends exactly at eq. 5.
+    - `"split"` — each stage's own statics: the translation ends at `K_tt⁻¹ f_t` with
+      the rotations held at zero, the rotation at `K_rr⁻¹ (f_r − K_rt x_f)` with the
+      translation held there (`f` the drive's step wrench `αᵀ k (−δ_m e_1)`).
+    """
+    if finals not in ("eq5", "split"):
+        raise ValueError(f"sequential: finals must be 'eq5' or 'split', got {finals!r}")
     M6, D, K, alpha, k, b = (np.asarray(a) for a in load_path_matrices(model))
     delta_m = float(drive.gain)
     twist0 = np.asarray(stop.impact_twist(model.geometry, drive.V_0))
     force = alpha.T @ (k * (-delta_m * np.eye(6)[stop.MASTER]))  # step wrench of the drive
+    eq5 = stop.static_pose(model, delta_m)["eq5"]
     mass = float(model.platform.mass)
     # stage 2: translation alone, along the principal axes of K_tt
     k_axes, axes = np.linalg.eigh(K[:3, :3])
+    if finals == "eq5":
+        x_final = eq5[:3]
+        f_trans = K[:3, :3] @ x_final
+    else:
+        f_trans = force[:3]
+        x_final = np.linalg.solve(K[:3, :3], f_trans)
     x = np.zeros((len(ts), 3))
     for j in range(3):
         e = axes[:, j]
-        xj = oscillator_step(mass, e @ D[:3, :3] @ e, k_axes[j], e @ force[:3], e @ twist0[:3], ts)
+        xj = oscillator_step(mass, e @ D[:3, :3] @ e, k_axes[j], e @ f_trans, e @ twist0[:3], ts)
         x += xj[:, None] * e[None, :]
-    x_final = np.linalg.solve(K[:3, :3], force[:3])
     # stage 3: rotation alone, translation settled at x_final
-    moment = force[3:] - K[3:, :3] @ x_final
+    if finals == "eq5":
+        moment = K[3:, 3:] @ eq5[3:]
+    else:
+        moment = force[3:] - K[3:, :3] @ x_final
     args = tuple(
         jnp.asarray(a) for a in (np.asarray(model.platform.inertia), K[3:, 3:], D[3:, 3:], moment)
     )
@@ -289,10 +314,16 @@ def _plot(path: Path, ts, runs: dict) -> None:
     scale = (1e6, 1e6, 1e6, 1e3, 1e3, 1e3)
     units = ("µm", "µm", "µm", "mrad", "mrad", "mrad")
     labels = ("x", "y", "z", "ψ", "θ", "φ")
-    styles = {"jaxhex": "-", "massless": "--", "sequential": ":"}
+    styles = {"jaxhex": "-", "massless": "--", "sequential": ":", "sequential_split": "-."}
+    names = {
+        "jaxhex": "coupled, rods with mass",
+        "massless": "coupled, massless rods",
+        "sequential": "sequential, finals from eq. 5 (as the paper states)",
+        "sequential_split": "sequential, finals from each stage's statics",
+    }
     for i, ax in enumerate(axes.T.reshape(-1)):
         for name, X in runs.items():
-            ax.plot(ts, X[:, i] * scale[i], styles[name], lw=1, label=name)
+            ax.plot(ts, X[:, i] * scale[i], styles[name], lw=1, label=names[name])
         ax.set_ylabel(f"{labels[i]} ({units[i]})")
     axes[0, 0].legend(fontsize=7)
     axes[-1, 0].set_xlabel("t (s)")
@@ -318,8 +349,9 @@ def main(quick: bool = False, out_dir=None) -> dict:
     ts = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
     eq5 = stop.static_pose(model, float(drive.gain))["eq5"]
 
-    seq = sequential(model, drive, ts)
-    _progress("sequential method (drive → translation → rotation) done", t0)
+    seq = sequential(model, drive, ts, "eq5")
+    split = sequential(model, drive, ts, "split")
+    _progress("sequential method (drive → translation → rotation), both finals, done", t0)
     X_ml = coupled_massless(model, drive, ts)
     _progress("coupled model on massless rods done", t0)
     X_jh = np.asarray(stop.coupled_run(model, drive, jnp.asarray(ts)).X)
@@ -330,8 +362,18 @@ def main(quick: bool = False, out_dir=None) -> dict:
     )
     _progress("parameter changes that would match the paper done", t0)
 
-    runs = {"jaxhex": X_jh, "massless": X_ml, "sequential": seq["X"]}
-    finals = {"jaxhex": eq5, "massless": eq5, "sequential": seq["final"]}
+    runs = {
+        "jaxhex": X_jh,
+        "massless": X_ml,
+        "sequential": seq["X"],
+        "sequential_split": split["X"],
+    }
+    finals = {
+        "jaxhex": eq5,
+        "massless": eq5,
+        "sequential": seq["final"],
+        "sequential_split": split["final"],
+    }
     metrics = {
         name: {
             c: stop.transient_metrics(ts, X[:, i], finals[name][i]) for i, c in enumerate(CHANNELS)
@@ -356,13 +398,25 @@ def main(quick: bool = False, out_dir=None) -> dict:
         "eq5_pose": eq5.tolist(),
         "sequential_final_pose": seq["final"].tolist(),
         "sequential_final_vs_eq5_rel": ((seq["final"] - eq5) / np.abs(eq5)).tolist(),
+        "sequential_split_final_pose": split["final"].tolist(),
+        "sequential_split_final_vs_eq5_rel": ((split["final"] - eq5) / np.abs(eq5)).tolist(),
         "principal_stiffness_N_per_m": seq["principal_stiffness_N_per_m"],
         "metrics": metrics,
         "time_scales": {name: times(name) for name in runs},
         "sequential_vs_massless": compare(metrics["sequential"], metrics["massless"]),
+        "sequential_split_vs_massless": compare(metrics["sequential_split"], metrics["massless"]),
+        "sequential_vs_jaxhex": compare(metrics["sequential"], metrics["jaxhex"]),
+        "sequential_split_vs_jaxhex": compare(metrics["sequential_split"], metrics["jaxhex"]),
         "massless_vs_jaxhex": compare(metrics["massless"], metrics["jaxhex"]),
         "max_abs_difference_over_peak": {
             "sequential_vs_massless": (np.max(np.abs(seq["X"] - X_ml), axis=0) / peak).tolist(),
+            "sequential_split_vs_massless": (
+                np.max(np.abs(split["X"] - X_ml), axis=0) / peak
+            ).tolist(),
+            "sequential_vs_jaxhex": (np.max(np.abs(seq["X"] - X_jh), axis=0) / peak).tolist(),
+            "sequential_split_vs_jaxhex": (
+                np.max(np.abs(split["X"] - X_jh), axis=0) / peak
+            ).tolist(),
             "massless_vs_jaxhex": (np.max(np.abs(X_ml - X_jh), axis=0) / peak).tolist(),
         },
         "parameter_changes": changes,
@@ -378,12 +432,12 @@ def main(quick: bool = False, out_dir=None) -> dict:
             f"{ts_['rotation_settling_s']:.3f} s, ψ/φ {ts_['psi_over_phi_settling']:.2f}",
             t0,
         )
-    diff = result["max_abs_difference_over_peak"]["sequential_vs_massless"]
-    _progress(
-        "sequential vs coupled (massless) max |ΔX|/peak: "
-        + ", ".join(f"{c} {d:.2f}" for c, d in zip(CHANNELS, diff)),
-        t0,
-    )
+    for key in ("sequential_vs_massless", "sequential_split_vs_massless"):
+        diff = result["max_abs_difference_over_peak"][key]
+        _progress(
+            f"{key} max |ΔX|/peak: " + ", ".join(f"{c} {d:.2f}" for c, d in zip(CHANNELS, diff)),
+            t0,
+        )
     _progress(f"wrote {out / 'paper001_timescales.json'}", t0)
     return result
 

@@ -14,6 +14,16 @@ with `δ` (m) the deformation of the stop. With `K = F_c/c_e` (m), `T = sqrt(m_e
     R = sqrt(T²V_e² − 2ξTV_eK + K²)/sqrt(1 − ξ²),
     φ = atan2(−K sqrt(1 − ξ²), T V_e − ξK).
 
+Paper 001 recommends braking devices and hydrostatic hinges that turn the stop
+"from the oscillating to the aperiodic or near-aperiodic", i.e. `ξ ≥ 1`. With
+`y = δ − K`, `y(0) = −K`, `ẏ(0) = V_e`, `σ = ξ/T`:
+
+- critically damped (`ξ = 1`): `y = (−K + (V_e − K/T) t) e^{−t/T}`;
+- overdamped (`ξ > 1`), `ω = sqrt(ξ² − 1)/T`:
+  `y = e^{−σt} [−K cosh ωt + (V_e − σK) sinh(ωt)/ω]`, evaluated as
+  `e^{(ω−σ)t} [−K (1 + e^{−2ωt})/2 + (V_e − σK) (1 − e^{−2ωt})/(2ω)]` so that it
+  neither overflows for large `ωt` nor loses digits as `ξ → 1⁺` (`expm1`).
+
 Paper 001 prints this as eq. 4 without the `sin`, and with the phase as the principal
 branch `arctan(sqrt(1 − ξ²)/(ξ − T V_e/K))`, which loses the quadrant: it is off by `π`
 whenever `T V_e − ξK < 0`. `stop_response` is the corrected form;
@@ -51,8 +61,8 @@ class StopDrive(eqx.Module):
     - `V_0`: speed of the drive when it meets the stop (m/s).
 
     Raises `ValueError` (when the values are concrete) if a mass or the stiffness is
-    not positive, the damping is negative, or the damping ratio `ξ ≥ 1` (the closed
-    form is for the underdamped case only).
+    not positive or the damping is negative. Every damping ratio `ξ ≥ 0` is allowed:
+    underdamped, critically damped and overdamped stops each have their closed form.
     """
 
     m1: Float[Array, "..."]
@@ -121,12 +131,13 @@ class StopDrive(eqx.Module):
 
     @property
     def damped_frequency(self) -> Float[Array, "..."]:
-        """`ω_d = sqrt(1 − ξ²)/T` (rad/s), the damped natural frequency."""
-        return jnp.sqrt(1.0 - self.damping_ratio**2) / self.time_constant
+        """`ω_d = sqrt(1 − ξ²)/T` (rad/s), the damped natural frequency; 0 for `ξ ≥ 1`
+        (no oscillation)."""
+        return jnp.sqrt(jnp.maximum(1.0 - self.damping_ratio**2, 0.0)) / self.time_constant
 
 
 def _validate(drive: StopDrive) -> None:
-    """Raise `ValueError` for unphysical or non-underdamped parameters, if concrete."""
+    """Raise `ValueError` for unphysical parameters, if concrete."""
     if not _is_concrete(drive.m1, drive.m2, drive.b_e, drive.c_e):
         return
     checks = (
@@ -138,41 +149,83 @@ def _validate(drive: StopDrive) -> None:
     for ok, message in checks:
         if not bool(jnp.all(ok)):
             raise ValueError(f"StopDrive: {message}")
+
+
+def _require_underdamped(drive: StopDrive, who: str) -> None:
+    """Raise `ValueError` for `ξ ≥ 1` (if concrete): `who` has no meaning there."""
+    if not _is_concrete(drive.m1, drive.m2, drive.b_e, drive.c_e):
+        return
     xi = drive.damping_ratio
     if not bool(jnp.all(xi < 1.0)):
         raise ValueError(
-            "StopDrive: damping ratio ξ = b_e/(2 sqrt(m_e c_e)) must be < 1 (the "
-            "closed form is for the underdamped case), got max ξ = "
-            f"{float(jnp.max(xi)):.6g}"
+            f"{who}: needs an underdamped stop, damping ratio ξ = b_e/(2 sqrt(m_e c_e)) "
+            f"< 1; got max ξ = {float(jnp.max(xi)):.6g}"
         )
 
 
-def _amplitude(drive: StopDrive) -> Float[Array, "..."]:
-    """`R = sqrt(T²V_e² − 2ξTV_eK + K²)/sqrt(1 − ξ²)` (m)."""
-    K, T, xi, V_e = (
-        drive.gain,
-        drive.time_constant,
-        drive.damping_ratio,
-        drive.entry_speed,
-    )
+def _underdamped_xi(xi):
+    # Branch inputs kept inside their domain, so that the unselected branches of
+    # `jnp.where` are finite and give zero (not NaN) gradients.
+    return jnp.where(xi < 1.0, xi, 0.5)
+
+
+def _overdamped_xi(xi):
+    return jnp.where(xi > 1.0, xi, 2.0)
+
+
+def _amplitude(drive: StopDrive, xi=None) -> Float[Array, "..."]:
+    """`R = sqrt(T²V_e² − 2ξTV_eK + K²)/sqrt(1 − ξ²)` (m), underdamped."""
+    K, T, V_e = drive.gain, drive.time_constant, drive.entry_speed
+    xi = drive.damping_ratio if xi is None else xi
     TV = T * V_e
     return jnp.sqrt(TV**2 - 2.0 * xi * TV * K + K**2) / jnp.sqrt(1.0 - xi**2)
 
 
-def _oscillation(drive: StopDrive, t: ArrayLike, phase) -> Float[Array, "..."]:
-    """`K + R e^{−ξt/T} sin(ω_d t + phase)` (m)."""
+def _oscillation(drive: StopDrive, t: ArrayLike, phase, xi=None) -> Float[Array, "..."]:
+    """`K + R e^{−ξt/T} sin(ω_d t + phase)` (m), underdamped."""
     t = jnp.asarray(t, dtype=float)
-    K, T, xi = drive.gain, drive.time_constant, drive.damping_ratio
-    envelope = _amplitude(drive) * jnp.exp(-xi * t / T)
-    return K + envelope * jnp.sin(drive.damped_frequency * t + phase)
+    K, T = drive.gain, drive.time_constant
+    xi = drive.damping_ratio if xi is None else xi
+    envelope = _amplitude(drive, xi) * jnp.exp(-xi * t / T)
+    return K + envelope * jnp.sin(jnp.sqrt(1.0 - xi**2) / T * t + phase)
+
+
+def _underdamped(drive: StopDrive, t, xi) -> Float[Array, "..."]:
+    K, T, V_e = drive.gain, drive.time_constant, drive.entry_speed
+    phase = jnp.arctan2(-K * jnp.sqrt(1.0 - xi**2), T * V_e - xi * K)
+    return _oscillation(drive, t, phase, xi)
+
+
+def _critical(drive: StopDrive, t) -> Float[Array, "..."]:
+    """`K + (−K + (V_e − K/T) t) e^{−t/T}` (m), written as the series in
+    `w = (1 − ξ²)/T²` of `e^{−σt} [y_0 cos(√w t) + (ẏ_0 + σ y_0) sin(√w t)/√w]` to
+    second order, so that at `ξ = 1` (where `w = 0`) the derivatives with respect to the
+    parameters are those of the analytic solution too."""
+    K, T, V_e, xi = drive.gain, drive.time_constant, drive.entry_speed, drive.damping_ratio
+    sigma = xi / T
+    x = (1.0 - xi**2) / T**2 * t**2
+    cos_part = 1.0 - x / 2.0 + x**2 / 24.0
+    sin_part = t * (1.0 - x / 6.0 + x**2 / 120.0)
+    return K + jnp.exp(-sigma * t) * (-K * cos_part + (V_e - sigma * K) * sin_part)
+
+
+def _overdamped(drive: StopDrive, t, xi) -> Float[Array, "..."]:
+    K, T, V_e = drive.gain, drive.time_constant, drive.entry_speed
+    sigma, omega = xi / T, jnp.sqrt(xi**2 - 1.0) / T
+    fast = -jnp.expm1(-2.0 * omega * t)  # 1 − e^{−2ωt}, exact as ωt → 0
+    return K + jnp.exp((omega - sigma) * t) * (
+        -K * (1.0 - 0.5 * fast) + (V_e - sigma * K) * fast / (2.0 * omega)
+    )
 
 
 def stop_response(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]:
-    """Deformation `δ(t)` (m) of the stop: paper 001 eq. 4, corrected.
+    """Deformation `δ(t)` (m) of the stop: paper 001 eq. 4, corrected, for every `ξ ≥ 0`.
 
-    `δ = K + R e^{−ξt/T} sin(ω_d t + φ)` with `φ = atan2(−K sqrt(1 − ξ²), T V_e − ξK)`,
-    the exact solution of `m_e δ̈ + b_e δ̇ + c_e δ = F_c`, `δ(0) = 0`, `δ̇(0) = V_e`,
-    for `0 ≤ ξ < 1` (DESIGN.md §6).
+    The exact solution of `m_e δ̈ + b_e δ̇ + c_e δ = F_c`, `δ(0) = 0`, `δ̇(0) = V_e`:
+    for `0 ≤ ξ < 1`, `δ = K + R e^{−ξt/T} sin(ω_d t + φ)` with
+    `φ = atan2(−K sqrt(1 − ξ²), T V_e − ξK)`; for `ξ = 1` and `ξ > 1` the critically
+    damped and overdamped forms of the module notes. The branch is chosen per element
+    with `jnp.where`, so a batch may mix them and gradients are finite in each.
 
     **Arguments:**
 
@@ -183,14 +236,11 @@ def stop_response(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]:
     **Returns:** `δ(t)` (m), of the broadcast shape of `t` and the parameters.
     """
     _validate(drive)
-    K, T, xi, V_e = (
-        drive.gain,
-        drive.time_constant,
-        drive.damping_ratio,
-        drive.entry_speed,
-    )
-    phase = jnp.arctan2(-K * jnp.sqrt(1.0 - xi**2), T * V_e - xi * K)
-    return _oscillation(drive, t, phase)
+    t = jnp.asarray(t, dtype=float)
+    xi = drive.damping_ratio
+    under = _underdamped(drive, t, _underdamped_xi(xi))
+    over = _overdamped(drive, t, _overdamped_xi(xi))
+    return jnp.where(xi < 1.0, under, jnp.where(xi > 1.0, over, _critical(drive, t)))
 
 
 def stop_response_printed(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]:
@@ -202,9 +252,10 @@ def stop_response_printed(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]
     `T V_e − ξK > 0`. Otherwise it returns `φ + π`, so the oscillating part has the
     wrong sign: `δ(0) = 2K` instead of `0`, and `δ̇(0) ≠ V_e`. Kept to demonstrate the
     branch error; use `stop_response`. Arguments and returns as for `stop_response`
-    (needs `K ≠ 0`).
+    (needs `K ≠ 0`); the printed form is underdamped only (`ValueError` for `ξ ≥ 1`).
     """
     _validate(drive)
+    _require_underdamped(drive, "stop_response_printed")
     K, T, xi, V_e = (
         drive.gain,
         drive.time_constant,
@@ -216,11 +267,16 @@ def stop_response_printed(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]
 
 
 def stop_settling_time(drive: StopDrive, tol: ArrayLike = 0.02) -> Float[Array, "..."]:
-    """Envelope settling time (s): `t_s = T/ξ · ln(R/(tol·|K|))`.
+    """A time (s) after which `|δ(t) − K| ≤ tol·|K|` for good.
 
-    After `t_s` the envelope `R e^{−ξt/T}` of the closed form is below `tol·|K|`, so
-    `|δ − K| ≤ tol·|K|` for all `t ≥ t_s` (a bound: `δ` itself may enter the band
-    earlier). Since `R ≥ |K|`, `t_s ≥ T/ξ · ln(1/tol) > 0`; it is `inf` for `ξ = 0`.
+    - Underdamped (`ξ < 1`): the envelope bound `t_s = T/ξ · ln(R/(tol·|K|))`, after
+      which the envelope `R e^{−ξt/T}` is below `tol·|K|` (`δ` itself may enter the band
+      earlier). Since `R ≥ |K|`, `t_s ≥ T/ξ · ln(1/tol) > 0`; it is `inf` for `ξ = 0`.
+    - Critically damped and overdamped (`ξ ≥ 1`): `y = δ − K` is a sum of two decaying
+      exponentials (or `(a + bt) e^{−t/T}`), which has at most one extremum; after it
+      `|y|` decreases monotonically. `t_s` is the exact last time `|y| = tol·|K|`,
+      found by bisection (80 halvings) on the monotone tail; its derivative is the
+      implicit one, `−(∂|y|/∂θ)/(∂|y|/∂t)`.
 
     **Arguments:**
 
@@ -232,7 +288,62 @@ def stop_settling_time(drive: StopDrive, tol: ArrayLike = 0.02) -> Float[Array, 
     _validate(drive)
     K, T, xi = drive.gain, drive.time_constant, drive.damping_ratio
     tol = jnp.asarray(tol, dtype=float)
-    return T / xi * jnp.log(_amplitude(drive) / (tol * jnp.abs(K)))
+    xi_u = _underdamped_xi(xi)
+    envelope = T / xi_u * jnp.log(_amplitude(drive, xi_u) / (tol * jnp.abs(K)))
+    aperiodic = _aperiodic_settling(drive, tol)
+    return jnp.where(xi < 1.0, envelope, aperiodic)
+
+
+def _aperiodic_deviation(drive: StopDrive, t) -> Float[Array, "..."]:
+    """`|δ(t) − K|` (m) for `ξ ≥ 1` (overdamped form with `ξ` kept above 1, critical
+    form at `ξ = 1`)."""
+    xi = drive.damping_ratio
+    over = _overdamped(drive, t, _overdamped_xi(xi))
+    return jnp.abs(jnp.where(xi > 1.0, over, _critical(drive, t)) - drive.gain)
+
+
+def _aperiodic_settling(drive: StopDrive, tol) -> Float[Array, "..."]:
+    K, T, V_e = drive.gain, drive.time_constant, drive.entry_speed
+    xi = jnp.maximum(drive.damping_ratio, 1.0)
+    sigma, omega = xi / T, jnp.sqrt(xi**2 - 1.0) / T
+    slow, fast = sigma - omega, sigma + omega  # decay rates of the two exponentials
+    y0, v0 = -K, V_e
+    target = tol * jnp.abs(K)
+    # The one extremum of y = A e^{−slow t} + B e^{−fast t}: e^{2ωt} = 1 + 2ω q with
+    # q = v0/(slow (v0 + fast y0)); as ω → 0 (critical damping) t → q.
+    q = v0 / (slow * (v0 + fast * y0))
+    arg = 2.0 * omega * q
+    safe = jnp.where(arg > -1.0, arg, 0.0)
+    small = jnp.abs(safe) < 1e-8
+    t_ext = jnp.where(
+        small, q * (1.0 - 0.5 * safe), jnp.log1p(safe) / jnp.where(small, 1.0, 2.0 * omega)
+    )
+    t_ext = jnp.where((arg > -1.0) & (t_ext > 0.0), t_ext, 0.0)
+    # Upper end: |y| ≤ (|y0| + |v0 + σ y0| t) e^{−slow t}
+    #              ≤ (|y0| + 2|v0 + σ y0|/(e·slow)) e^{−slow t/2}, below `target` there.
+    b = jnp.abs(v0 + sigma * y0)
+    bound = (jnp.abs(y0) + 2.0 * b / (jnp.e * slow)) / target
+    hi = jnp.maximum(2.0 / slow * jnp.log(jnp.maximum(bound, 1.0)), t_ext)
+    d = jax.lax.stop_gradient(drive)
+    peak_above = _aperiodic_deviation(d, t_ext) > jax.lax.stop_gradient(target)
+    # |y| falls monotonically on [t_ext, hi] if the extremum is above the band; else the
+    # last crossing is the first one, on the monotone start [0, t_ext].
+    lo0 = jax.lax.stop_gradient(jnp.where(peak_above, t_ext, 0.0))
+    up0 = jax.lax.stop_gradient(jnp.where(peak_above, hi, t_ext))
+    up0 = jnp.where(t_ext > 0.0, up0, jax.lax.stop_gradient(hi))
+
+    def body(_, bounds):
+        lo, up = bounds
+        mid = 0.5 * (lo + up)
+        above = _aperiodic_deviation(d, mid) > jax.lax.stop_gradient(target)
+        return jnp.where(above, mid, lo), jnp.where(above, up, mid)
+
+    _, up = jax.lax.fori_loop(0, 80, body, (lo0, up0))
+    t_s = jax.lax.stop_gradient(up)
+    # Implicit derivative of |y(t_s; θ)| = tol |K(θ)|.
+    g = _aperiodic_deviation(drive, t_s) - target
+    g_t = jax.grad(lambda tt: jnp.sum(_aperiodic_deviation(d, tt)))(t_s)
+    return t_s - (g - jax.lax.stop_gradient(g)) / jax.lax.stop_gradient(g_t)
 
 
 def stop_ode_rhs(t: ArrayLike, y: Float[Array, "2"], drive: StopDrive) -> Float[Array, "2"]:

@@ -585,7 +585,7 @@ def test_prototype_loads(prototype, proto_dict):
     assert isinstance(rods.stiffness, jaxhex.LinearStiffness)
     np.testing.assert_array_equal(np.asarray(rods.stiffness.C), np.full(6, 1.0e6))
     lengths = np.asarray(prototype.rod_lengths)
-    assert np.all((lengths > 0.40) & (lengths < 0.50)), lengths  # the 0.4–0.5 m class
+    assert np.all((lengths > 0.425) & (lengths < 0.446)), lengths  # 0.43–0.45 m, as documented
 
     # config_from_dict on the parsed file gives the same model as load_prototype.
     again = jaxhex.config_from_dict(proto_dict, source=SOURCE)

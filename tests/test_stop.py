@@ -1,4 +1,5 @@
-"""Paper 001's drive-on-the-stop closed form (eq. 4), corrected, vs an ODE solve."""
+"""Paper 001's drive-on-the-stop closed form (eq. 4), corrected, vs an ODE solve; the
+critically damped and overdamped forms (the braking recommendation) likewise."""
 
 import jax
 
@@ -180,10 +181,7 @@ def test_jit_vmap_grad():
     assert err_modes <= 1e-12
 
 
-def test_rejects_non_underdamped_and_unphysical():
-    for xi in (1.0, 1.5):
-        with pytest.raises(ValueError, match="underdamped"):
-            make_drive(xi=xi, V_0=0.05)
+def test_rejects_unphysical_and_printed_aperiodic():
     with pytest.raises(ValueError, match="m1"):
         StopDrive(m1=0.0, m2=M2, b_e=1e3, c_e=C_E, F_c=F_C, V_0=0.05)
     with pytest.raises(ValueError, match="m2"):
@@ -192,13 +190,104 @@ def test_rejects_non_underdamped_and_unphysical():
         StopDrive(m1=M1, m2=M2, b_e=1e3, c_e=0.0, F_c=F_C, V_0=0.05)
     with pytest.raises(ValueError, match="b_e"):
         StopDrive(m1=M1, m2=M2, b_e=-1.0, c_e=C_E, F_c=F_C, V_0=0.05)
+    # the printed form is underdamped only
+    for xi in (1.0, 1.5):
+        with pytest.raises(ValueError, match="underdamped"):
+            stop_response_printed(make_drive(xi=xi, V_0=0.05), 1e-3)
     with pytest.raises(ValueError, match="underdamped"):  # one bad member of a batch
-        StopDrive(m1=M1, m2=M2, b_e=jnp.array([1e3, 1e6]), c_e=C_E, F_c=F_C, V_0=0.05)
+        batch = StopDrive(m1=M1, m2=M2, b_e=jnp.array([1e3, 1e6]), c_e=C_E, F_c=F_C, V_0=0.05)
+        stop_response_printed(batch, 1e-3)
 
-    # under tracing the check is skipped (no error, NaN for the overdamped drive)
+    # under tracing every regime is finite
     def traced(b_e):
         return stop_response(StopDrive(M1, M2, b_e, C_E, F_C, 0.05), 1e-3)
 
     b_crit = 2.0 * np.sqrt((M1 + M2) * C_E)
-    assert np.isfinite(float(jax.jit(traced)(0.5 * b_crit)))
-    jax.jit(traced)(1.5 * b_crit)
+    for scale in (0.5, 1.0, 1.5):
+        assert np.isfinite(float(jax.jit(traced)(scale * b_crit)))
+
+
+# --- the braking recommendation: critically damped and overdamped stops --------------
+
+# (ξ, V_0): both signs of the impact speed, one fast enough to overshoot the band
+# after the zero crossing of δ − K, and ξ just either side of 1.
+APERIODIC = {
+    "critical": (1.0, 0.05),
+    "critical_fast": (1.0, 4.0),
+    "near_critical_over": (1.0 + 1e-7, 0.05),
+    "near_critical_under": (1.0 - 1e-7, 0.05),
+    "over": (1.5, 0.05),
+    "over_fast": (1.5, 4.0),
+    "over_rebound": (3.0, -4.0),
+    "heavy": (50.0, 0.2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(APERIODIC))
+def test_aperiodic_closed_forms_match_ode(name):
+    xi, V_0 = APERIODIC[name]
+    drive = make_drive(xi=xi, V_0=V_0)
+    ts = jnp.linspace(0.0, 3.0 * float(stop_settling_time(drive)), 300)
+    err = rel_err(stop_response(drive, ts), ode_solution(drive, ts))
+    delta0 = float(stop_response(drive, 0.0))
+    rate0 = float(jax.grad(lambda t: stop_response(drive, t))(0.0))
+    print(f"\n[{name}] ξ = {xi}: closed form vs Dopri8 max rel err {err:.2e}")
+    assert err <= 1e-8
+    assert abs(delta0) <= 1e-12 * float(drive.gain)
+    assert abs(rate0 - float(drive.entry_speed)) <= 1e-9 * abs(V_0)
+
+
+@pytest.mark.parametrize("name", ["critical_fast", "over", "over_fast", "over_rebound", "heavy"])
+def test_aperiodic_settling_time_is_the_last_band_crossing(name):
+    xi, V_0 = APERIODIC[name]
+    drive = make_drive(xi=xi, V_0=V_0)
+    K, t_s = float(drive.gain), float(stop_settling_time(drive, 0.02))
+    after = jnp.linspace(t_s, 20.0 * t_s, 2000)
+    before = t_s * (1.0 - 1e-6)
+    dev_after = float(jnp.max(jnp.abs(stop_response(drive, after) - K)))
+    dev_before = abs(float(stop_response(drive, before)) - K)
+    print(
+        f"\n[{name}] t_s = {t_s:.6e} s: after {dev_after / K:.6f} K, before {dev_before / K:.6f} K"
+    )
+    assert dev_after <= 0.02 * K * (1 + 1e-9)
+    assert dev_before > 0.02 * K
+
+
+def test_aperiodic_gradients_match_finite_differences():
+    """d/dc_e of δ(t) and of the settling time: overdamped, and δ(t) exactly at ξ = 1."""
+    ts = jnp.linspace(0.0, 0.01, 30)
+
+    def drive_at(c_e, b_e):
+        return StopDrive(M1, M2, b_e, c_e, F_C, 0.5)
+
+    for xi in (1.0, 1.5, 8.0):
+        b_e = 2.0 * xi * np.sqrt((M1 + M2) * C_E)  # ξ = xi at c_e = C_E
+        h = 1e-6 * C_E
+
+        def resp(c_e, b_e=b_e):
+            return jnp.sum(stop_response(drive_at(c_e, b_e), ts))
+
+        fd = (resp(C_E + h) - resp(C_E - h)) / (2.0 * h)
+        err = abs(float(jax.grad(resp)(C_E)) - float(fd)) / abs(float(fd))
+        print(f"\nξ = {xi}: d Σδ/dc_e autodiff vs FD {err:.1e}")
+        assert err <= 1e-6
+        if xi == 1.0:  # the settling time switches definition at ξ = 1: not differentiable
+            continue
+
+        def settle(c_e, b_e=b_e):
+            return stop_settling_time(drive_at(c_e, b_e))
+
+        fd = (settle(C_E + h) - settle(C_E - h)) / (2.0 * h)
+        err = abs(float(jax.grad(settle)(C_E)) - float(fd)) / abs(float(fd))
+        print(f"ξ = {xi}: d t_s/dc_e autodiff vs FD {err:.1e}")
+        assert err <= 1e-5
+
+
+def test_batch_mixes_regimes():
+    xis = jnp.array([0.05, 0.7, 1.0, 1.5, 20.0])
+    batch = StopDrive(M1, M2, 2.0 * xis * jnp.sqrt((M1 + M2) * C_E), C_E, F_C, 0.05)
+    ts = jnp.linspace(0.0, 0.02, 60)
+    batched = jax.vmap(stop_response, in_axes=(0, None))(batch, ts)
+    looped = jnp.stack([stop_response(make_drive(float(x), 0.05), ts) for x in xis])
+    assert rel_err(batched, looped) <= 1e-14
+    assert np.all(np.asarray(batch.damped_frequency)[2:] == 0.0)
