@@ -19,22 +19,22 @@ simulate: $(BIN)/.installed  ## simulate the prototype under an impulse in rod 1
 	$(BIN)/jaxhex simulate --out out/trajectory.csv --plot out/trajectory.png
 
 papers: $(BIN)/.installed  ## both papers' studies (experiments/README.md): JSON + PNG in out/papers
-	$(BIN)/python experiments/paper000_impulse.py --out-dir out/papers/paper000
-	$(BIN)/python experiments/paper000_packets.py --out-dir out/papers/paper000
-	$(BIN)/python experiments/paper000_fuzzy.py --out-dir out/papers/paper000
-	$(BIN)/python experiments/paper001_stop.py --out-dir out/papers/paper001
-	$(BIN)/python experiments/paper001_timescales.py --out-dir out/papers/paper001
-	$(BIN)/python experiments/convergence_modes.py --out-dir out/papers/modelext
-	$(BIN)/python experiments/paper001_dampers.py --out-dir out/papers/modelext
+	$(BIN)/python -m experiments.paper000_impulse --out-dir out/papers/paper000
+	$(BIN)/python -m experiments.paper000_packets --out-dir out/papers/paper000
+	$(BIN)/python -m experiments.paper000_fuzzy --out-dir out/papers/paper000
+	$(BIN)/python -m experiments.paper001_stop --out-dir out/papers/paper001
+	$(BIN)/python -m experiments.paper001_timescales --out-dir out/papers/paper001
+	$(BIN)/python -m experiments.convergence_modes --out-dir out/papers/modelext
+	$(BIN)/python -m experiments.paper001_dampers --out-dir out/papers/modelext
 
 ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m, C_a (out/ensemble)
-	$(BIN)/python experiments/ensemble_fuzzy.py --out-dir out/ensemble
+	$(BIN)/python -m experiments.ensemble_fuzzy --out-dir out/ensemble
 
 coverage: $(BIN)/.installed  ## 95 % interval coverage over 50 noise realisations (out/coverage.json)
-	$(BIN)/python experiments/identify_studies.py coverage --n 50 --out out/coverage.json
+	$(BIN)/python -m experiments.identify_studies coverage --n 50 --out out/coverage.json
 
 bench: $(BIN)/.installed  ## issue #4 benchmarks: table + experiments/bench/results.json
-	$(BIN)/python experiments/bench/bench.py
+	$(BIN)/python -m experiments.bench.bench
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
 	$(BIN)/python -m pytest -m "not slow"

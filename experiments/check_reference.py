@@ -1,6 +1,6 @@
 """Checks of the record generator's FE reference model: on its own, and once against jaxhex.
 
-Usage: python experiments/check_reference.py [--skip-convergence] [--skip-jaxhex]
+Usage: python -m experiments.check_reference [--skip-convergence] [--skip-jaxhex]
        [--skip-short-pulse]        (all of it: ≈ 2 min)
 
 1. The FE chain alone: fixed–fixed frequencies against the continuum `iπ √(C/m_r)`, and
@@ -29,8 +29,9 @@ import dataclasses
 import time
 
 import jax.numpy as jnp
-import make_records as mr
 import numpy as np
+
+from experiments import make_records as mr
 
 
 def rms_rel(x: np.ndarray, ref: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Convergence in the number of rod modes N, plain truncation vs static correction.
 
-Usage: python experiments/convergence_modes.py [--quick] [--out-dir out/modelext]
+Usage: python -m experiments.convergence_modes [--quick] [--out-dir out/modelext]
 (full: ≈ 2–3 min on 2 cores; --quick: N = 1, 2 against a coarse FE reference, ≈ 40 s)
 
 The prototype (data/prototype.toml, linear kinematics and rods, modal damping ξ = 0 as
@@ -24,10 +24,8 @@ Writes `convergence_modes.json` and `convergence_modes.png` (error vs N, log sca
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
@@ -36,21 +34,16 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from jaxhex._io import atomic_path
+from experiments import fe_rod
+from jaxhex import atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("consistent", "static_correction")
 
 
 def fe_module():
-    """tests/test_fe_reference.py as a module (its FE model and error measure)."""
-    spec = importlib.util.spec_from_file_location(
-        "test_fe_reference", ROOT / "tests" / "test_fe_reference.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, module)
-    spec.loader.exec_module(module)
-    return module
+    """The FE reference (its model and error measure)."""
+    return fe_rod
 
 
 def solve(fe, model, ts):

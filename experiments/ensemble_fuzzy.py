@@ -1,6 +1,6 @@
 """Ensemble → fuzzy numbers: paper 000's Fig. 7 procedure driven by dynamic records.
 
-    python experiments/ensemble_fuzzy.py [--records data/records/ensemble] [--out-dir out/ensemble]
+    python -m experiments.ensemble_fuzzy [--records data/records/ensemble] [--out-dir out/ensemble]
 
 The twelve shipped records `data/records/ensemble/e01…e12` are impulse responses at
 drive amplitudes 15…260 µm of fuzzy rods, each record with its own `C_m`, `C_a` drawn
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import jaxhex
-from jaxhex._io import atomic_path
+from jaxhex import atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,8 @@ def main(records_dir=None, out_dir=None, limit: int | None = None, windows=(0.25
     free = jaxhex.parse_free("C_m,C_a")
     t0 = time.perf_counter()
     print(f"identifying C_m, C_a on {len(records)} records together (vmapped) …", flush=True)
-    ident = jaxhex.identify_ensemble(records, free, windows=windows)
+    models = [jaxhex.record_model(r) for r in records]
+    ident = jaxhex.identify_ensemble(records, free, model=models, windows=windows)
     fuzzy = jaxhex.ensemble_fuzzy_numbers(ident)
     truths = [r.truth for r in records]
     report = ident.to_dict(truths)

@@ -1,6 +1,6 @@
 """Paper 000 Fig. 7: stiffness histograms of static tests and their membership functions.
 
-Usage: python experiments/fig7_static_stiffness.py [--data data/static_tests.csv]
+Usage: python -m experiments.fig7_static_stiffness [--data data/static_tests.csv]
            [--truth data/static_tests_truth.json | --truth ''] [--rod 1] [--threshold A]
            [--bins N] [--out out/fig7_static_stiffness.png] [--json out/fig7_static_fit.json]
 
@@ -18,12 +18,7 @@ from pathlib import Path
 import matplotlib
 
 import jaxhex
-from jaxhex._io import atomic_path
-from jaxhex._static_test import (
-    fit_static_tests,
-    load_static_tests,
-    write_static_fit_json,
-)
+from jaxhex import atomic_path, fit_static_tests, load_static_tests, write_static_fit_json
 
 ROOT = Path(__file__).resolve().parents[1]
 

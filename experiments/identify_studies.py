@@ -1,7 +1,7 @@
 """Identification studies on the FE-reference record `impulse_linear` (issue #5 targets).
 
-    python experiments/identify_studies.py starts   [--n 16] [--out F]
-    python experiments/identify_studies.py coverage [--n 50] [--free C,c_h] [--out F]
+    python -m experiments.identify_studies starts   [--n 16] [--out F]
+    python -m experiments.identify_studies coverage [--n 50] [--free C,c_h] [--out F]
 
 `starts`: n random starts within ±50 % of the truth for (C, c_h), solved together by
 the vmapped multi-start; counts the starts that reach the global minimum (cost within
@@ -18,9 +18,7 @@ errors.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -29,7 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from jaxhex._identify import identify, parse_free, truth_value
+from experiments import make_records
+from jaxhex import identify, parse_free, truth_value
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORD = ROOT / "data" / "records" / "impulse_linear.csv"
@@ -37,13 +36,7 @@ FREE = "C,c_h"
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location(
-        "make_records", ROOT / "experiments" / "make_records.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["make_records"] = module
-    spec.loader.exec_module(module)
-    return module
+    return make_records
 
 
 def starts_study(n: int) -> dict:
@@ -54,6 +47,7 @@ def starts_study(n: int) -> dict:
     res = identify(
         [record],
         free,
+        model=jaxhex.record_model(record),
         start=truth,
         starts=n,
         start_spread=0.5,
@@ -107,7 +101,8 @@ def coverage_study(n: int, free_spec: str = FREE, records=None) -> dict:
     truth = {p.label: truth_value(records[0].truth, p.label) for p in free}
     start = {lab: (1.3 if k % 2 == 0 else 0.7) * v for k, (lab, v) in enumerate(truth.items())}
     t0 = time.perf_counter()
-    res = jaxhex.identify_ensemble(records, free, start=start)
+    model = jaxhex.record_model(records[0])
+    res = jaxhex.identify_ensemble(records, free, model=model, start=start)
     rows = []
     for i in range(len(records)):
         row = {"seed": i + 1, "converged": bool(res.converged[i])}
@@ -161,7 +156,7 @@ def main() -> None:
     result = starts_study(n) if args.study == "starts" else coverage_study(n, args.free)
     out = Path(args.out or f"out/{args.study}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
-    from jaxhex._io import atomic_path
+    from jaxhex import atomic_path
 
     with atomic_path(out) as tmp:
         tmp.write_text(json.dumps(result, indent=1))

@@ -1,6 +1,6 @@
 """Synthetic measurement records from an independent high-fidelity reference model.
 
-Usage: python experiments/make_records.py [--out data/records] [--only NAME] [--list]
+Usage: python -m experiments.make_records [--out data/records] [--only NAME] [--list]
 
 Writes the records of `docs/records.md` (CSV + TOML sidecar) with their truth in the
 sidecar. `--only` takes a record name (`impulse_linear`, `ensemble/e07`) or a group
@@ -81,7 +81,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.linalg import eigh
 
-from jaxhex._io import atomic_path  # file writing only, no model code
+from jaxhex import atomic_path  # file writing only, no model code
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,6 +1,6 @@
 """Generate the synthetic static stiffness tests shipped in `data/static_tests.csv`.
 
-Usage: python experiments/make_static_tests.py [--seed 20240607] [--n 300]
+Usage: python -m experiments.make_static_tests [--seed 20240607] [--n 300]
            [--out data/static_tests.csv] [--truth data/static_tests_truth.json]
 
 A stand-in for the measurements behind paper 000 Fig. 7 (the paper prints no data).
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxhex._io import atomic_path
+from jaxhex import atomic_path
 
 SEED = 20240607
 CLASSES = {

@@ -24,8 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import jaxhex
-from jaxhex._io import atomic_path
-from jaxhex._rod import modal_frequencies, rod_mass
+from jaxhex import atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "experiments" / "out" / "paper000"
@@ -118,8 +117,7 @@ def lateral_modes(modes: list[dict]) -> list[dict]:
 def rod_first_frequency(model) -> dict:
     """The rods' first modal frequency: fixed–fixed `p_1/2π = (1/2)√(C/m_r)` (Hz, paper
     000 eq. 2) per rod, and the lowest rod-dominated mode of the coupled linear model."""
-    m_r = rod_mass(model.rods, model.rod_lengths)
-    p = np.asarray(modal_frequencies(model.rods.stiffness.nominal(), m_r, model.n_modes))
+    p = np.asarray(model.rod_frequencies())
     modes = linear_modes(model)
     rod_modes = [m for m in modes if m["platform_share"] < 0.5]
     return {

@@ -1,7 +1,7 @@
 """Paper 000, fuzzy effect: the same impulse at small and large amplitude, and the
 α-level envelopes of the fuzzy stiffness.
 
-Usage: python experiments/paper000_fuzzy.py [--quick] [--out-dir DIR]
+Usage: python -m experiments.paper000_fuzzy [--quick] [--out-dir DIR]
 
 The prototype with fuzzy rods (data/records/prototype_fuzzy.toml: the shipped
 prototype's commented fuzzy alternative, `C_m` = 0.6 MN/m below `A_1` = 2 µm, `C_a` =
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -37,11 +36,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import paper000_common as pc  # noqa: E402
-
-import jaxhex  # noqa: E402
-from jaxhex._plot import plot_sweep  # noqa: E402
+import jaxhex
+from experiments import paper000_common as pc
 
 CONFIG = pc.ROOT / "data" / "records" / "prototype_fuzzy.toml"
 SMALL = 10e-6  # m: jaxhex's default impulse amplitude
@@ -153,7 +149,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     for name, amp in (("small", SMALL), ("large", large)):
         exc = jaxhex.Excitation(drive=jaxhex.impulse(rod=1, amplitude=amp, duration=PULSE))
         res = jaxhex.fuzzy_sweep(model, exc, ts_sw, [spread], ALPHAS, chunk=8)
-        plot_sweep(out / f"fuzzy_sweep_{name}.png", res, [spread], channels=(0, 1))
+        jaxhex.plot_sweep(out / f"fuzzy_sweep_{name}.png", res, [spread], channels=(0, 1))
         width = res.upper[:, :, :2] - res.lower[:, :, :2]  # (L, n, 2)
         peak = np.abs(np.stack([res.lower, res.upper])[..., :2]).max()
         # α = 0 ends of the loop frequency: the two extreme members.

@@ -1,6 +1,6 @@
 """Paper 000, Fig. 10: an impulse in rod 1 → the pole's spiral in the x–y plane.
 
-Usage: python experiments/paper000_impulse.py [--quick] [--out-dir DIR]
+Usage: python -m experiments.paper000_impulse [--quick] [--out-dir DIR]
 
 Simulates the shipped prototype (data/prototype.toml, unchanged) under jaxhex's default
 drive impulse (half-sine, 10 µm, 0.5 ms, rod 1) for 1 s (`--quick`: 0.2 s) and measures
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -27,12 +26,10 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import paper000_common as pc  # noqa: E402
+import jaxhex
+from experiments import paper000_common as pc
 
-import jaxhex  # noqa: E402
-
-AMPLITUDE = 10e-6  # m: jaxhex's default impulse (jaxhex._excitation._DEFAULTS, the CLI's)
+AMPLITUDE = 10e-6  # m: jaxhex's default impulse amplitude (the CLI's)
 PULSE = 0.5e-3  # s: half-sine duration, the same default
 # Base-joint ellipse factors (x, y) to try; the prototype's is (1.12, 0.90).
 BASE_STRETCH_SCAN = ((1.0, 1.0), (0.9, 1.12), (1.0, 0.9), (1.12, 1.0), (0.8, 1.0))

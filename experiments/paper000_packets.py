@@ -1,6 +1,6 @@
 """Paper 000, Fig. 11: sequential packet impulses in rods 1…6 → the pole's trajectory.
 
-Usage: python experiments/paper000_packets.py [--quick] [--out-dir DIR]
+Usage: python -m experiments.paper000_packets [--quick] [--out-dir DIR]
 
 Simulates the shipped prototype (data/prototype.toml, unchanged) under jaxhex's default
 packet (half-sine pulses of 10 µm, 0.5 ms, in rods 1…6, 20 ms apart) for 1 s
@@ -23,19 +23,16 @@ experiments/out/paper000).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import paper000_common as pc  # noqa: E402
+import jaxhex
+from experiments import paper000_common as pc
 
-import jaxhex  # noqa: E402
-
-AMPLITUDE = 10e-6  # m: jaxhex's default packet (jaxhex._excitation._DEFAULTS, the CLI's)
+AMPLITUDE = 10e-6  # m: jaxhex's default packet amplitude (the CLI's)
 PULSE = 0.5e-3  # s
 SPACING = 20e-3  # s
 RODS = (1, 2, 3, 4, 5, 6)

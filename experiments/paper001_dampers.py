@@ -1,6 +1,6 @@
 """Paper 001's inertial dampers on the prototype; one damper tuned by gradient descent.
 
-Usage: python experiments/paper001_dampers.py [--quick] [--out-dir out/modelext]
+Usage: python -m experiments.paper001_dampers [--quick] [--out-dir out/modelext]
 (full: ≈ 3–4 min on 2 cores; --quick: 0.1 s records and 2 gradient steps, ≈ 1 min of
 CPU; the reverse-mode compile dominates both)
 
@@ -46,8 +46,7 @@ import scipy.linalg as sl
 from scipy.optimize import minimize
 
 import jaxhex
-from jaxhex._damper import attachment_matrix
-from jaxhex._io import atomic_path
+from jaxhex import atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
 MASS_RATIO = 0.05  # total damper mass / platform mass
@@ -74,7 +73,8 @@ def configurations(model, phi_x):
     """Damper positions of paper 001's four recommendations (platform axes, m)."""
     up, down = np.array([0, 0, ARM]), np.array([0, 0, -ARM])
     motion = [
-        np.linalg.norm(np.asarray(attachment_matrix(jnp.asarray(r))) @ phi_x) for r in (up, down)
+        np.linalg.norm(np.asarray(jaxhex.attachment_matrix(jnp.asarray(r))) @ phi_x)
+        for r in (up, down)
     ]
     angles = np.deg2rad([0.0, 120.0, 240.0])
     radius = float(np.max(np.linalg.norm(np.asarray(model.geometry.platform_joints), axis=1)))
@@ -89,7 +89,7 @@ def configurations(model, phi_x):
 def modal_mass_ratio(positions, masses, phi_x):
     return float(
         sum(
-            m * np.sum((np.asarray(attachment_matrix(jnp.asarray(r))) @ phi_x) ** 2)
+            m * np.sum((np.asarray(jaxhex.attachment_matrix(jnp.asarray(r))) @ phi_x) ** 2)
             for r, m in zip(positions, masses)
         )
     )

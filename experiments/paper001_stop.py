@@ -1,6 +1,6 @@
 """Paper 001, positioning on the stop: the master drive, the impact twist, the transients.
 
-    python experiments/paper001_stop.py [--quick] [--out-dir out/paper001]
+    python -m experiments.paper001_stop [--quick] [--out-dir out/paper001]
 
 The octahedron of `data/octahedron.toml` (paper 001 Fig. 5; numbers from the prototype)
 with the master drive U0U (rod 1) positioning on its stop, parameters in
@@ -53,8 +53,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 import jaxhex
-from jaxhex._io import atomic_path
-from jaxhex._stop import stop_ode_rhs
+from jaxhex import atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
 OCTAHEDRON = ROOT / "data" / "octahedron.toml"
@@ -175,16 +174,15 @@ def hinge_velocity_along_stroke(geometry: jaxhex.Geometry, lams, rod: int = MAST
     other five at their octahedron lengths) the pose by Newton on the exact rod lengths,
     and the velocity of hinge `rod` (drive frame, per unit `V_0`) there. Tests whether
     the paper's graph reading at some `λ ≠ 1` would explain its `V_U`."""
-    from jaxhex._rotation import rotation_matrix_from_vector
 
     a, b, p0 = geometry.base_joints, geometry.platform_joints, geometry.pole
 
     def lengths(X):
-        r = p0 + X[:3] + b @ rotation_matrix_from_vector(X[3:]).T - a
+        r = p0 + X[:3] + b @ jaxhex.rotation_matrix_from_vector(X[3:]).T - a
         return jnp.linalg.norm(r, axis=1)
 
     def hinge(X):
-        return p0 + X[:3] + rotation_matrix_from_vector(X[3:]) @ b[rod]
+        return p0 + X[:3] + jaxhex.rotation_matrix_from_vector(X[3:]) @ b[rod]
 
     @jax.jit
     def solve(target):
@@ -283,7 +281,7 @@ def hinge_displacement(geometry: jaxhex.Geometry, X, rod: int = MASTER) -> np.nd
 def drive_ode(drive: jaxhex.StopDrive, ts) -> np.ndarray:
     """`δ(ts)` from a tight Dopri8 solve of paper 001 eq. 3."""
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(stop_ode_rhs),
+        diffrax.ODETerm(jaxhex.stop_ode_rhs),
         diffrax.Dopri8(),
         t0=0.0,
         t1=float(ts[-1]),

@@ -1,6 +1,6 @@
 """Paper 001's time-scale separation: the sequential method against coupled models.
 
-    python experiments/paper001_timescales.py [--quick] [--out-dir out/paper001]
+    python -m experiments.paper001_timescales [--quick] [--out-dir out/paper001]
 
 The same case as `experiments/paper001_stop.py` (octahedron of `data/octahedron.toml`,
 master drive on its stop from `data/paper001_stop.toml`), three ways:
@@ -37,9 +37,7 @@ largest deviation, overshoot, dominant period, settling time (definitions in
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -50,23 +48,13 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from jaxhex._io import atomic_path
+from experiments import paper001_stop
+from jaxhex import atomic_path
 
 HERE = Path(__file__).resolve().parent
 
 
-def _stop_module():
-    name = "paper001_stop"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, HERE / "paper001_stop.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-stop = _stop_module()
+stop = paper001_stop
 CHANNELS = stop.CHANNELS
 
 

@@ -1,6 +1,6 @@
 """Wall time of one 1 s simulation of the shipped prototype: compile, then run.
 
-Usage: python experiments/time_simulation.py [--repeats 5]
+Usage: python -m experiments.time_simulation [--repeats 5]
 Prints the compile time (first call minus a run) and the median run time. The full
 benchmark (SciPy baseline, gradients, sweeps, scaling) is experiments/bench/bench.py.
 """

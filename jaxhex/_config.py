@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ._errors import ConfigError, RecordError
 from ._geometry import Geometry, jacobian_condition, octahedron, six_six_layout
 from ._model import VARIANTS, Hexapod
 from ._platform import KINEMATICS, RigidPlatform
@@ -37,10 +38,6 @@ from ._stiffness import FuzzyStiffness, LinearStiffness
 # A Jacobian this ill-conditioned (dimensionless, see `jacobian_condition`) belongs to
 # a mechanism or a layout next to one: its stiffness matrix is not usable.
 MAX_JACOBIAN_CONDITION = 1e6
-
-
-class ConfigError(ValueError):
-    """A robot configuration is missing a field, has an unknown one, or a bad value."""
 
 
 _SCHEMA: dict[str, set[str]] = {
@@ -318,3 +315,21 @@ def prototype_path() -> Path:
 def load_prototype() -> Hexapod:
     """The shipped laboratory prototype (see `data/prototype.toml` for every source)."""
     return load_config(prototype_path())
+
+
+def record_model(record) -> Hexapod | None:
+    """The robot a record's sidecar describes (its `config` path or inline `[config]`
+    table), loaded and validated; None if the sidecar names none.
+
+    Raises `RecordError` naming the sidecar, the line of `config` and the configuration's
+    own error (`ConfigError`: file, field, value) when the configuration is invalid.
+    """
+    config = record.config
+    if config is None:
+        return None
+    try:
+        if isinstance(config, dict):
+            return config_from_dict(config, source=f"{record.sidecar} [config]")
+        return load_config(config)
+    except (ConfigError, FileNotFoundError) as e:
+        raise RecordError(f"{record.config_origin}: {e}") from e

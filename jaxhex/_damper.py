@@ -14,14 +14,17 @@ the pole is `(R r + x_d − x_a) × f` (the potential `½ eᵀ diag(k) e` rotate
 platform; this arm makes the system conserve angular momentum). Small-angle kinematics
 drops the second-order `(x_d − x_a) × f` and the rotation of the axes.
 
-`DampedHexapod(model, dampers)` adds the dampers' states to a `Hexapod` and offers the
-interface `jaxhex.simulate` uses (`rest_state`, `vector_field`, `outputs`, `pose`), so
-it simulates (and differentiates) like a `Hexapod`. The platform rates are affine in
-the applied wrench, so the dampers' wrench is added to the hexapod's rates.
+`DampedHexapod(model, dampers)` is an `AbstractHexapod`: it adds the dampers' states to
+a `Hexapod` and simulates (and differentiates) like one; the dampers' wrench reaches the
+platform through `Hexapod.rates`'s external-wrench hook.
 
 `den_hartog` and `tmd_receptance` give the classical tuned-mass-damper optimum of an
-undamped single-mode primary for comparison (DESIGN.md has no damper section; these
+undamped single-mode primary for comparison (the papers give no damper model; these
 are textbook results, J. P. Den Hartog, *Mechanical Vibrations*, 1956, §3.3).
+
+Reference: paper 001 (S. V. Strutynsky, "Defining the dynamic accuracy of positioning
+of spatial drive systems through consistent analysis of processes of different range of
+performance", 2018), its recommendations on inertial dampers.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._excitation import Excitation
 from ._linear import LinearSystem, assemble_linear
-from ._model import Hexapod, State
+from ._model import AbstractHexapod, Hexapod, State
 from ._platform import rotation_matrix, twist
 
 
@@ -85,7 +88,7 @@ class DampedState(eqx.Module):
     dampers: DamperState
 
 
-class DampedHexapod(eqx.Module):
+class DampedHexapod(AbstractHexapod):
     """A `Hexapod` with inertial dampers on its platform.
 
     **Arguments:**
@@ -120,7 +123,8 @@ class DampedHexapod(eqx.Module):
         return self.model.kinematics
 
     @property
-    def variant(self) -> str:
+    def variant(self):
+        """The rod model of the hexapod (an `AbstractRodModel`)."""
         return self.model.variant
 
     @property
@@ -166,20 +170,10 @@ class DampedHexapod(eqx.Module):
 
     def vector_field(self, t, state: DampedState, excitation: Excitation) -> DampedState:
         """`dy/dt` of the hexapod with dampers at time `t` (s)."""
-        d_hex = self.model.vector_field(t, state.hexapod, excitation)
         force, moment, f = self.damper_forces(state)
-        platform = self.model.platform
-        d_plat = d_hex.platform
-        d_plat = eqx.tree_at(
-            lambda p: (p.velocity, p.angular_velocity),
-            d_plat,
-            (
-                d_plat.velocity + force / platform.mass,
-                d_plat.angular_velocity + jnp.linalg.solve(platform.inertia, moment),
-            ),
-        )
+        d_hex = self.model.rates(t, state.hexapod, excitation, external=(force, moment))
         d_dampers = DamperState(state.dampers.velocity, -f / self.mass[:, None])
-        return DampedState(State(d_plat, d_hex.rods), d_dampers)
+        return DampedState(d_hex, d_dampers)
 
     def pose(self, state: DampedState) -> Float[Array, "6"]:
         return self.model.pose(state.hexapod)

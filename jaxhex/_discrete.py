@@ -1,13 +1,14 @@
 """The linear fast path: an exact discretisation of the linear model at the output rate.
 
-For a linear model (small-angle kinematics, `LinearStiffness` rods, the consistent rod
-model) the equations of motion are `M z̈ + D ż + K z = f(t)` (`assemble_linear`) with
+For a linear model (small-angle kinematics, `LinearStiffness` rods, a rod model with a
+second-order form: consistent or static-correction) the equations of motion are
+`M z̈ + D ż + K z = f(t)` (`assemble_linear`) with
 the excitation entering as
 
     f = B_e e + B_ė ė + B_a ü_0,    e = u_0 + d,
 
-(rows of the rod top ends: `C e + b_r ė − (m_r/6) ü_0`; modal rows: `−g^0_i ü_0`;
-DESIGN.md §3). Over one output sample `h` the state advances as
+(rows of the rod top ends: `C e + b_r ė − (m_r/6) ü_0`; modal rows: `−g^0_i ü_0`, the
+rod model's equations). Over one output sample `h` the state advances as
 `x_{n+1} = Φ x_n + ∫_0^h e^{A(h−s)} B w(t_n + s) ds` with `Φ = e^{Ah}`. The input
 `w = (e, ė, ü_0)` is interpolated on each of `substeps` equal sub-steps by a polynomial
 of degree `degree` through Gauss–Legendre nodes, and that polynomial is integrated
@@ -34,7 +35,7 @@ an off-grid 0.37 ms pulse, 1e-10 for a 50 Hz base harmonic; `degree=5, substeps=
 brings all four to ≈ 1.4e-10 at about twice the input evaluations. The squaring chain
 costs ≈ 2^levels·eps in `Φ` (6e-12 at `levels=12`).
 
-References: DESIGN.md §2–3 (the equations); C. Van Loan, "Computing integrals
+References: C. Van Loan, "Computing integrals
 involving the matrix exponential", IEEE TAC 23 (1978) (the augmented exponential).
 """
 
@@ -54,7 +55,8 @@ from ._geometry import inverse_jacobian
 from ._linear import assemble_linear
 from ._model import Hexapod, State
 from ._platform import PlatformState
-from ._rod import RodState, coupling_constants, midsection_displacement, rod_mass
+from ._rod import RodInputs, RodState, rod_mass
+from ._rod_models import AbstractModalRodModel
 from ._simulate import OUTPUTS, Trajectory
 from ._stiffness import LinearStiffness
 
@@ -63,11 +65,10 @@ _TAYLOR_TERMS = 12  # finest-level series; exact to 1e-14 while ‖Ã‖₁ h/2^
 
 def check_linear(model: Hexapod, who: str = "simulate_linear") -> None:
     """Raise `ValueError` unless `model` is linear (the conditions of the fast path)."""
-    if model.variant != "consistent":
+    if not isinstance(model.variant, AbstractModalRodModel):
         raise ValueError(
-            f"{who}: only the consistent rod variant has a fast path (variant="
-            f"{model.variant!r}: the printed one has no second-order form, the "
-            "static-correction inputs are not derived); use jaxhex.simulate"
+            f"{who}: variant={model.variant.name!r} has no second-order form (the printed "
+            "variant imposes the top end through a filter); use jaxhex.simulate"
         )
     if model.kinematics != "linear":
         raise ValueError(
@@ -81,24 +82,30 @@ def check_linear(model: Hexapod, who: str = "simulate_linear") -> None:
         )
 
 
+def _coordinates(model: Hexapod) -> int:
+    """Size of `z`: platform (6), top ends (6) and the modal coordinates (6·m)."""
+    return 12 + 6 * model.variant.n_coordinates(model.n_modes)
+
+
 def input_matrices(model: Hexapod) -> tuple[Array, Array, Array]:
     """How the excitation enters `M z̈ + D ż + K z = f` (coordinates of `assemble_linear`).
 
-    **Returns:** `(B_e, B_ė, B_a)`, each `(12 + 6N, 6)`: `f = B_e e + B_ė ė + B_a ü_0`
+    **Returns:** `(B_e, B_ė, B_a)`, each `(12 + 6m, 6)`: `f = B_e e + B_ė ė + B_a ü_0`
     with `e = u_0 + d` the imposed end-to-end length change (m), `ė` (m/s) and the
     base-end acceleration `ü_0` (m/s²); `f` in N on the `u_R` rows, √kg·m/s² on the
     modal rows.
     """
-    rods, n = model.rods, model.n_modes
+    rods = model.rods
     m_r = rod_mass(rods, model.rod_lengths)
-    _, g_0, _ = coupling_constants(m_r, n)
-    size = 12 + 6 * n
+    g_0 = model.variant.modal_blocks(rods, model.rod_lengths).g_base
+    m = g_0.shape[-1]
+    size = _coordinates(model)
     top = jnp.arange(6) + 6
-    modal = 12 + jnp.arange(6 * n)
+    modal = 12 + jnp.arange(6 * m)
     b_e = jnp.zeros((size, 6)).at[top, jnp.arange(6)].set(rods.stiffness.nominal())
     b_rate = jnp.zeros((size, 6)).at[top, jnp.arange(6)].set(rods.drive_damping)
     b_acc = jnp.zeros((size, 6)).at[top, jnp.arange(6)].set(-m_r / 6.0)
-    b_acc = b_acc.at[modal, jnp.repeat(jnp.arange(6), n)].set(-g_0.reshape(-1))
+    b_acc = b_acc.at[modal, jnp.repeat(jnp.arange(6), m)].set(-g_0.reshape(-1))
     return b_e, b_rate, b_acc
 
 
@@ -110,17 +117,18 @@ def state_to_vector(state: State) -> Float[Array, " 2n"]:
     return jnp.concatenate([z, zd])
 
 
-def vector_to_state(x: Float[Array, "... 2n"], n_modes: int) -> State:
-    """Inverse of `state_to_vector` (any leading axes)."""
-    size = 12 + 6 * n_modes
+def vector_to_state(x: Float[Array, "... 2n"], n_coordinates: int) -> State:
+    """Inverse of `state_to_vector` (any leading axes), `n_coordinates` modal
+    coordinates per rod."""
+    size = 12 + 6 * n_coordinates
     z, zd = x[..., :size], x[..., size:]
     lead = x.shape[:-1]
     platform = PlatformState(z[..., :3], zd[..., :3], z[..., 3:6], zd[..., 3:6])
     rods = RodState(
         z[..., 6:12],
         zd[..., 6:12],
-        z[..., 12:].reshape(*lead, 6, n_modes),
-        zd[..., 12:].reshape(*lead, 6, n_modes),
+        z[..., 12:].reshape(*lead, 6, n_coordinates),
+        zd[..., 12:].reshape(*lead, 6, n_coordinates),
     )
     return State(platform, rods)
 
@@ -255,7 +263,7 @@ def discretise(
 
     **Arguments:**
 
-    - `model`: a linear `Hexapod` (consistent variant, small-angle kinematics,
+    - `model`: a linear `Hexapod` (a modal rod variant, small-angle kinematics,
       `LinearStiffness`); anything else raises `ValueError`.
     - `dt`: sample interval (s), may be traced.
     - `degree`: degree of the input polynomial on each sub-step (static).
@@ -509,8 +517,9 @@ def simulate_linear(
 
     **Arguments:**
 
-    - `model`: a `Hexapod` with `variant="consistent"`, `kinematics="linear"` and
-      `LinearStiffness` rods; otherwise `ValueError` (use `jaxhex.simulate`).
+    - `model`: a `Hexapod` with a modal rod variant (consistent or static correction),
+      `kinematics="linear"` and `LinearStiffness` rods; otherwise `ValueError` (use
+      `jaxhex.simulate`).
     - `excitation`: an `Excitation`.
     - `ts`: output times (s), uniformly spaced (`ValueError` otherwise), at least 2.
     - `y0`: initial `State` at `ts[0]`; default `model.rest_state()`.
@@ -543,7 +552,8 @@ def simulate_linear(
 
 
 def _trajectory(model, excitation, ts, xs, outputs) -> Trajectory:
-    size = 12 + 6 * model.n_modes
+    m = model.variant.n_coordinates(model.n_modes)
+    size = _coordinates(model)
     z, zd = xs[:, :size], xs[:, size:]
     extra = {}
     if {"hinge_force", "midsection", "elongation"} & set(outputs):
@@ -558,13 +568,15 @@ def _trajectory(model, excitation, ts, xs, outputs) -> Trajectory:
         if "elongation" in outputs:
             extra["elongation"] = top - rod_in.base - rod_in.drive
         if "midsection" in outputs:
-            m_r = rod_mass(rods, model.rod_lengths)
-            modal = z[:, 12:].reshape(-1, 6, model.n_modes)
-            extra["midsection"] = jax.vmap(midsection_displacement, (None, 0, 0, 0))(
-                m_r, rod_in.base, top, modal
-            )
+            modal = z[:, 12:].reshape(-1, 6, m)
+
+            def mid(inputs: RodInputs, top, modal):
+                state = RodState(top, jnp.zeros(6), modal, jnp.zeros_like(modal))
+                return model.variant.midsection(rods, model.rod_lengths, state, inputs)
+
+            extra["midsection"] = jax.vmap(mid)(rod_in, top, modal)
     if "state" in outputs:
-        extra["state"] = vector_to_state(xs, model.n_modes)
+        extra["state"] = vector_to_state(xs, m)
     return Trajectory(
         ts=ts,
         X=z[:, :6],

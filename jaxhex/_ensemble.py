@@ -26,19 +26,13 @@ import numpy as np
 import optimistix as optx
 
 from . import _distributed
-from ._identify import (
-    FreeParameter,
-    _lm_run,
-    _Problem,
-    _record_data,
-    _start_point,
-    _uncertainty,
-    current_value,
-    truth_value,
-)
+from ._fuzzy import MembershipFit, fit_membership
+from ._identify import start_point
+from ._least_squares import lm_run, uncertainty
 from ._model import Hexapod
+from ._parameters import truth_value
+from ._problem import FreeParameter, Problem, record_data
 from ._records import Record
-from ._static_test import MembershipFit, fit_membership
 
 
 class EnsembleIdentification(eqx.Module):
@@ -95,7 +89,7 @@ class EnsembleIdentification(eqx.Module):
         return {"labels": list(self.labels), "records": rows, "wall_time_s": self.wall_time}
 
 
-def _split(problems: Sequence[_Problem], names: Sequence[str]):
+def _split(problems: Sequence[Problem], names: Sequence[str]):
     """Stack the array leaves of `problems`; the rest must agree between them."""
     dyn0, static = eqx.partition(problems[0], eqx.is_array)
     tree0 = jax.tree.structure(dyn0)
@@ -121,7 +115,7 @@ def _split(problems: Sequence[_Problem], names: Sequence[str]):
 def _solve_indexed(index, solver, zs, dyn, static, max_steps):
     def one(i):
         d = jax.tree.map(lambda x: x[i], dyn)
-        return _lm_run(solver, zs[i], eqx.combine(d, static), max_steps)
+        return lm_run(solver, zs[i], eqx.combine(d, static), max_steps)
 
     return jax.vmap(one)(index)
 
@@ -149,7 +143,7 @@ def identify_ensemble(
     records: Sequence[Record],
     free: Sequence[FreeParameter],
     *,
-    model: Hexapod | None = None,
+    model: Hexapod | Sequence[Hexapod],
     start: dict[str, float] | None = None,
     windows: Sequence[float] = (0.25, 0.5, 1.0),
     max_steps: int = 60,
@@ -169,7 +163,8 @@ def identify_ensemble(
       and kind of excitation (their values, amplitudes and timing may differ).
     - `free`: `FreeParameter`s (see `parse_free`); offsets and delays refer to each
       record's own channels.
-    - `model`: the starting model of every record; default each record's sidecar model.
+    - `model`: the starting model of every record, or one model per record (e.g.
+      `[jaxhex.record_model(r) for r in records]`).
     - `start`: starting values by label (default: the model's values), the same for
       every record.
     - `windows`: window continuation — fractions of the record fitted in turn, each
@@ -196,25 +191,27 @@ def identify_ensemble(
             )
         if p.name == "offset" and p.channel not in records[0].channels:
             raise ValueError(f"{p.label}: the records have no channel {p.channel!r}")
-    models = []
-    for r in records:
-        m = r.model if model is None else model
+    models = list(model) if isinstance(model, list | tuple) else [model] * len(records)
+    if len(models) != len(records):
+        raise ValueError(
+            f"identify_ensemble: {len(models)} models for {len(records)} records; give one "
+            "model, or one per record"
+        )
+    for r, m in zip(records, models):
         if m is None:
-            raise ValueError(f"{r.path}: the record names no robot configuration; pass one")
-        models.append(m)
+            raise ValueError(f"{r.path}: no robot model for this record; pass one")
     labels = [p.label for p in free]
     if len(set(labels)) != len(labels):
         raise ValueError(f"identify_ensemble: duplicate free parameters {tuple(labels)}")
     start = dict(start or {})
 
     points = [
-        _start_point(free, [float(start.get(p.label, current_value(m, p))) for p in free])
-        for m in models
+        start_point(free, [float(start.get(p.label, p.value_in(m))) for p in free]) for m in models
     ]
 
     def problem(k, frac):
-        data = (_record_data(records[k], frac),)
-        return _Problem(models[k], free, points[k][0], data, rtol, atol, sim_max_steps)
+        data = (record_data(records[k], frac),)
+        return Problem(models[k], free, points[k][0], data, rtol, atol, sim_max_steps)
 
     z = jnp.asarray(np.stack([z0 for _, z0 in points]))
     solver = optx.LevenbergMarquardt(rtol=solver_rtol, atol=solver_atol)
@@ -240,7 +237,7 @@ def identify_ensemble(
     rows = []
     for k in range(len(records)):
         member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
-        rows.append(_uncertainty(jac[k], res[k], z[k], member.physical))
+        rows.append(uncertainty(jac[k], res[k], z[k], member.physical))
     if not np.all(np.isfinite(res)):
         bad = [names[k] for k in range(len(records)) if not np.all(np.isfinite(res[k]))]
         raise RuntimeError(f"identify_ensemble: non-finite residuals for {bad}")

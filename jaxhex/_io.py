@@ -1,14 +1,19 @@
-"""File output: trajectories as CSV, written atomically (write to a temporary file in
-the same directory, then rename), so an interrupted run never leaves a half-written
-file under the final name."""
+"""File output, always atomic (write to a temporary file in the same directory, then
+rename), so an interrupted run never leaves a half-written file under the final name:
+trajectories as CSV, arrays as NPZ, reports as strict JSON, figures in the format their
+extension names. These are the helpers scripts use too (`jaxhex.atomic_path`,
+`jaxhex.write_json`, `jaxhex.save_figure`)."""
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -93,3 +98,59 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read an `.npz` written by `save_npz` (never unpickles)."""
     with np.load(path, allow_pickle=False) as data:
         return {k: data[k] for k in data.files}
+
+
+def json_ready(value: Any) -> Any:
+    """`value` as plain JSON data: NumPy/JAX arrays and scalars become lists and numbers,
+    tuples lists, paths strings, and non-finite floats `None` (JSON has no NaN or
+    infinity; a strict parser rejects the `NaN`/`Infinity` tokens)."""
+    if isinstance(value, Mapping):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if hasattr(value, "__array__") and not isinstance(value, str | bytes):
+        arr = np.asarray(value)
+        return json_ready(arr.tolist()) if arr.ndim else json_ready(arr.item())
+    if isinstance(value, np.generic):
+        return json_ready(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json(path: str | os.PathLike, data: Any, *, indent: int | None = 1) -> Path:
+    """Write `data` as strict JSON (`json_ready`: non-finite numbers become `null`)
+    atomically; returns the path."""
+    text = json.dumps(json_ready(data), indent=indent, allow_nan=False)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text + "\n", encoding="utf-8")
+    return Path(path)
+
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def figure_format(path: str | os.PathLike) -> str:
+    """The figure format named by `path`'s extension (`png`, `pdf`, `svg`); `ValueError`
+    for any other."""
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext not in FIGURE_FORMATS:
+        raise ValueError(
+            f"{path}: a figure must end in {', '.join('.' + f for f in FIGURE_FORMATS)}"
+        )
+    return ext
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120, close: bool = True) -> Path:
+    """Save a matplotlib figure atomically in the format of `path`'s extension (PNG, PDF
+    or SVG), then close it (unless `close=False`); returns the path."""
+    fmt = figure_format(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
+    if close:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    return Path(path)

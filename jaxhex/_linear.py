@@ -1,9 +1,10 @@
 """The linearised hexapod as second-order matrices `M q̈ + D q̇ + K q = f`.
 
 Coordinates, in order: platform `X` (6), rod top ends `u_R` (6), modal coordinates
-`q` (6·N, rod-major; 6·(N + 2) with the static correction's residual modes). Assembled
-from the energies of DESIGN.md §3 about the nominal pose at rest, with the stiffness
-law linearised at zero amplitude.
+`q` (6·m, rod-major; m = N, or N + 2 with the static correction's residual modes).
+Assembled from the kinetic and strain energies of the modal rods (the rod model's
+`modal_blocks`), the hinges and the platform about the nominal pose at rest, with the
+stiffness law linearised at zero amplitude.
 """
 
 from __future__ import annotations
@@ -15,8 +16,7 @@ from jaxtyping import Array, Float
 
 from ._geometry import inverse_jacobian
 from ._model import Hexapod
-from ._rod import coupling_constants, modal_frequencies, rod_mass
-from ._static_correction import N_RESIDUAL, residual_constants, residual_damping
+from ._rod import rod_mass
 
 
 class LinearSystem(eqx.Module):
@@ -40,23 +40,16 @@ def assemble_linear(model: Hexapod) -> LinearSystem:
     """Assemble `M`, `D`, `K` of the consistent model linearised about rest.
 
     Valid for both kinematics (they coincide to first order at rest), any stiffness
-    law (taken at zero amplitude) and the static-correction variant (its residual modes
-    follow the retained ones). Raises `ValueError` for the printed variant, which has
-    no mass matrix.
+    law (taken at zero amplitude) and every rod model with a second-order form (its
+    `modal_blocks`; the static correction's residual modes follow the retained ones).
+    Raises `ValueError` for the printed variant, which has no mass matrix.
     """
-    if model.variant == "printed":
-        raise ValueError("assemble_linear: only the consistent rod model has M, D, K")
-    rods, n = model.rods, model.n_modes
-    lengths = model.rod_lengths
+    rods, lengths = model.rods, model.rod_lengths
+    blocks = model.variant.modal_blocks(rods, lengths)
+    g_r, p, xi = blocks.g_top, blocks.frequency, blocks.damping
+    n = g_r.shape[-1]
     m_r = rod_mass(rods, lengths)
     c = rods.stiffness.nominal()
-    if model.variant == "static_correction":
-        g_r, _, _, p = residual_constants(m_r, c, n)
-        xi, n = residual_damping(rods.modal_damping), n + N_RESIDUAL
-    else:
-        p = modal_frequencies(c, m_r, n)
-        g_r, _, _ = coupling_constants(m_r, n)
-        xi = rods.modal_damping
     alpha = inverse_jacobian(model.geometry)
 
     m_platform = block_diag(model.platform.mass * jnp.eye(3), model.platform.inertia)

@@ -1,10 +1,18 @@
 """The hexapod: platform + six rods + hinges, assembled into one vector field.
 
-References: DESIGN.md §1–5; paper 000 Fig. 9 (the coupled block model).
+`AbstractHexapod` is what `simulate` integrates: a rest state, a vector field, the
+derived outputs and the pose. `Hexapod` is the plain robot; other models (the platform
+with inertial dampers, `DampedHexapod`) wrap it and act on its platform through the
+external-wrench hook of `Hexapod.rates`.
+
+References: paper 000 Fig. 4–5 and 9 (the platform's partial subsystems coupled to the
+rods through the hinges), paper 001 eq. 6–8 (Euler's equations with the full inertia
+tensor).
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 
 import equinox as eqx
@@ -23,36 +31,67 @@ from ._platform import (
     rotation_matrix,
     twist,
 )
-from ._rod import (
-    PrintedRodState,
-    RodInputs,
-    Rods,
-    RodState,
-    consistent_rod_rates,
-    hinge_force,
-    midsection_displacement,
-    printed_rod_outputs,
-    rod_mass,
-)
-from ._static_correction import (
-    N_RESIDUAL,
-    static_correction_midsection,
-    static_correction_rod_rates,
-)
+from ._printed import PrintedRodModel, PrintedRodState
+from ._rod import Rods, RodState, hinge_force, modal_frequencies, rod_mass
+from ._rod_models import AbstractRodModel, ConsistentRodModel
+from ._static_correction import StaticCorrectionRodModel
 
-VARIANTS = ("consistent", "printed", "static_correction")
+# The rod models by their configuration names (`[model] variant` in a robot TOML).
+ROD_MODELS: dict[str, type[AbstractRodModel]] = {
+    cls.name: cls for cls in (ConsistentRodModel, PrintedRodModel, StaticCorrectionRodModel)
+}
+VARIANTS = tuple(ROD_MODELS)
+
+
+def rod_model(variant: str | AbstractRodModel) -> AbstractRodModel:
+    """The rod model named `variant` (`"consistent"`, `"printed"`,
+    `"static_correction"`), or `variant` itself if it is one. Raises `ValueError` for an
+    unknown name."""
+    if isinstance(variant, AbstractRodModel):
+        return variant
+    if variant not in ROD_MODELS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    return ROD_MODELS[variant]()
 
 
 class State(eqx.Module):
-    """Full model state: `platform` (a `PlatformState`) and `rods` (a `RodState` for the
-    consistent model — with `N + 2` modal coordinates for the static correction — a
-    `PrintedRodState` for the printed variant)."""
+    """Full model state: `platform` (a `PlatformState`) and `rods` (the rod model's
+    state: a `RodState` for the modal rods — with `N + 2` modal coordinates for the
+    static correction — a `PrintedRodState` for the printed variant)."""
 
     platform: PlatformState
     rods: RodState | PrintedRodState
 
 
-class Hexapod(eqx.Module):
+class AbstractHexapod(eqx.Module):
+    """What `simulate` needs of a model: `rest_state()`, `vector_field(t, y,
+    excitation)`, `outputs(t, y, excitation)` (a dict with at least `"pose"`) and
+    `pose(y)`; `n_modes` (and the attribute `kinematics`, `"linear"` or `"finite"`)
+    describe it."""
+
+    @property
+    @abc.abstractmethod
+    def n_modes(self) -> int:
+        """Retained modes per rod (static)."""
+
+    @abc.abstractmethod
+    def rest_state(self):
+        """The model at rest in its nominal pose."""
+
+    @abc.abstractmethod
+    def vector_field(self, t, state, excitation: Excitation):
+        """`dy/dt` at time `t` (s) under `excitation`."""
+
+    @abc.abstractmethod
+    def outputs(self, t, state, excitation: Excitation) -> dict[str, Array]:
+        """Derived outputs at one instant (see `Hexapod.outputs`)."""
+
+    @abc.abstractmethod
+    def pose(self, state) -> Float[Array, "6"]:
+        """Platform coordinates `X = (x, y, z, ψ, θ, φ)` (m, rad)."""
+
+
+class Hexapod(AbstractHexapod):
     """A hexapod model: geometry, platform, rods, and the static choice of model.
 
     **Arguments:**
@@ -63,24 +102,23 @@ class Hexapod(eqx.Module):
     - `kinematics` (static): `"linear"` — small angles, `η = α X`, the default and the
       fast path; `"finite"` — quaternion attitude, exact rod lengths and current rod
       axes, full Euler equations.
-    - `variant` (static): `"consistent"` — the modal rod model of DESIGN.md §3 (default);
-      `"printed"` — paper 000 eq. 8–12 as printed (§5), kept for comparison;
-      `"static_correction"` — the consistent model plus two residual modes per rod that
-      carry the quasi-static response of the truncated modes `i > N` (jaxhex/
-      _static_correction.py): `N + 2` modal coordinates per rod.
+    - `variant` (static): the rod model, an `AbstractRodModel` or its name —
+      `ConsistentRodModel()` / `"consistent"`: the modal rod (default);
+      `PrintedRodModel()` / `"printed"`: paper 000 eq. 8–12 as printed, kept for
+      comparison; `StaticCorrectionRodModel()` / `"static_correction"`: the consistent
+      model plus two residual modes per rod that carry the quasi-static response of the
+      truncated modes `i > N` (`N + 2` modal coordinates per rod).
     """
 
     geometry: Geometry
     platform: RigidPlatform
     rods: Rods
     kinematics: str = eqx.field(static=True, default="linear")
-    variant: str = eqx.field(static=True, default="consistent")
+    variant: AbstractRodModel = eqx.field(default_factory=ConsistentRodModel, converter=rod_model)
 
     def __check_init__(self):
         if self.kinematics not in KINEMATICS:
             raise ValueError(f"kinematics must be one of {KINEMATICS}, got {self.kinematics!r}")
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
 
     @property
     def n_modes(self) -> int:
@@ -97,7 +135,7 @@ class Hexapod(eqx.Module):
         *,
         n_modes: int | None = None,
         kinematics: str | None = None,
-        variant: str | None = None,
+        variant: str | AbstractRodModel | None = None,
     ) -> Hexapod:
         """A copy with other static options. A new `n_modes` truncates the modal
         damping or extends it with each rod's last `ξ_i`."""
@@ -115,6 +153,18 @@ class Hexapod(eqx.Module):
             variant=self.variant if variant is None else variant,
         )
 
+    @property
+    def rod_masses(self) -> Float[Array, "6"]:
+        """Rod masses `m_r = ρ s_e l` (kg)."""
+        return rod_mass(self.rods, self.rod_lengths)
+
+    def rod_frequencies(self, amplitude: Float[Array, "6"] | None = None) -> Float[Array, "6 n"]:
+        """Fixed–fixed natural frequencies of each rod `p_i = iπ √(C(A)/m_r)` (rad/s),
+        shape `(6, N)`, with the stiffness at `amplitude` (m; default zero)."""
+        amplitude = jnp.zeros(6) if amplitude is None else amplitude
+        c = self.rods.stiffness.secant(amplitude)
+        return modal_frequencies(c, self.rod_masses, self.n_modes)
+
     def series_stiffness(self) -> Float[Array, "6"]:
         """Axial stiffness of each rod's load path at zero amplitude (N/m): the rod `C`
         in series with the hinge `c_h`, `C c_h / (C + c_h)`."""
@@ -123,15 +173,7 @@ class Hexapod(eqx.Module):
 
     def rest_state(self) -> State:
         """The model at rest in its nominal pose."""
-        n = self.n_modes
-        zero = jnp.zeros((6, n))
-        if self.variant == "static_correction":
-            zero = jnp.zeros((6, n + N_RESIDUAL))
-        if self.variant != "printed":
-            rods = RodState(jnp.zeros(6), jnp.zeros(6), zero, zero)
-        else:
-            rods = PrintedRodState(zero, zero)
-        return State(rest_state(self.kinematics), rods)
+        return State(rest_state(self.kinematics), self.variant.rest_state(self.rods))
 
     # --- kinematics of the platform joints along the rod axes ----------------------
 
@@ -166,29 +208,36 @@ class Hexapod(eqx.Module):
             moment = jnp.sum(jnp.cross(self.geometry.platform_joints, n_body) * force[:, None], 0)
         return f, moment
 
-    def _rods_top(self, state: State, inputs: RodInputs):
-        """Top-end motion `(u_R, u̇_R)` and, for the printed variant, the filter rates."""
-        if self.variant != "printed":
-            return state.rods.top, state.rods.top_rate, None
-        return printed_rod_outputs(self.rods, self.rod_lengths, state.rods, inputs)
+    def _hinges(self, state: State, inputs):
+        eta, eta_rate, n = self.joint_motion(state.platform)
+        top, top_rate = self.variant.top_motion(self.rods, self.rod_lengths, state.rods, inputs)
+        return hinge_force(self.rods, top, top_rate, eta, eta_rate), top, n
+
+    def rates(
+        self,
+        t,
+        state: State,
+        excitation: Excitation,
+        external: tuple[Float[Array, "3"], Float[Array, "3"]] | None = None,
+    ) -> State:
+        """`dy/dt` at time `t` (s) with an extra wrench on the platform.
+
+        `external = (force, moment)`: force (N) in base axes and moment about the pole
+        (N·m) in base axes (small angles) or platform axes (finite rotations), added to
+        the hinge forces' wrench — the hook through which attached bodies (dampers) act.
+        """
+        inputs = excitation.inputs(t)
+        force, _, n = self._hinges(state, inputs)
+        f, moment = self._wrench(state.platform, n, force)
+        if external is not None:
+            f, moment = f + external[0], moment + external[1]
+        d_platform = platform_rates(self.platform, state.platform, f, moment, self.kinematics)
+        d_rods = self.variant.rates(self.rods, self.rod_lengths, state.rods, inputs, force)
+        return State(d_platform, d_rods)
 
     def vector_field(self, t, state: State, excitation: Excitation) -> State:
         """`dy/dt` of the coupled model at time `t` (s) under `excitation`."""
-        inputs = excitation.inputs(t)
-        eta, eta_rate, n = self.joint_motion(state.platform)
-        top, top_rate, printed_accel = self._rods_top(state, inputs)
-        force = hinge_force(self.rods, top, top_rate, eta, eta_rate)
-        f, moment = self._wrench(state.platform, n, force)
-        d_platform = platform_rates(self.platform, state.platform, f, moment, self.kinematics)
-        if self.variant == "consistent":
-            d_rods = consistent_rod_rates(self.rods, self.rod_lengths, state.rods, inputs, force)
-        elif self.variant == "static_correction":
-            d_rods = static_correction_rod_rates(
-                self.rods, self.rod_lengths, state.rods, inputs, force
-            )
-        else:
-            d_rods = PrintedRodState(state.rods.modal_rate, printed_accel)
-        return State(d_platform, d_rods)
+        return self.rates(t, state, excitation)
 
     # --- outputs -------------------------------------------------------------------
 
@@ -200,24 +249,10 @@ class Hexapod(eqx.Module):
         """Derived outputs at one instant: `pose` `X` (6,), `hinge_force` `T` (N, (6,)),
         `midsection` `u_mid` (m, (6,)) and `elongation` `δ = u_R − u_0 − d` (m, (6,))."""
         inputs = excitation.inputs(t)
-        eta, eta_rate, _ = self.joint_motion(state.platform)
-        top, top_rate, _ = self._rods_top(state, inputs)
-        if self.variant == "consistent":
-            mid = midsection_displacement(
-                rod_mass(self.rods, self.rod_lengths),
-                inputs.base,
-                top,
-                state.rods.modal,
-            )
-        elif self.variant == "static_correction":
-            mid = static_correction_midsection(
-                rod_mass(self.rods, self.rod_lengths), inputs.base, top, state.rods.modal
-            )
-        else:
-            mid = inputs.drive  # the printed variant imposes u at the midsection
+        force, top, _ = self._hinges(state, inputs)
         return {
             "pose": self.pose(state),
-            "hinge_force": hinge_force(self.rods, top, top_rate, eta, eta_rate),
-            "midsection": mid,
+            "hinge_force": force,
+            "midsection": self.variant.midsection(self.rods, self.rod_lengths, state.rods, inputs),
             "elongation": top - inputs.base - inputs.drive,
         }

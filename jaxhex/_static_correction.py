@@ -1,6 +1,6 @@
 """Static correction of the truncated modal rod: two residual modes per rod.
 
-The consistent rod model (DESIGN.md §3) is a Craig–Bampton reduction: the end
+The consistent rod model (`ConsistentRodModel`) is a Craig–Bampton reduction: the end
 displacements with the exact static (linear) shape, plus fixed–fixed modes. Its static
 compliance at the ends is therefore exact for every N; the truncated modes `i > N` enter
 only through their quasi-static response to the end accelerations,
@@ -34,18 +34,21 @@ By Cauchy–Schwarz `γ² ≤ Σ 1/i²` over the group, so the top end's effecti
 `≥ m_j > 0`. The residual modes take the modal damping `ξ_N` of the last retained mode.
 
 State: `RodState` with `N + 2` modal coordinates (the N retained, then the odd and the
-even residual mode); `Rods.modal_damping` keeps its N values.
+even residual mode); `Rods.modal_damping` keeps its N values. The rates, midsection and
+linear blocks are those of every second-order modal rod (`AbstractModalRodModel`) over
+these constants.
 """
 
 from __future__ import annotations
 
 import functools
+from typing import ClassVar
 
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._rod import RodInputs, Rods, RodState, rod_mass
+from ._rod_models import AbstractModalRodModel
 
 N_RESIDUAL = 2  # residual pseudo-modes per rod: odd and even truncated modes
 _TAIL_TERMS = 400_000  # terms summed per tail; the remainder is added as an integral
@@ -107,42 +110,23 @@ def residual_damping(modal_damping: Float[Array, "6 n"]) -> Float[Array, "6 m"]:
     return jnp.concatenate([modal_damping, jnp.repeat(modal_damping[:, -1:], N_RESIDUAL, 1)], 1)
 
 
-def static_correction_rod_rates(
-    rods: Rods,
-    lengths: Float[Array, "6"],
-    state: RodState,
-    inputs: RodInputs,
-    force: Float[Array, "6"],
-) -> RodState:
-    """Time derivative of the rods with the static correction: the equations of
-    `consistent_rod_rates` (DESIGN.md §3) over the N retained and the two residual
-    modes (this module's docstring). `state.modal` has shape `(6, N + 2)`."""
-    m_r = rod_mass(rods, lengths)
-    elong = state.top - inputs.base - inputs.drive
-    elong_rate = state.top_rate - inputs.base_rate - inputs.drive_rate
-    c = rods.stiffness.secant(jnp.abs(elong))
-    g_r, g_0, _, p = residual_constants(m_r, c, rods.n_modes)
-    xi = residual_damping(rods.modal_damping)
-    rhs_top = -(m_r / 6.0) * inputs.base_accel - c * elong - rods.drive_damping * elong_rate - force
-    rhs_modal = (
-        -g_0 * inputs.base_accel[:, None] - 2.0 * xi * p * state.modal_rate - p * p * state.modal
-    )
-    m_top = rods.joint_mass + m_r / 3.0 - jnp.sum(g_r * g_r, axis=-1)
-    top_accel = (rhs_top - jnp.sum(g_r * rhs_modal, axis=-1)) / m_top
-    return RodState(
-        state.top_rate, top_accel, state.modal_rate, rhs_modal - g_r * top_accel[:, None]
-    )
+class StaticCorrectionRodModel(AbstractModalRodModel):
+    """The consistent modal rod plus two residual modes per rod that keep the
+    quasi-static response of the truncated modes `i > N` (this module's docstring):
+    `N + 2` modal coordinates per rod, the retained ones first, then the odd and the
+    even residual mode. `Rods.modal_damping` keeps its N values; the residual modes
+    take `ξ_N`."""
 
+    name: ClassVar[str] = "static_correction"
 
-def static_correction_midsection(
-    m_r: Float[Array, "6"],
-    base: Float[Array, "6"],
-    top: Float[Array, "6"],
-    modal: Float[Array, "6 m"],
-) -> Float[Array, "6"]:
-    """`u_mid = (u_0 + u_R)/2 + Σ_j q_j φ_j(l/2)` over retained and residual modes (m)."""
-    shape = mode_table(modal.shape[-1] - N_RESIDUAL, True)["shape"]
-    return 0.5 * (base + top) + jnp.sum(modal * (jnp.sqrt(2.0 / m_r)[:, None] * shape), -1)
+    def n_coordinates(self, n_modes: int) -> int:
+        return int(n_modes) + N_RESIDUAL
+
+    def constants(self, m_r, stiffness, n_modes):
+        return residual_constants(m_r, stiffness, n_modes)
+
+    def damping(self, modal_damping):
+        return residual_damping(modal_damping)
 
 
 def w1_static_correction(

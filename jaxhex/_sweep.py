@@ -41,7 +41,7 @@ from ._excitation import Excitation
 from ._fuzzy import TriangularFuzzyNumber
 from ._io import atomic_path, load_npz, save_npz
 from ._model import Hexapod
-from ._parameters import _LEAVES, PARAMETER_NAMES, apply_parameters
+from ._parameters import PARAMETER_NAMES, PARAMETERS, apply_parameters
 from ._simulate import simulate
 
 
@@ -62,7 +62,7 @@ class FuzzyParameter(eqx.Module):
     rods: tuple[int, ...] | None = eqx.field(static=True, default=None)
 
     def __init__(self, name, left, peak, right, rods=None):
-        if name not in _LEAVES:
+        if name not in PARAMETERS:
             raise ValueError(f"unknown fuzzy parameter {name!r}; choose from {PARAMETER_NAMES}")
         if not float(left) < float(right):
             raise ValueError(f"fuzzy parameter {name}: need left < right, got ({left}, {right})")
@@ -170,6 +170,31 @@ def _progress(i, n, members, seconds, stream):
     )
 
 
+def _pose(trajectory):
+    """The default sweep output: the platform pose `X` (n, 6)."""
+    return trajectory.X
+
+
+@eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
+def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, max_steps):
+    def one(v):
+        traj = simulate(
+            apply_parameters(model, params, v),
+            excitation,
+            ts,
+            rtol=rtol,
+            atol=atol,
+            max_steps=max_steps,
+            throw=False,
+        )
+        return output(traj), traj.ok
+
+    return jax.vmap(one)(values)
+
+
+_members_batched = _distributed.batch_map(_member_outputs)
+
+
 def evaluate_members(
     model: Hexapod,
     excitation: Excitation,
@@ -188,7 +213,8 @@ def evaluate_members(
 ) -> tuple[np.ndarray, int]:
     """Simulate every parameter set in `members` (M, m) in vmapped chunks.
 
-    `output(trajectory) -> (n, k)` selects the channels (default: the pose `X`).
+    `output(trajectory) -> (n, k)` selects the channels (default: the pose `X`); pass a
+    module-level function, not a new lambda per call, to reuse the compiled solve.
     Returns `(outputs (M, n, k), number computed now)`. A member whose solve fails
     raises `SimulationError`-style `RuntimeError` naming its parameter values. With
     `workdir`, finished chunks are saved there and reused by a later call with the same
@@ -200,26 +226,26 @@ def evaluate_members(
     """
     stream = sys.stderr if stream is None else stream  # resolved now: it may be redirected
     members = np.asarray(members, dtype=float)
-    output = output or (lambda traj: traj.X)
     ts = jnp.asarray(ts, dtype=float)
     n_members = members.shape[0]
     chunk = max(1, min(int(chunk), n_members))
     n_chunks = -(-n_members // chunk)
 
-    def one(values):
-        traj = simulate(
-            apply_parameters(model, params, values),
+    # Members split over all devices (and processes); one device: a plain jitted vmap.
+    # Module-level and cached by shape: a second sweep of the same structure reuses it.
+    def batched(values):
+        return _members_batched(
+            values,
+            model,
             excitation,
             ts,
-            rtol=rtol,
-            atol=atol,
-            max_steps=max_steps,
-            throw=False,
+            tuple(params),
+            _pose if output is None else output,
+            jnp.asarray(rtol, dtype=float),
+            jnp.asarray(atol, dtype=float),
+            int(max_steps),
         )
-        return output(traj), traj.ok
 
-    # Members split over all devices (and processes); one device: a plain jitted vmap.
-    batched = _distributed.batch_map(jax.vmap(one))
     main = _distributed.is_main_process()  # only process 0 writes files and prints
     progress = progress and main
 
@@ -236,7 +262,7 @@ def evaluate_members(
             chunk,
             rtol,
             atol,
-            getattr(output, "__name__", "output"),
+            getattr(output or _pose, "__name__", "output"),
         )
         manifest = directory / "manifest.json"
         if manifest.exists():
@@ -374,6 +400,33 @@ def _influence(outputs, corners, m):
     return np.where(total > 0, shares / np.where(total > 0, total, 1.0), 0.0)
 
 
+@eqx.filter_jit
+@eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
+def _bound_values_and_grads(
+    u, t_idx, sign, model, excitation, ts, params, lo, width, channel, rtol, atol
+):
+    """Signed output `±X[t, channel]` at the box point `lo + width·u` and its gradient in
+    `u`, for each row of `u` (forward mode: few parameters, and no checkpointed reverse
+    pass through the solver)."""
+
+    def value(v, t_index, s):
+        traj = simulate(
+            apply_parameters(model, params, lo + width * v),
+            excitation,
+            ts,
+            rtol=rtol,
+            atol=atol,
+            adjoint=diffrax.ForwardMode(),
+        )
+        return s * traj.X[t_index, channel]
+
+    def value_and_grad(v, t_index, s):
+        f, jvp = jax.linearize(lambda w: value(w, t_index, s), v)
+        return f, jax.vmap(jvp)(jnp.eye(v.shape[0]))
+
+    return jax.vmap(value_and_grad)(u, t_idx, sign)
+
+
 def alpha_level_optimisation(
     model: Hexapod,
     excitation: Excitation,
@@ -408,23 +461,22 @@ def alpha_level_optimisation(
     ts = jnp.asarray(ts, dtype=float)
     times = np.asarray(times, dtype=int)
 
-    def value(u, t_index, sign):
-        traj = simulate(
-            apply_parameters(model, params, lo + width * u),
+    def grad(u, t_idx, sign):
+        return _bound_values_and_grads(
+            u,
+            t_idx,
+            sign,
+            model,
             excitation,
             ts,
-            rtol=rtol,
-            atol=atol,
-            adjoint=diffrax.ForwardMode(),
+            tuple(params),
+            lo,
+            width,
+            jnp.asarray(channel),
+            jnp.asarray(rtol, dtype=float),
+            jnp.asarray(atol, dtype=float),
         )
-        return sign * traj.X[t_index, channel]
 
-    def value_and_grad(u, t_index, sign):
-        # Forward mode: few parameters, and no checkpointed reverse pass through the solver.
-        f, jvp = jax.linearize(lambda v: value(v, t_index, sign), u)
-        return f, jax.vmap(jvp)(jnp.eye(u.shape[0]))
-
-    grad = eqx.filter_jit(jax.vmap(value_and_grad, in_axes=(0, 0, 0)))
     opt = optax.adam(learning_rate)
     n_s = u0.shape[0]
     # One batch: every (time, direction, start) combination.

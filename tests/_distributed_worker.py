@@ -61,10 +61,10 @@ TOY_STARTS = np.array([[1.0, 1.0], [3.0, 2.0], [0.5, 5.0], [2.5, 0.5], [1.5, 4.0
 def solve_toy():
     import optimistix as optx
 
-    from jaxhex._identify import _solve_all
+    from jaxhex._least_squares import solve_all
 
     solver = optx.LevenbergMarquardt(rtol=1e-10, atol=1e-12)
-    values, ok, steps, costs = _solve_all(solver, jnp.asarray(TOY_STARTS), toy_problem(), 100)
+    values, ok, steps, costs = solve_all(solver, jnp.asarray(TOY_STARTS), toy_problem(), 100)
     return {
         k: np.asarray(v)
         for k, v in zip(("values", "ok", "steps", "costs"), (values, ok, steps, costs))
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
         dist += ["--process-id", str(args.process_id)]
     t0 = time.perf_counter()
     if args.cli:
-        from jaxhex._cli import main as cli
+        from jaxhex.cli import main as cli
 
         tag = args.process_id or 0
         common = [*CLI_SWEEP, "--chunk", str(CHUNK), "--workdir", str(out / "cli_work")]

@@ -19,16 +19,14 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 import jaxhex
-
-BENCH = Path(__file__).resolve().parents[1] / "experiments" / "bench"
-sys.path.insert(0, str(BENCH))
-
-from numpy_model import (  # noqa: E402
+from experiments.bench.numpy_model import (
     HalfSinePulses,
     Harmonic,
     NumpyHexapod,
     make_vector_field,
 )
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _perturbed(model, rng):
@@ -107,7 +105,8 @@ def _walk(x, path=""):
 def test_quick_benchmark_runs(tmp_path):
     out = tmp_path / "results.json"
     res = subprocess.run(
-        [sys.executable, str(BENCH / "bench.py"), "--quick", "--out", str(out)],
+        [sys.executable, "-m", "experiments.bench.bench", "--quick", "--out", str(out)],
+        cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=1200,

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxhex._cli import main, parse_excitation
+from jaxhex.cli import main, parse_excitation
 
 ROOT = Path(__file__).resolve().parents[1]
 

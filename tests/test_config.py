@@ -568,7 +568,8 @@ def test_prototype_loads(prototype, proto_dict):
     assert isinstance(prototype, jaxhex.Hexapod)
     assert prototype.n_modes == 4
     assert prototype.kinematics == "linear"
-    assert prototype.variant == "consistent"
+    assert isinstance(prototype.variant, jaxhex.ConsistentRodModel)
+    assert prototype.variant.name == "consistent"
     assert float(prototype.platform.mass) == 15.0
     np.testing.assert_array_equal(np.asarray(prototype.platform.inertia), np.array(INERTIA))
     rods = prototype.rods
@@ -701,10 +702,14 @@ def test_n_modes_is_honoured(proto_dict, n_modes):
     [("kinematics", "finite", "linear"), ("variant", "printed", "consistent")],
 )
 def test_model_options(proto_dict, key, value, default):
+    def option(model):  # the rod model is an object; its configuration name says which
+        got = getattr(model, key)
+        return got if isinstance(got, str) else got.name
+
     model = jaxhex.config_from_dict(edited(proto_dict, ("model", key), value))
-    assert getattr(model, key) == value
+    assert option(model) == value
     model = jaxhex.config_from_dict(deleted(proto_dict, ("model", key)))
-    assert getattr(model, key) == default
+    assert option(model) == default
 
 
 def test_integers_are_accepted_for_floats(proto_dict):

@@ -139,7 +139,7 @@ def test_free_platform_conserves_energy_and_momentum(small):
     angle = []
     for i in range(ts.shape[0]):
         q = np.asarray(plat.attitude[i])
-        rot = np.asarray(jaxhex._rotation.quaternion_to_matrix(jnp.asarray(q)))
+        rot = np.asarray(jaxhex.quaternion_to_matrix(jnp.asarray(q)))
         p, v, w = (np.asarray(a[i]) for a in (plat.position, plat.velocity, plat.angular_velocity))
         u_d, v_d = np.asarray(dmp.displacement[i]), np.asarray(dmp.velocity[i])
         x_d = pole + r + u_d  # absolute positions of the damper masses

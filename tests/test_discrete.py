@@ -14,7 +14,6 @@ import pytest
 
 import jaxhex
 from jaxhex import _discrete
-from jaxhex._rod import RodInputs
 
 DT = 0.5e-3
 TS = jnp.linspace(0.0, 0.05, 101)
@@ -65,6 +64,20 @@ def test_agrees_with_adaptive_solve(runs, name):
         assert _rel(getattr(fast, key), getattr(ref, key)) < 1e-6, key
 
 
+def test_static_correction_agrees_with_adaptive_solve(prototype):
+    # The fast path takes any rod model with a second-order form: the static correction's
+    # residual modes enter through their own modal blocks. Two sub-steps resolve the
+    # residual modes' response to the pulse in the rod outputs (one gives ≈ 3e-6).
+    model = prototype.with_options(variant="static_correction")
+    exc = CASES["off-grid pulse + base"]
+    ref = jaxhex.simulate(model, exc, TS, rtol=1e-11, atol=1e-18, outputs=OUT)
+    fast = jaxhex.simulate_linear(model, exc, TS, outputs=OUT, substeps=2)
+    assert _rel(fast.X, ref.X) < 1e-6
+    for key in OUT:
+        assert _rel(getattr(fast, key), getattr(ref, key)) < 1e-6, key
+    assert fast.state is None and fast.midsection.shape == (TS.shape[0], 6)
+
+
 @pytest.mark.slow
 def test_initial_state(prototype):
     # A free vibration from a displaced, moving State (exercises the State ↔ (z, ż) map).
@@ -86,22 +99,25 @@ def test_initial_state(prototype):
     np.testing.assert_allclose(np.asarray(fast.X[0]), np.asarray(prototype.pose(y0)), atol=0)
 
 
-def test_state_matrix_and_inputs_match_vector_field(prototype):
+@pytest.mark.parametrize("variant", ["consistent", "static_correction"])
+def test_state_matrix_and_inputs_match_vector_field(prototype, variant):
     # d(ẋ)/dx and d(ẋ)/d(inputs) of the model's own vector field at rest.
+    prototype = prototype.with_options(variant=variant)
+
     class Fixed(eqx.Module):
-        rod: RodInputs
+        rod: jaxhex.RodInputs
 
         def inputs(self, t):
             return self.rod
 
-    n_modes = prototype.n_modes
+    n_coordinates = prototype.variant.n_coordinates(prototype.n_modes)
 
     def field(x, rod):
-        state = _discrete.vector_to_state(x, n_modes)
+        state = _discrete.vector_to_state(x, n_coordinates)
         return _discrete.state_to_vector(prototype.vector_field(0.0, state, Fixed(rod)))
 
     x0 = _discrete.state_to_vector(prototype.rest_state())
-    zero = RodInputs(*[jnp.zeros(6)] * 5)
+    zero = jaxhex.RodInputs(*[jnp.zeros(6)] * 5)
     system = jaxhex.assemble_linear(prototype)
     jac_x, jac_w = jax.jit(jax.jacfwd(field, argnums=(0, 1)))(x0, zero)
     assert float(jnp.max(jnp.abs(jac_x - system.state_matrix()))) < 1e-12 * float(
@@ -202,9 +218,8 @@ def test_errors(prototype):
         jaxhex.simulate_linear(fuzzy, exc, TS)
     with pytest.raises(ValueError, match="finite kinematics.*use jaxhex.simulate"):
         jaxhex.simulate_linear(prototype.with_options(kinematics="finite"), exc, TS)
-    for variant in ("printed", "static_correction"):
-        with pytest.raises(ValueError, match=f"variant='{variant}'.*use jaxhex.simulate"):
-            jaxhex.simulate_linear(prototype.with_options(variant=variant), exc, TS)
+    with pytest.raises(ValueError, match="variant='printed'.*use jaxhex.simulate"):
+        jaxhex.simulate_linear(prototype.with_options(variant="printed"), exc, TS)
     with pytest.raises(ValueError, match="uniformly spaced"):
         jaxhex.simulate_linear(prototype, exc, jnp.array([0.0, 1e-3, 2.5e-3]))
     with pytest.raises(ValueError, match="strictly increasing"):

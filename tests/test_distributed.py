@@ -16,12 +16,10 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._cli import main
+from jaxhex.cli import main
+from tests import _distributed_worker as worker
 
 HERE = Path(__file__).resolve().parent
-WORKER = HERE / "_distributed_worker.py"
-sys.path.insert(0, str(HERE))
-import _distributed_worker as worker  # noqa: E402
 
 TIMEOUT = 420  # s per subprocess: a safety net on a loaded machine, not the expected time
 
@@ -36,7 +34,8 @@ def _env(devices: int, **extra) -> dict:
 
 def _start(args, env):
     return subprocess.Popen(
-        [sys.executable, str(WORKER), *args],
+        [sys.executable, "-m", "tests._distributed_worker", *args],
+        cwd=HERE.parent,
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -1,53 +1,17 @@
-"""Ensemble identification: the stopping rule, stacking checks, the fuzzy-number step,
-and (slow) recovery and interval coverage on FE-reference records."""
+"""Ensemble identification: stacking checks, the fuzzy-number step, and (slow) recovery
+and interval coverage on FE-reference records."""
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._identify import _Convergence, _track
+from experiments import identify_studies
 
 ROOT = Path(__file__).resolve().parents[1]
 ENSEMBLE = sorted((ROOT / "data" / "records" / "ensemble").glob("e*.csv"))
-
-
-def _run_rule(costs, accepted):
-    """Feed iterations (cost, accepted?) to the rule; return the 1-based stop index."""
-    conv, n_acc = _Convergence.empty(), 0
-    for k, (cost, acc) in enumerate(zip(costs, accepted), start=1):
-        n_acc += int(acc)
-        conv, stop = _track(conv, jnp.asarray(cost), jnp.asarray(n_acc), k)
-        if bool(stop):
-            return k
-    return None
-
-
-def test_stopping_rule_statistical():
-    # Accepted steps lowering ½χ² by 10, then by 1e-4: stops once three accepted steps
-    # together lower it by less than 1e-3 (the fourth small-step iteration).
-    costs = [1000.0, 990.0, 980.0, 970.0] + [970.0 - 1e-4 * i for i in range(1, 10)]
-    assert _run_rule(costs, [True] * len(costs)) == 7
-    # Three steps lowering it by 4e-4 each (1.2e-3 together) are not converged yet.
-    costs = [1000.0, 990.0] + [990.0 - 4e-4 * i for i in range(1, 4)] + [900.0]
-    assert _run_rule(costs, [True] * len(costs)) is None
-
-
-def test_stopping_rule_flat_cost():
-    # Two accepted steps, then rejected trials at an unchanged cost: the first counted
-    # iteration is k = 2, so six flat counted iterations end at k = 7.
-    costs = [500.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
-    accepted = [True, True, False, False, False, False, False, False]
-    assert _run_rule(costs, accepted) == 7
-    # A cost moving by more than 1e-3 within the last six does not stop: the 399.99 at
-    # k = 4 leaves the window only at k = 10.
-    costs = [500.0, 400.0, 400.0, 399.99, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
-    assert _run_rule(costs, accepted + [False] * 3) == 10
 
 
 @pytest.fixture(scope="module")
@@ -55,10 +19,16 @@ def ensemble_records():
     return [jaxhex.load_record(p) for p in ENSEMBLE[:3]]
 
 
-def test_ensemble_rejects_bad_input(ensemble_records, prototype):
+@pytest.fixture(scope="module")
+def ensemble_models(ensemble_records):
+    return [jaxhex.record_model(r) for r in ensemble_records]
+
+
+def test_ensemble_rejects_bad_input(ensemble_records, ensemble_models, prototype):
     free = jaxhex.parse_free("C_m,C_a")
+    models = ensemble_models
     with pytest.raises(ValueError, match="no records"):
-        jaxhex.identify_ensemble([], free)
+        jaxhex.identify_ensemble([], free, model=prototype)
     other = jaxhex.load_record(ROOT / "data" / "records" / "impulse_linear.csv")
     # Same channels, different length (0.3 s vs 0.15 s): named in the message.
     with pytest.raises(ValueError, match="impulse_linear.*differs in structure"):
@@ -66,11 +36,15 @@ def test_ensemble_rejects_bad_input(ensemble_records, prototype):
             [ensemble_records[0], other], [jaxhex.FreeParameter("C")], model=prototype
         )
     with pytest.raises(ValueError, match="C_m: the model has no such parameter"):
-        jaxhex.identify_ensemble([other], free)
+        jaxhex.identify_ensemble([other], free, model=jaxhex.record_model(other))
     with pytest.raises(ValueError, match="record 0"):
-        jaxhex.identify_ensemble(ensemble_records, [jaxhex.FreeParameter("delay", record=1)])
+        jaxhex.identify_ensemble(
+            ensemble_records, [jaxhex.FreeParameter("delay", record=1)], model=models
+        )
     with pytest.raises(ValueError, match="duplicate"):
-        jaxhex.identify_ensemble(ensemble_records, jaxhex.parse_free("C_m,C_m"))
+        jaxhex.identify_ensemble(ensemble_records, jaxhex.parse_free("C_m,C_m"), model=models)
+    with pytest.raises(ValueError, match="2 models for 3 records"):
+        jaxhex.identify_ensemble(ensemble_records, free, model=models[:2])
 
 
 def _fake_ensemble(estimate, se):
@@ -117,11 +91,15 @@ def test_fuzzy_numbers_group_by_what_the_data_determine():
 
 
 @pytest.mark.slow
-def test_ensemble_recovers_each_records_stiffness(ensemble_records):
+def test_ensemble_recovers_each_records_stiffness(ensemble_records, ensemble_models):
     """Three FE-reference records with their own C_m, C_a, fitted together (vmapped):
     each estimate within 2 % of its record's truth and inside 4 standard errors."""
     res = jaxhex.identify_ensemble(
-        ensemble_records, jaxhex.parse_free("C_m,C_a"), windows=(0.25, 1.0), progress=False
+        ensemble_records,
+        jaxhex.parse_free("C_m,C_a"),
+        model=ensemble_models,
+        windows=(0.25, 1.0),
+        progress=False,
     )
     for i, rec in enumerate(ensemble_records):
         for j, lab in enumerate(res.labels):
@@ -137,13 +115,7 @@ def test_ensemble_recovers_each_records_stiffness(ensemble_records):
 
 
 def _studies():
-    spec = importlib.util.spec_from_file_location(
-        "identify_studies", ROOT / "experiments" / "identify_studies.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["identify_studies"] = module
-    spec.loader.exec_module(module)
-    return module
+    return identify_studies
 
 
 @pytest.mark.slow
@@ -176,7 +148,7 @@ def test_coverage_realisations_differ_only_by_noise():
 
 
 def test_cli_each_rejects_a_single_record(tmp_path, capsys):
-    from jaxhex._cli import main
+    from jaxhex.cli import main
 
     rec = str(ENSEMBLE[0])
     code = main(["identify", rec, "--each", "--free", "C_m", "--out", str(tmp_path / "e.json")])

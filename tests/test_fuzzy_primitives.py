@@ -6,6 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxhex
 from jaxhex._fuzzy import (
     TriangularFuzzyNumber,
     alpha_cut_of_samples,
@@ -264,3 +265,14 @@ def test_small_amplitude_weight_unchanged():
     np.testing.assert_allclose(
         small_amplitude_weight(a, 2e-6, 8e-6, smooth=True), [1, 1, 0.5, 0, 0], atol=1e-15
     )
+
+
+def test_fit_membership_rejects_unfittable_input():
+    with pytest.raises(jaxhex.FitError, match="two distinct values"):
+        jaxhex.fit_membership([1.0, 1.0, 1.0])
+    with pytest.raises(jaxhex.FitError, match="finite"):
+        jaxhex.fit_membership([1.0, np.nan, 2.0])
+    with pytest.raises(jaxhex.FitError, match="flat"):
+        jaxhex.fit_membership(np.repeat(np.arange(5.0), 3), bins=np.arange(-0.5, 5.0))
+    with pytest.raises(jaxhex.FitError, match="3 bins"):
+        jaxhex.fit_membership([1.0, 2.0], bins=2)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._identify import FreeParameter, identify, parse_free, truth_value
+from jaxhex import FreeParameter, identify, parse_free, truth_value
 
 RECORD = "data/records/impulse_linear.csv"
 
@@ -67,7 +67,10 @@ def test_recovers_rod_stiffness_from_the_fe_record(tmp_path):
     # truth inside the 95 % interval.
     record = jaxhex.load_record(RECORD)
     free = parse_free("C")
-    res = identify([record], free, start={"C": 1.3e6}, windows=(0.5, 1.0), progress=False)
+    model = jaxhex.record_model(record)
+    res = identify(
+        [record], free, model=model, start={"C": 1.3e6}, windows=(0.5, 1.0), progress=False
+    )
     truth = record.truth["C"]
     err = (res.estimate[0] - truth) / truth
     print(
@@ -80,24 +83,27 @@ def test_recovers_rod_stiffness_from_the_fe_record(tmp_path):
     report = res.to_dict(record.truth)
     assert report["parameters"]["C"]["truth_in_interval"] is True
     path = tmp_path / "r.json"
-    jaxhex._identify.write_identification_json(path, res, truth=record.truth)
+    jaxhex.write_identification_json(path, res, truth=record.truth)
     assert json.loads(path.read_text())["parameters"]["C"]["truth"] == truth
 
 
 def test_identify_rejects_bad_requests():
     record = jaxhex.load_record(RECORD)
+    model = jaxhex.record_model(record)
     with pytest.raises(ValueError, match="no channel"):
-        identify([record], [FreeParameter("offset", channel="x")], progress=False)
+        identify([record], [FreeParameter("offset", channel="x")], model=model, progress=False)
     with pytest.raises(ValueError, match="duplicate"):
-        identify([record], parse_free("C,C"), progress=False)
+        identify([record], parse_free("C,C"), model=model, progress=False)
     with pytest.raises(ValueError, match="no records"):
-        identify([], parse_free("C"), progress=False)
+        identify([], parse_free("C"), model=model, progress=False)
+    with pytest.raises(ValueError, match="no model"):
+        identify([record], parse_free("C"), model=None, progress=False)
     assert np.isfinite(record.values).all()
 
 
 @pytest.mark.slow
 def test_identify_command_prints_table_and_writes_report(tmp_path, capsys):
-    from jaxhex._cli import main
+    from jaxhex.cli import main
 
     out, png = tmp_path / "fit.json", tmp_path / "fit.png"
     code = main(
@@ -135,7 +141,7 @@ def test_recovers_fuzzy_stiffness_from_the_decay_record():
     record = jaxhex.load_record("data/records/decay_fuzzy.csv")
     free = parse_free("C_m,C_a,A_1[5e-7:5e-6],A_2[4e-6:2e-5]")
     start = {"C_m": 0.75e6, "C_a": 1.2e6, "A_1": 3e-6, "A_2": 6e-6}
-    res = identify([record], free, start=start, progress=False)
+    res = identify([record], free, model=jaxhex.record_model(record), start=start, progress=False)
     for j, (lab, tol) in enumerate((("C_m", 0.05), ("C_a", 0.05), ("A_1", 0.25), ("A_2", 0.25))):
         t = truth_value(record.truth, lab)
         err = (res.estimate[j] - t) / t

@@ -5,11 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from jaxhex._rotation import (
-    quaternion_to_vector,
-    rotation_matrix_from_vector,
-    vector_to_quaternion,
-)
+from jaxhex import quaternion_to_vector, rotation_matrix_from_vector, vector_to_quaternion
 
 
 def test_exact_rod_extension_linearises_to_alpha(prototype):

@@ -1,26 +1,21 @@
 """The paper 000 studies (experiments/paper000_*.py): measurement helpers against exact
 answers, and each study's `main(quick=True)` as a smoke test with a physical check."""
 
-import importlib.util
+import importlib
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from experiments import paper000_common as pc
+
 ROOT = Path(__file__).resolve().parents[1]
-EXPERIMENTS = ROOT / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
-import paper000_common as pc  # noqa: E402
 
 
 def _load(name):
-    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module(f"experiments.{name}")
 
 
 def _finite(tree):

@@ -1,32 +1,21 @@
 """Paper 001 studies (experiments/paper001_stop.py, paper001_timescales.py): physics
 checks of their pieces against exact answers, and smoke runs of each `main(quick=True)`."""
 
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import jaxhex
+from experiments import paper001_stop, paper001_timescales
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load(name):
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-stop = _load("paper001_stop")
-timescales = _load("paper001_timescales")
+stop = paper001_stop
+timescales = paper001_timescales
 
 
 @pytest.fixture(scope="module")

@@ -17,18 +17,18 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import jaxhex  # noqa: E402
-from jaxhex._records import (  # noqa: E402
+from jaxhex import (  # noqa: E402
     Record,
     RecordError,
     Sensor,
     load_record,
     pose_channels,
     predict_channels,
+    rotation_matrix_from_vector,
     sensor_readings,
     toml_dumps,
     write_record,
 )
-from jaxhex._rotation import rotation_matrix_from_vector  # noqa: E402
 
 DT = 5e-4
 SENSOR = '[[sensor]]\nname = "s1"\npoint = [0.15, 0.0, 0.0]\ndirection = [1.0, 0.0, 0.0]\n'
@@ -277,11 +277,18 @@ def test_config_path_that_does_not_exist(tmp_path):
 
 
 def test_bad_config_is_wrapped(tmp_path):
+    # The record holds where its robot is described; resolving it (record_model) checks
+    # the configuration and names the sidecar, its line and the configuration's field.
     with open(jaxhex.prototype_path(), "rb") as f:
         config = tomllib.load(f)
     config["model"]["n_modes"] = 0
     path = make(tmp_path, table("t,x", good_rows(width=1)), toml_dumps({"config": config}))
-    rejects(path, 1, "n_modes", file=path.with_suffix(".toml"), match=r"\[config\]")
+    rec = load_record(path)
+    with pytest.raises(RecordError) as info:
+        jaxhex.record_model(rec)
+    msg = str(info.value)
+    assert str(path.with_suffix(".toml")) in msg and re.search(r"\bline 1\b", msg), msg
+    assert "n_modes" in msg and re.search(r"\[config\]", msg), msg
 
 
 def test_bad_excitation_table_names_the_table(tmp_path):
@@ -364,7 +371,7 @@ def test_round_trip_is_exact(tmp_path, proto_copy):
     assert float(s2.range) == 4e-3 and float(s2.noise) == 1e-7 and float(s2.resolution) == 1e-8
     s1 = rec.sensors[1]
     assert float(s1.range) == 2e-3 and float(s1.noise) == 0.2e-6 and float(s1.resolution) == 0
-    assert isinstance(rec.model, jaxhex.Hexapod)
+    assert isinstance(jaxhex.record_model(rec), jaxhex.Hexapod)
     assert rec.dt == pytest.approx(DT, rel=1e-6)
     # The d3 column is not used: the sidecar's excitation tables have no sampled kind.
     assert any("d3" in w for w in rec.warnings)
@@ -602,7 +609,7 @@ def test_input_columns_without_tables_are_used_as_sampled(tmp_path):
     assert isinstance(rec.excitation.drive, jaxhex.Sampled)
     assert isinstance(rec.excitation.base, jaxhex.Zero)
     np.testing.assert_array_equal(np.asarray(rec.excitation.drive.values[:, 0]), d1)
-    assert rec.model is None and any("model is None" in w for w in rec.warnings)
+    assert jaxhex.record_model(rec) is None and any("is None" in w for w in rec.warnings)
     assert rec.sidecar is None and rec.meta == {} and rec.truth == {} and rec.description == ""
 
 
@@ -622,7 +629,9 @@ def test_excitation_tables_match_signal_from_dict(tmp_path):
     ]
     path = make(tmp_path, table("t,x", good_rows(width=1)), toml_dumps({"excitation": specs}))
     rec = load_record(path)
-    assert rec.warnings == ("no robot configuration ('config' in the sidecar): model is None",)
+    assert rec.warnings == (
+        "no robot configuration ('config' in the sidecar): jaxhex.record_model(record) is None",
+    )
     t = jnp.linspace(0.0, 0.01, 41)
     expected = jaxhex.excitation_from_dicts(specs)
     np.testing.assert_array_equal(evaluate(rec.excitation.drive, t), evaluate(expected.drive, t))
@@ -640,7 +649,7 @@ def test_config_path_loads_the_hexapod(tmp_path, prototype):
     with open(jaxhex.prototype_path(), "rb") as f:
         inline = make(tmp_path, csv_text, toml_dumps({"config": tomllib.load(f)}), stem="inline")
     for path in (relative, absolute, inline):
-        model = load_record(path).model
+        model = jaxhex.record_model(load_record(path))
         assert isinstance(model, jaxhex.Hexapod)
         for a, b in zip(jax.tree.leaves(model), jax.tree.leaves(prototype)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

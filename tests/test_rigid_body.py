@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxhex import quaternion_to_matrix
 from jaxhex._platform import (
     PlatformState,
     RigidPlatform,
@@ -13,7 +14,6 @@ from jaxhex._platform import (
     platform_rates,
     rest_state,
 )
-from jaxhex._rotation import quaternion_to_matrix
 
 
 def _free_solve(platform, omega0, ts):

@@ -6,13 +6,8 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._rod import (
-    Rods,
-    midsection_displacement,
-    modal_accelerations,
-    printed_filter_matrix,
-    rod_mass,
-)
+from jaxhex._printed import printed_filter_matrix
+from jaxhex._rod import Rods, RodState
 
 LENGTH = 0.44  # m
 RHO, AREA, C = 7850.0, 3e-4, 1.0e6  # kg/m³, m², N/m
@@ -31,17 +26,23 @@ def state_space_transfer(n_modes, xi, omega):
     """u_R → u_mid of the library's modal rod with u_R prescribed, from its matrices."""
     rods = _rods(n_modes, xi)
     lengths = jnp.full(6, LENGTH)
-    m_r = rod_mass(rods, lengths)
     z = jnp.zeros((6, n_modes))
+    zero6 = jnp.zeros(6)
+    variant = jaxhex.ConsistentRodModel()
+    still = jaxhex.RodInputs(zero6, zero6, zero6, zero6, zero6)
 
     def accel(q, qd, top_acc):
-        return modal_accelerations(rods, lengths, q, qd, top_acc, jnp.zeros(6))[0]
+        state = RodState(zero6, zero6, q, qd)
+        return variant.modal_accelerations(rods, lengths, state, top_acc, zero6)[0]
 
-    a_qq = jax.jacfwd(accel, 0)(z, z, jnp.zeros(6))[:, 0, :]  # rod 0 block
-    a_qd = jax.jacfwd(accel, 1)(z, z, jnp.zeros(6))[:, 0, :]
-    b = jax.jacfwd(accel, 2)(z, z, jnp.zeros(6))[:, 0]
-    c = jax.jacfwd(lambda q: midsection_displacement(m_r, jnp.zeros(6), jnp.zeros(6), q)[0])(z)[0]
-    d = jax.grad(lambda top: midsection_displacement(m_r, jnp.zeros(6), top, z)[0])(jnp.zeros(6))[0]
+    def mid(top, q):
+        return variant.midsection(rods, lengths, RodState(top, zero6, q, z), still)[0]
+
+    a_qq = jax.jacfwd(accel, 0)(z, z, zero6)[:, 0, :]  # rod 0 block
+    a_qd = jax.jacfwd(accel, 1)(z, z, zero6)[:, 0, :]
+    b = jax.jacfwd(accel, 2)(z, z, zero6)[:, 0]
+    c = jax.jacfwd(lambda q: mid(zero6, q))(z)[0]
+    d = jax.grad(lambda top: mid(top, z))(zero6)[0]
     n = n_modes
     a = np.block([[np.zeros((n, n)), np.eye(n)], [np.asarray(a_qq), np.asarray(a_qd)]])
     bb = np.concatenate([np.zeros(n), np.asarray(b)])

@@ -14,14 +14,7 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 import jaxhex
-from jaxhex._rod import RodInputs, RodState, consistent_rod_rates, midsection_displacement, rod_mass
-from jaxhex._static_correction import (
-    N_RESIDUAL,
-    mode_table,
-    static_correction_midsection,
-    static_correction_rod_rates,
-    w1_static_correction,
-)
+from jaxhex._static_correction import N_RESIDUAL, mode_table, w1_static_correction
 
 NS = (1, 2, 4, 8, 16)
 RATIO = 0.3  # ω / p_1 of the low-frequency checks
@@ -38,24 +31,23 @@ def _rod_transfers(prototype, n, static_correction, omegas):
     """`K(ω)` and `W1(ω)` of rod 1 from the Jacobian of the rate function."""
     rods = _rods(prototype, n)
     lengths = prototype.rod_lengths
-    m = n + N_RESIDUAL if static_correction else n
-    rates = static_correction_rod_rates if static_correction else consistent_rod_rates
-    mid = static_correction_midsection if static_correction else midsection_displacement
-    zero6, zerom = jnp.zeros(6), jnp.zeros((6, m))
-    y0 = RodState(zero6, zero6, zerom, zerom)
+    variant = (
+        jaxhex.StaticCorrectionRodModel() if static_correction else jaxhex.ConsistentRodModel()
+    )
+    zero6 = jnp.zeros(6)
+    y0 = variant.rest_state(rods)
+    assert y0.modal.shape == (6, n + N_RESIDUAL if static_correction else n)
     flat, unravel = ravel_pytree(y0)
-    inputs = RodInputs(zero6, zero6, zero6, zero6, zero6)
-
-    m_r = rod_mass(rods, lengths)
+    inputs = jaxhex.RodInputs(zero6, zero6, zero6, zero6, zero6)
 
     @jax.jit
     def matrices(flat):
         def f(y, force):
-            return ravel_pytree(rates(rods, lengths, unravel(y), inputs, force))[0]
+            return ravel_pytree(variant.rates(rods, lengths, unravel(y), inputs, force))[0]
 
         def out(y):
             state = unravel(y)
-            return jnp.stack([state.top[0], mid(m_r, zero6, state.top, state.modal)[0]])
+            return jnp.stack([state.top[0], variant.midsection(rods, lengths, state, inputs)[0]])
 
         return (
             jax.jacfwd(f, 0)(flat, zero6),
@@ -74,7 +66,7 @@ def _rod_transfers(prototype, n, static_correction, omegas):
 
 
 def _continuum(prototype, omegas):
-    m_r = float(rod_mass(prototype.rods, prototype.rod_lengths)[0])
+    m_r = float(prototype.rod_masses[0])
     c = float(prototype.rods.stiffness.nominal()[0])
     m_j = float(prototype.rods.joint_mass[0])
     x = omegas * np.sqrt(m_r / c)
@@ -153,7 +145,7 @@ def test_w1_formula_matches_rates(prototype, errors):
     """`w1_static_correction` (the transfer written from the mode table) is the
     transfer of the implemented rates."""
     out, w = errors
-    m_r = float(rod_mass(prototype.rods, prototype.rod_lengths)[0])
+    m_r = float(prototype.rod_masses[0])
     c = float(prototype.rods.stiffness.nominal()[0])
     length = float(prototype.rod_lengths[0])
     a = length * np.sqrt(c / m_r)

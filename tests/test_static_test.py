@@ -1,6 +1,5 @@
 """Static stiffness tests (paper 000 eq. 3–4, Fig. 7): loader, classes, triangle fit."""
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -9,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import jaxhex
+from experiments import make_static_tests
 from jaxhex._static_test import (
     StaticTests,
     StaticTestsError,
     classify,
-    elastic_modulus,
     fit_membership,
     fit_static_tests,
     load_static_tests,
@@ -63,17 +63,14 @@ def test_fit_recovers_the_truth_on_the_shipped_data(shipped):
     assert 2.0 < ratio < 3.0  # paper 000: C_a/C_m ≈ 2…3
     # E = C l / s_e (paper 000 eq. 4), with the rod's l and s_e.
     np.testing.assert_allclose(fit.E_m, fit.C_m * fit.length / fit.area, rtol=1e-15)
-    np.testing.assert_allclose(fit.E_a, elastic_modulus(fit.C_a, fit.length, fit.area), rtol=0)
+    np.testing.assert_allclose(
+        fit.E_a, jaxhex.modulus_from_stiffness(fit.C_a, fit.length, fit.area), rtol=0
+    )
     np.testing.assert_allclose(fit.dE_a / fit.E_a, fit.dC_a / fit.C_a, rtol=1e-15)
 
 
 def test_shipped_data_is_what_the_documented_seed_makes():
-    spec = importlib.util.spec_from_file_location(
-        "make_static_tests", ROOT / "experiments" / "make_static_tests.py"
-    )
-    gen = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gen)
-    rows, truth = gen.make()
+    rows, truth = make_static_tests.make()
     tests = load_static_tests(DATA)
     np.testing.assert_allclose(tests.amplitude, rows[:, 0], rtol=1e-7)
     np.testing.assert_allclose(tests.force_change, rows[:, 1], rtol=1e-7)
@@ -102,17 +99,6 @@ def test_exact_triangle_histogram_gives_exact_parameters(half_width_bins):
     assert float(m.residual_rms) < 1e-12
     number = m.fuzzy_number()
     np.testing.assert_allclose(number.membership(m.bin_centres), m.heights, atol=1e-12)
-
-
-def test_fit_membership_rejects_unfittable_input():
-    with pytest.raises(StaticTestsError, match="two distinct values"):
-        fit_membership([1.0, 1.0, 1.0])
-    with pytest.raises(StaticTestsError, match="finite"):
-        fit_membership([1.0, np.nan, 2.0])
-    with pytest.raises(StaticTestsError, match="flat"):
-        fit_membership(np.repeat(np.arange(5.0), 3), bins=np.arange(-0.5, 5.0))
-    with pytest.raises(StaticTestsError, match="3 bins"):
-        fit_membership([1.0, 2.0], bins=2)
 
 
 def _write(tmp_path, text, name="tests.csv"):

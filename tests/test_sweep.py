@@ -1,10 +1,12 @@
 """Fuzzy sweeps: containment, the vertex method's blind spot, influence, resume."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxhex
+import jaxhex._sweep as sweep_module
 from jaxhex import FuzzyParameter
 
 TS = jnp.linspace(0.0, 0.04, 81)  # s
@@ -53,6 +55,20 @@ def test_monte_carlo_inside_transformation_envelope_while_monotonic(sweeps):
         assert over <= 1e-12 and under <= 1e-12
 
 
+def test_second_sweep_call_does_not_recompile(prototype, sweeps):
+    # The fixture's sweeps traced the batched solve for chunks of 8 members of one
+    # parameter. Another sweep of that shape — other triangle, other α-levels, other
+    # tolerances — reuses the compiled function: the trace count does not move.
+    traced = eqx.debug.get_num_traces(sweep_module._member_outputs)
+    assert traced >= 1
+    other = FuzzyParameter("C", 0.8e6, 0.95e6, 1.2e6)
+    result = jaxhex.fuzzy_sweep(
+        prototype, EXC, TS, [other], (0.0, 0.25), chunk=8, rtol=1e-9, atol=1e-13, progress=False
+    )
+    assert result.n_evaluated == result.members.shape[0] > 0
+    assert eqx.debug.get_num_traces(sweep_module._member_outputs) == traced
+
+
 @pytest.mark.slow
 def test_alpha_level_optimisation_finds_what_the_vertex_method_misses(prototype, sweeps):
     vertex, general, samples = sweeps
@@ -96,6 +112,13 @@ def test_alpha_level_optimisation_finds_what_the_vertex_method_misses(prototype,
     # The optimum lies inside the cut, not at a corner: the response is not monotonic.
     inner = [v for v in (arg_lo[0, 0], arg_hi[0, 0]) if 0.75e6 + 1e3 < v < 1.25e6 - 1e3]
     assert inner
+    # A second call of the same shapes (another α, tolerance and channel) reuses the
+    # compiled gradient: no new trace.
+    traced = eqx.debug.get_num_traces(sweep_module._bound_values_and_grads)
+    jaxhex.alpha_level_optimisation(
+        prototype, EXC, TS, [C_FUZZY], 0.5, [t_star], 1, starts=starts, steps=1, rtol=1e-9
+    )
+    assert eqx.debug.get_num_traces(sweep_module._bound_values_and_grads) == traced
 
 
 def test_influence_shares(prototype):
@@ -120,8 +143,6 @@ def test_interrupted_sweep_resumes_byte_for_byte(prototype, tmp_path, monkeypatc
         prototype, EXC, ts, params, ALPHAS, workdir=tmp_path / "a", progress=False, **kw
     )
     full.save(tmp_path / "full.npz")
-
-    import jaxhex._sweep as sweep_module
 
     calls = {"n": 0}
     real = sweep_module._progress
@@ -169,7 +190,7 @@ def test_bad_specifications(prototype):
 
 
 def test_sweep_command(tmp_path):
-    from jaxhex._cli import main
+    from jaxhex.cli import main
 
     out, png = tmp_path / "s.npz", tmp_path / "s.png"
     code = main(

@@ -1,9 +1,9 @@
 """Benchmarks of issue #4: forward solve against SciPy, gradients, vmapped sweeps, scaling.
 
 Usage:
-    python experiments/bench/bench.py [--quick] [--only SECTION ...]
+    python -m experiments.bench.bench [--quick] [--only SECTION ...]
                                       [--out experiments/bench/results.json] [--markdown]
-    python experiments/bench/bench.py --markdown --from experiments/bench/results.json
+    python -m experiments.bench.bench --markdown --from experiments/bench/results.json
 
 Sections: forward, gradients, sweeps, scaling, levers, and linear_fast_path when
 experiments/bench/linear_fast_path.py exists. The case is the shipped prototype (6 rods,
@@ -21,7 +21,6 @@ recorded before and after each section; the targets are ratios measured in one r
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
 import os
@@ -36,7 +35,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
 
 DT_OUT = 5e-4  # s, output interval
 RTOL, ATOL = 1e-8, 1e-12
@@ -122,8 +120,9 @@ def _stats(runs):
 
 
 def _scipy_solve(model, ts, method, rtol=RTOL, atol=ATOL):
-    from numpy_model import HalfSinePulses, NumpyHexapod, make_vector_field
     from scipy.integrate import solve_ivp
+
+    from experiments.bench.numpy_model import HalfSinePulses, NumpyHexapod, make_vector_field
 
     p = NumpyHexapod.from_jaxhex(model)
     amp = np.zeros(6)
@@ -344,10 +343,11 @@ def _sweep_child(mode, n, duration):
 
 def _child(args, env=None):
     res = subprocess.run(
-        [sys.executable, __file__, "--child", *map(str, args)],
+        [sys.executable, "-m", "experiments.bench.bench", "--child", *map(str, args)],
         capture_output=True,
         text=True,
         env=env,
+        cwd=HERE.parents[1],
     )
     if res.returncode != 0:
         raise RuntimeError(f"child {args} failed ({res.returncode}):\n{res.stderr[-2000:]}")
@@ -458,7 +458,6 @@ def section_levers(cfg):
     import jax.numpy as jnp
 
     import jaxhex
-    from jaxhex._simulate import _save
 
     model, exc, ts = _case(cfg["duration"])
     reps = max(2, cfg["reps"] // 2)
@@ -501,7 +500,7 @@ def section_levers(cfg):
             None,
             m.rest_state(),
             args=(m, exc),
-            saveat=diffrax.SaveAt(ts=jnp.asarray(ts), fn=_save((), lambda y: y)),
+            saveat=diffrax.SaveAt(ts=jnp.asarray(ts), fn=lambda t, y, args: {"X": args[0].pose(y)}),
             stepsize_controller=clip(pid(pcoeff=0.3, icoeff=0.3)),
             max_steps=200_000,
         )
@@ -573,13 +572,9 @@ def section_levers(cfg):
 
 
 def section_linear_fast_path(cfg):
-    path = HERE / "linear_fast_path.py"
-    if not path.exists():
-        return {"skipped": "experiments/bench/linear_fast_path.py not present"}
-    spec = importlib.util.spec_from_file_location("linear_fast_path", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.run(cfg["quick"])
+    from experiments.bench import linear_fast_path
+
+    return linear_fast_path.run(cfg["quick"])
 
 
 # --- report ---------------------------------------------------------------------------
@@ -899,7 +894,7 @@ def main(argv=None):
         return None
 
     import jaxhex  # noqa: F401
-    from jaxhex._io import atomic_path
+    from jaxhex import atomic_path
 
     cfg = settings(args.quick)
     results = {"settings": cfg, "machine": _machine()}

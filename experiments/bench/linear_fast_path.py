@@ -7,7 +7,7 @@ default), their ratio, the agreement of each with a reference solve at rtol 1e-1
 (max over time of |X − X_ref| / max|X_ref|, worst channel), and the run time of a
 `jax.grad` of a least-squares loss through each with respect to the rod stiffnesses.
 
-Usage: python experiments/bench/linear_fast_path.py [--quick] [--out PATH]
+Usage: python -m experiments.bench.linear_fast_path [--quick] [--out PATH]
 Writes JSON atomically (default experiments/bench/out/linear_fast_path.json).
 """
 
@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from jaxhex._io import atomic_path
+from jaxhex import atomic_path
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "linear_fast_path.json"
 

@@ -1,0 +1,1 @@
+"""Benchmarks of jaxhex against SciPy and against its own paths."""

@@ -1,0 +1,300 @@
+"""The command line's commands: simulate, sweep, identify (parsing is in `cli.py`)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from ._specs import parse_excitation, parse_fuzzy, parse_start, solver
+
+
+def join_processes(args) -> bool:
+    """Join a multi-process run if `--coordinator`/`--num-processes`/`--process-id` or
+    `--distributed` ask for it (before any JAX computation). True in process 0, the
+    process that prints and writes files."""
+    from . import _distributed
+
+    given = (args.coordinator, args.num_processes, args.process_id)
+    if args.distributed or any(v is not None for v in given):
+        _distributed.initialize(*given)
+    return _distributed.is_main_process()
+
+
+def sweep_command(args) -> int:
+    import jax
+
+    import jaxhex
+
+    from ._plot import plot_sweep
+
+    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
+    if not specs:
+        if isinstance(model.rods.stiffness, jaxhex.FuzzyStiffness):
+            specs = parse_fuzzy("spread")
+        else:
+            raise ValueError("give --fuzzy (the configuration's rod stiffness is not fuzzy)")
+    params = []
+    for t in specs:
+        unknown = set(t) - {"name", "left", "peak", "right", "rods"}
+        if unknown:
+            raise ValueError(f"fuzzy table {t}: unknown key(s) {sorted(unknown)}")
+        params.append(
+            jaxhex.FuzzyParameter(t["name"], t["left"], t["peak"], t["right"], t.get("rods"))
+        )
+    try:
+        alphas = [float(a) for a in args.alpha.split(",")]
+    except ValueError:
+        raise ValueError(f"--alpha must be comma-separated numbers, got {args.alpha!r}") from None
+    specs, excitation, ts = _excitation_and_times(args)
+    n = ts.shape[0]
+    print(
+        f"jaxhex sweep: {len(params)} fuzzy parameter(s) "
+        f"({', '.join(p.label for p in params)}), α = {alphas}, method {args.method}, "
+        f"{n} outputs over {float(ts[-1]):g} s; {jax.device_count()} device(s) in "
+        f"{jax.process_count()} process(es)",
+        file=sys.stderr,
+    )
+    result = jaxhex.fuzzy_sweep(
+        model,
+        excitation,
+        ts,
+        params,
+        alphas,
+        method=args.method,
+        chunk=args.chunk,
+        workdir=args.workdir,
+        rtol=args.rtol,
+        atol=args.atol,
+    )
+    main = jax.process_index() == 0  # in a multi-process run only process 0 writes
+    if main:
+        result.save(args.out)
+    print(
+        f"  {result.members.shape[0]} members ({result.n_evaluated} computed now) in "
+        f"{result.wall_time:.1f} s; wrote {args.out}",
+        file=sys.stderr,
+    )
+    for j, a in enumerate(result.alphas):
+        shares = ", ".join(
+            f"{lab} {100 * result.influence[j, k, :3].mean():.0f} %"
+            for k, lab in enumerate(result.labels)
+        )
+        print(f"  α = {a:g}: influence on x, y, z: {shares}", file=sys.stderr)
+    if args.plot and main:
+        plot_sweep(args.plot, result, params)
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def identify_command(args) -> int:
+    import jax
+    import numpy as np
+
+    import jaxhex
+
+    from ._plot import plot_fit
+
+    records = [jaxhex.load_record(path) for path in args.records]
+    for r in records:
+        for w in r.warnings:
+            if args.config is None or "config" not in w:
+                print(f"  {r.path.name}: {w}", file=sys.stderr)
+    free = jaxhex.parse_free(args.free)
+    start = parse_start(args.start)
+    unknown = set(start) - {p.label for p in free}
+    if unknown:
+        raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
+    strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
+    if args.config:
+        model = jaxhex.load_config(args.config)
+        models = [model] * len(records)
+    else:  # each record's own robot, resolved once here
+        models = [jaxhex.record_model(r) for r in records]
+        missing = [r.path.name for r, m in zip(records, models) if m is None]
+        if missing:
+            raise ValueError(
+                f"{', '.join(missing)}: the sidecar names no robot configuration ('config'); "
+                "pass one with --config"
+            )
+        model = models[0]
+    if args.each:
+        return _identify_each(args, records, models, free, start, strategy)
+    print(
+        f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
+        f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "
+        f"{', '.join(strategy) or 'whole record'}",
+        file=sys.stderr,
+    )
+    result = jaxhex.identify(
+        records,
+        free,
+        model=model,
+        start=start,
+        starts=args.starts,
+        strategy=strategy,
+        max_steps=args.max_steps,
+    )
+    truth = records[0].truth if len(records) == 1 else None
+    main = jax.process_index() == 0  # in a multi-process run only process 0 writes
+    if main:
+        jaxhex.write_identification_json(
+            args.out, result, truth=truth, extra={"records": [str(r.path) for r in records]}
+        )
+    print(
+        f"\n  {'parameter':<12} {'estimate':>13} {'95 % interval':>29} {'truth':>13} {'error':>8}"
+    )
+    for j, lab in enumerate(result.labels):
+        lo, hi = result.interval[j]
+        t = jaxhex.truth_value(truth, lab) if truth else None
+        err = f"{100 * (result.estimate[j] - t) / t:+.2f} %" if t else ""
+        ts_ = f"{t:.6g}" if t is not None else "—"
+        print(
+            f"  {lab:<12} {result.estimate[j]:>13.6g} [{lo:>12.6g}, {hi:>12.6g}] {ts_:>13} {err:>8}"
+        )
+    print(
+        f"\n  cost {result.cost:.6g}, residual RMS/σ {np.round(result.residual_rms, 3).tolist()}, "
+        f"{result.steps} LM steps, {result.wall_time:.1f} s; status {result.status}"
+    )
+    for w in result.warnings:
+        print(f"  warning: {w}")
+    print(f"  wrote {args.out}", file=sys.stderr)
+    if args.plot and main:
+        fitted = jaxhex.predict_records(records, free, result.estimate, model=model)[0]
+        r0 = records[0]
+        plot_fit(
+            args.plot,
+            r0.ts,
+            r0.channels,
+            r0.values,
+            fitted,
+            title=f"{r0.path.name}: "
+            + ", ".join(f"{lab} = {v:.4g}" for lab, v in zip(result.labels, result.estimate)),
+        )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def _identify_each(args, records, models, free, start, strategy) -> int:
+    """`identify --each`: every record fitted on its own, all solves vmapped; with
+    `C_m` and `C_a` free, their fuzzy numbers from the ensemble."""
+    import json
+
+    import jax
+
+    import jaxhex
+
+    from ._io import atomic_path
+
+    if len(records) < 2:
+        raise ValueError("--each needs at least two records")
+    if args.starts != 1:
+        raise ValueError("--each fits one start per record; drop --starts")
+    windows = (0.25, 0.5, 1.0) if "window" in strategy else (1.0,)
+    print(
+        f"jaxhex identify --each: {len(records)} records, each fitted alone (vmapped); free "
+        f"{', '.join(p.label for p in free)}",
+        file=sys.stderr,
+    )
+    result = jaxhex.identify_ensemble(
+        records, free, model=models, start=start, windows=windows, max_steps=args.max_steps
+    )
+    report = result.to_dict([r.truth for r in records])
+    labels = set(result.labels)
+    if {"C_m", "C_a"} <= labels:
+        fuzzy = jaxhex.ensemble_fuzzy_numbers(result)
+        report["fuzzy_numbers"] = fuzzy.to_dict()
+    print(f"\n  {'record':<14}" + "".join(f" {lab:>26}" for lab in result.labels))
+    for row in report["records"]:
+        cells = []
+        for lab in result.labels:
+            e = row["parameters"][lab]
+            err = (
+                f" {100 * e['relative_error']:+.2f}%" if e.get("relative_error") is not None else ""
+            )
+            cells.append(f"{e['estimate']:.5g} ± {e['standard_error']:.2g}{err}")
+        print(f"  {row['record']:<14}" + "".join(f" {c:>26}" for c in cells))
+    for lab, f in report.get("fuzzy_numbers", {}).items():
+        print(
+            f"  fuzzy number {lab}: tri({f['support'][0]:.5g}, {f['peak']:.5g}, "
+            f"{f['support'][1]:.5g}) from {len(f['records'])} records"
+        )
+    print(f"  {result.wall_time:.1f} s")
+    if jax.process_index() == 0:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out) as tmp:
+            tmp.write_text(json.dumps(report, indent=1))
+        print(f"  wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _excitation_and_times(args):
+    """The `--excitation` tables, their `Excitation`, and the output times of
+    `--duration`/`--dt` (shared by simulate and sweep)."""
+    import jax.numpy as jnp
+
+    import jaxhex
+
+    specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
+    excitation = jaxhex.excitation_from_dicts(specs)
+    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
+        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
+    n = int(round(args.duration / args.dt)) + 1
+    return specs, excitation, jnp.linspace(0.0, (n - 1) * args.dt, n)
+
+
+def simulate_command(args) -> int:
+    import diffrax
+    import numpy as np
+
+    import jaxhex
+
+    from ._io import write_trajectory_csv
+    from ._plot import plot_trajectory
+
+    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    source = args.config or str(jaxhex.prototype_path())
+    specs, excitation, ts = _excitation_and_times(args)
+    n = ts.shape[0]
+    print(
+        f"jaxhex simulate: {source} ({model.n_modes} modes/rod, {model.kinematics} kinematics, "
+        f"{model.variant} rods); {len(specs)} excitation(s); {n} outputs over "
+        f"{float(ts[-1]):g} s",
+        file=sys.stderr,
+    )
+    start = time.perf_counter()
+    traj = jaxhex.simulate(
+        model,
+        excitation,
+        ts,
+        solver=solver(args.solver),
+        rtol=args.rtol,
+        atol=args.atol,
+        max_steps=args.max_steps,
+        progress_meter=diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None,
+    )
+    traj.X.block_until_ready()
+    wall = time.perf_counter() - start
+    write_trajectory_csv(args.out, traj.ts, traj.X)
+    peak = np.max(np.abs(np.asarray(traj.X)), axis=0)
+    print(
+        f"  solved in {wall:.2f} s (compile included): {int(traj.num_steps)} steps, "
+        f"{int(traj.num_rejected)} rejected\n"
+        f"  peak |x|,|y|,|z| = {peak[0] * 1e6:.3f}, {peak[1] * 1e6:.3f}, {peak[2] * 1e6:.3f} µm; "
+        f"|ψ|,|θ|,|φ| = {peak[3] * 1e6:.3f}, {peak[4] * 1e6:.3f}, {peak[5] * 1e6:.3f} µrad\n"
+        f"  wrote {args.out}",
+        file=sys.stderr,
+    )
+    if args.plot:
+        _, axes = jaxhex.principal_stiffness_axes(model.geometry, model.series_stiffness())
+        plot_trajectory(
+            args.plot,
+            traj.ts,
+            traj.X,
+            axes=np.asarray(axes),
+            title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
+        )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0

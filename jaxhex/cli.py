@@ -1,0 +1,165 @@
+"""The `jaxhex` command line: `jaxhex simulate`, `jaxhex sweep`, `jaxhex identify`.
+
+`main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
+error in the user's input (a configuration, record, specification or flag; the message
+names the file, field and value), 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import sys
+
+from ._commands import identify_command, join_processes, simulate_command, sweep_command
+from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
+
+__all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
+
+
+def _add_distributed_arguments(parser) -> None:
+    group = parser.add_argument_group(
+        "multi-process run (docs/cluster.md)",
+        "Start one process per host (or per device group), all with the same arguments "
+        "but their own --process-id; they split the batch, process 0 prints and writes "
+        "the output files.",
+    )
+    group.add_argument(
+        "--coordinator", metavar="HOST:PORT", help="address of process 0's coordinator"
+    )
+    group.add_argument("--num-processes", type=int, metavar="N", help="number of processes")
+    group.add_argument("--process-id", type=int, metavar="I", help="this process, 0…N−1")
+    group.add_argument(
+        "--distributed",
+        action="store_true",
+        help="join a multi-process run, the missing settings detected from the cluster "
+        "environment (SLURM, Open MPI) or JAX_COORDINATOR_ADDRESS",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxhex", description="Hexapod on elastic rods: simulation and identification."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser(
+        "simulate",
+        help="simulate a robot configuration and write the platform trajectory",
+        description="Simulate the hexapod and write t,x,y,z,psi,theta,phi (SI units) as CSV.",
+    )
+    sim.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    sim.add_argument(
+        "--excitation",
+        action="append",
+        metavar="SPEC",
+        help="KIND[:key=value,...] or a TOML file of [[excitation]] tables; repeatable. "
+        "Kinds: impulse (rod, amplitude, duration, start), packet (amplitude, duration, "
+        "spacing, start, rods=1/2/3), harmonic (rod, amplitude, frequency [Hz], phase), "
+        "step (rod, amplitude, start, rise_time); key target=base for base motion. "
+        "Default: impulse:rod=1,amplitude=1e-5,duration=5e-4",
+    )
+    sim.add_argument("--duration", type=float, default=1.0, help="simulated time (s), default 1")
+    sim.add_argument("--dt", type=float, default=5e-4, help="output interval (s), default 5e-4")
+    sim.add_argument("--solver", choices=SOLVERS, default="tsit5")
+    sim.add_argument("--rtol", type=float, default=1e-8)
+    sim.add_argument("--atol", type=float, default=1e-12)
+    sim.add_argument("--max-steps", type=int, default=200_000)
+    sim.add_argument("--progress", action="store_true", help="print solver progress")
+    sim.add_argument("--out", required=True, help="output CSV")
+    sim.add_argument("--plot", help="output PNG: x–y trajectory and time histories")
+    sim.set_defaults(func=simulate_command)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="propagate fuzzy parameters through the simulation (α-level envelopes)",
+        description="Vectorised fuzzy-parameter sweep; writes lower/upper envelopes per "
+        "α-level (alphas, ts, channels, labels, lower, upper, influence, members) as NPZ.",
+    )
+    sw.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    sw.add_argument(
+        "--fuzzy",
+        action="append",
+        metavar="SPEC",
+        help="NAME=left/peak/right[@rods] (';'-separated or repeated), 'spread', or a TOML "
+        "file of [[fuzzy]] tables. Names: C, C_m, C_a, dC_m, dC_a, A_1, A_2, spread, xi, "
+        "c_h, h_h, b_r, m_j, mass",
+    )
+    sw.add_argument("--alpha", default="0,0.5,1", help="α-levels, default 0,0.5,1")
+    sw.add_argument("--method", choices=("transformation", "vertex"), default="transformation")
+    sw.add_argument("--excitation", action="append", metavar="SPEC", help="as for simulate")
+    sw.add_argument("--duration", type=float, default=0.2, help="simulated time (s), default 0.2")
+    sw.add_argument("--dt", type=float, default=5e-4, help="output interval (s)")
+    sw.add_argument("--chunk", type=int, default=64, help="members per vmapped chunk")
+    sw.add_argument("--workdir", help="save finished chunks here; rerun to resume")
+    sw.add_argument("--rtol", type=float, default=1e-8)
+    sw.add_argument("--atol", type=float, default=1e-12)
+    sw.add_argument("--out", required=True, help="output NPZ")
+    sw.add_argument("--plot", help="output PNG: nested envelopes and membership functions")
+    _add_distributed_arguments(sw)
+    sw.set_defaults(func=sweep_command)
+
+    ide = sub.add_parser(
+        "identify",
+        help="identify physical parameters from measured records",
+        description="Levenberg–Marquardt identification (forward-mode Jacobians through the "
+        "simulation) of the free parameters from one or several records (fitted jointly); "
+        "writes estimates, standard errors, 95 % intervals, correlations and the cost "
+        "history as JSON.",
+    )
+    ide.add_argument("records", nargs="+", help="record CSV files (sidecars beside them)")
+    ide.add_argument("--config", help="robot TOML (default: the record's sidecar config)")
+    ide.add_argument(
+        "--free",
+        default="C,c_h,xi",
+        help="free parameters, e.g. 'C,c_h,xi', 'E', 'C@1,C@2', "
+        "'xi[0.0001:0.1]', 'offset:s1', 'delay' (default C,c_h,xi)",
+    )
+    ide.add_argument("--start", help="starting values NAME=VALUE,... (default: the config's)")
+    ide.add_argument(
+        "--starts",
+        type=int,
+        default=1,
+        help="random starts within ±50 %% solved together (vmap), best kept",
+    )
+    ide.add_argument(
+        "--strategy",
+        default="spectrum,window",
+        help="'spectrum,window' (default), 'spectrum', 'window' or 'none'",
+    )
+    ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
+    ide.add_argument(
+        "--each",
+        action="store_true",
+        help="fit each record on its own (an ensemble, solves vmapped) instead of jointly; "
+        "with C_m and C_a free, also fit their fuzzy numbers to the ensemble",
+    )
+    ide.add_argument("--out", required=True, help="output JSON")
+    ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
+    _add_distributed_arguments(ide)
+    ide.set_defaults(func=identify_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from ._errors import ConfigError
+    from ._simulate import SimulationError
+
+    try:
+        if hasattr(args, "coordinator") and not join_processes(args):
+            # The other processes of a multi-process run compute their share quietly.
+            quiet = io.StringIO()
+            with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
+                return args.func(args)
+        return args.func(args)
+    except KeyboardInterrupt:
+        print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
+        return 130
+    except (ConfigError, ValueError, FileNotFoundError, SimulationError) as e:
+        print(f"jaxhex {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
