@@ -1,6 +1,6 @@
 """Paper 001's braking recommendation: an aperiodic stop, and what the platform sees.
 
-    python experiments/paper001_braking.py [--quick] [--out-dir out/paper001]
+    python -m experiments.paper001_braking [--quick] [--out-dir out/paper001]
 
 Paper 001 recommends braking devices at the end of the stroke and hydrostatic hinges
 in the drives, which "change the nature of the piston braking process δ(t) from the
@@ -28,18 +28,15 @@ excursion, and the pole's z content above 500 Hz — the drive's own ripple).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import paper000_common as pc  # noqa: E402
-import paper001_stop as stop  # noqa: E402
-
-import jaxhex  # noqa: E402
+import jaxhex
+from experiments import paper000_common as pc
+from experiments import paper001_stop as stop
 
 XI = (0.05, 0.2, 0.5, 1.0, 2.0, 10.0)
 XI_QUICK = (0.05, 1.0, 2.0)

@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -57,10 +56,8 @@ import numpy as np
 from jaxtyping import Array, Float
 
 import jaxhex
+from experiments import paper000_common as pc
 from jaxhex import atomic_path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import paper000_common as pc  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OCTAHEDRON = ROOT / "data" / "octahedron.toml"
