@@ -8,6 +8,11 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from ._bending import BendingRodModel as BendingRodModel  # noqa: E402
+from ._bending import BendingState as BendingState
+from ._bending import bending_frequencies as bending_frequencies
+from ._bending import lateral_normals as lateral_normals
+from ._bending import lateral_reaction as lateral_reaction
 from ._config import config_from_dict as config_from_dict
 from ._config import load_config as load_config
 from ._config import load_prototype as load_prototype

@@ -19,13 +19,13 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ._bending import BendingState
 from ._excitation import Excitation
 from ._geometry import Geometry, inverse_jacobian
 from ._platform import (
     KINEMATICS,
     PlatformState,
     RigidPlatform,
-    platform_rates,
     pose,
     rest_state,
     rotation_matrix,
@@ -57,10 +57,11 @@ def rod_model(variant: str | AbstractRodModel) -> AbstractRodModel:
 class State(eqx.Module):
     """Full model state: `platform` (a `PlatformState`) and `rods` (the rod model's
     state: a `RodState` for the modal rods — with `N + 2` modal coordinates for the
-    static correction — a `PrintedRodState` for the printed variant)."""
+    static correction — a `PrintedRodState` for the printed variant, a `BendingState`
+    for rods that bend)."""
 
     platform: PlatformState
-    rods: RodState | PrintedRodState
+    rods: RodState | PrintedRodState | BendingState
 
 
 class AbstractHexapod(eqx.Module):
@@ -231,8 +232,7 @@ class Hexapod(AbstractHexapod):
         f, moment = self._wrench(state.platform, n, force)
         if external is not None:
             f, moment = f + external[0], moment + external[1]
-        d_platform = platform_rates(self.platform, state.platform, f, moment, self.kinematics)
-        d_rods = self.variant.rates(self.rods, self.rod_lengths, state.rods, inputs, force)
+        d_platform, d_rods = self.variant.coupled_rates(self, state, inputs, force, (f, moment))
         return State(d_platform, d_rods)
 
     def vector_field(self, t, state: State, excitation: Excitation) -> State:

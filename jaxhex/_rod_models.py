@@ -33,6 +33,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ._platform import platform_rates
 from ._rod import RodInputs, Rods, RodState, coupling_constants, modal_frequencies, rod_mass
 
 
@@ -92,6 +93,23 @@ class AbstractRodModel(eqx.Module):
         self, rods: Rods, lengths: Float[Array, "6"], state, inputs: RodInputs
     ) -> Float[Array, "6"]:
         """Axial displacement of each rod's midsection `u(l/2)` (m)."""
+
+    def coupled_rates(self, hexapod, state, inputs: RodInputs, force, wrench):
+        """Time derivatives of the platform and of the rods together: `(d_platform,
+        d_rods)`. `hexapod` is the `Hexapod` (platform, geometry, kinematics), `state` its
+        `State`, `force` the hinge forces (N), `wrench = (f, moment)` their resultant on
+        the platform with any external wrench added.
+
+        By default the rods act on the platform only through the hinge forces, so the two
+        are independent given `force`: Euler's equations for the platform and `rates` for
+        the rods. A rod model whose rods move with the platform joints (bending) adds
+        inertia to the platform and overrides this to eliminate the accelerations
+        together."""
+        d_platform = platform_rates(
+            hexapod.platform, state.platform, wrench[0], wrench[1], hexapod.kinematics
+        )
+        d_rods = self.rates(hexapod.rods, hexapod.rod_lengths, state.rods, inputs, force)
+        return d_platform, d_rods
 
     def modal_blocks(self, rods: Rods, lengths: Float[Array, "6"]) -> ModalBlocks:
         """The modal constants of the linear model (stiffness at zero amplitude).

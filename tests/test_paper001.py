@@ -144,3 +144,86 @@ def test_paper001_timescales_quick(tmp_path):
     pc = data["parameter_changes"]
     assert pc["drive_damping_for_0p1s"]["factor"] > 1.0
     assert math.isfinite(pc["inertia_factor_for_2p5hz"])
+
+
+# --- paper 001's rotations (experiments/paper001_rotations.py) ------------------------
+
+from experiments import paper001_rotations as rotations  # noqa: E402
+
+
+@pytest.mark.parametrize("iota", [0.05, 0.217, 1.0, 7.0, 300.0])
+def test_rotation_closed_form_is_the_massless_model(octahedron, iota):
+    """The octahedron's six closed-form modes (docs/rotations.md) are the eigenvalues of
+    the massless-rod platform model; its damping is `β K` (legs and hinges), so every
+    modal damping ratio is `β ω/2`."""
+    (row,) = rotations.check_closed_form(octahedron, (iota,))
+    assert row["closed_vs_massless_max_rel"] < 1e-12
+    M6, D, K, *_ = timescales.load_path_matrices(octahedron)
+    k, beta, r, mass = rotations.octahedron_numbers(octahedron)
+    np.testing.assert_allclose(np.asarray(D), float(beta) * np.asarray(K), rtol=1e-12, atol=1e-9)
+
+
+def test_rotation_period_ratio_and_the_inertia_it_needs():
+    # ι → ∞: T_rot/T_trans → sqrt(2ι/3) (the condensed tilt stiffness 3kr²/2 over k)
+    assert float(rotations.period_ratio(1e6)) == pytest.approx(math.sqrt(2e6 / 3), rel=1e-5)
+    iota = rotations.iota_for_ratio(4.0)
+    assert float(rotations.period_ratio(iota)) == pytest.approx(4.0, rel=1e-10)
+    # the closed form of the root: ι λ² − (2 + ι) λ + 3/2 = 0 with λ_trans/λ_rot = 16
+    lam = np.sort(np.roots([iota, -(2 + iota), 1.5]))
+    assert lam[1] / lam[0] == pytest.approx(16.0, rel=1e-9)
+    # a compact platform (ι ≤ 1): the rotation is the faster mode
+    assert float(rotations.period_ratio(1.0)) < 1.0
+
+
+def test_overshoot_damping_inverts_the_step_overshoot():
+    for pct in (10.0, 25.0, 60.0):
+        z = rotations.overshoot_damping(pct)
+        assert 100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)) == pytest.approx(pct, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_paper001_rotations_quick(tmp_path):
+    rotations.main(quick=True, out_dir=tmp_path)
+    data = _check_json(tmp_path / "paper001_rotations.json", ("bound", "fits", "coupled"))
+    assert (tmp_path / "paper001_rotations.png").stat().st_size > 10_000
+    assert data["bound"]["iota_for_period_ratio_4"] > 10.0
+    for fit in data["fits"].values():
+        assert math.isfinite(fit["cost"])
+
+
+@pytest.mark.slow
+def test_paper001_braking_quick(tmp_path):
+    from experiments import paper001_braking
+
+    result = paper001_braking.main(quick=True, out_dir=tmp_path)
+    assert (tmp_path / "paper001_braking.png").stat().st_size > 10_000
+    rows = result["damping_scan"]
+    # the aperiodic stop (ξ ≥ 1) settles faster than ξ = 0.05 and presses the stop less
+    assert rows[1]["settling_2pct_s"] < rows[0]["settling_2pct_s"]
+    assert rows[1]["peak_stop_force_over_F_c"] < rows[0]["peak_stop_force_over_F_c"]
+
+
+def test_window_oscillations_count_crossings_in_the_transient():
+    """A damped 86 Hz sinusoid on a slow 30 Hz tail: inside the first 52 ms the crossings
+    give 86 Hz; the whole-record spectrum would give the tail."""
+    t = np.linspace(0.0, 1.0, 40001)
+    dev = np.exp(-60 * t) * np.sin(2 * np.pi * 86 * t + 0.3)
+    w = stop.window_oscillations(t, dev, 0.052)
+    # zero crossings of sin(2π·86 t + 0.3) in (0, 0.052]: floor((2π·86·0.052 + 0.3)/π)
+    assert w["crossings"] == int((2 * np.pi * 86 * 0.052 + 0.3) // np.pi)
+    assert w["period_s"] == pytest.approx(1 / 86, rel=1e-6)
+    assert w["oscillations"] == 0.5 * w["crossings"]
+
+
+def test_sequential_finals_as_the_paper_states(octahedron, drive):
+    """With the paper's finals every stage ends at eq. 5; the split-statics variant
+    does not (its translation ignores the rotations' relief)."""
+    ts = np.linspace(0.0, 3.0, 3001)
+    eq5 = stop.static_pose(octahedron, float(drive.gain))["eq5"]
+    paper = timescales.sequential(octahedron, drive, ts, "eq5")
+    np.testing.assert_allclose(paper["final"], eq5, rtol=1e-12)
+    np.testing.assert_allclose(paper["X"][-1], eq5, rtol=1e-4, atol=1e-12)
+    split = timescales.sequential(octahedron, drive, ts, "split")
+    assert np.max(np.abs(split["final"] - eq5) / np.abs(eq5).max()) > 0.1
+    with pytest.raises(ValueError, match="finals"):
+        timescales.sequential(octahedron, drive, ts, "other")
