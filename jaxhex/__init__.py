@@ -32,6 +32,7 @@ from ._errors import ConfigError as ConfigError
 from ._errors import FitError as FitError
 from ._errors import RecordError as RecordError
 from ._excitation import AbstractSignal as AbstractSignal
+from ._excitation import Delayed as Delayed
 from ._excitation import Excitation as Excitation
 from ._excitation import HalfSine as HalfSine
 from ._excitation import Harmonic as Harmonic
@@ -62,9 +63,10 @@ from ._geometry import rod_extension_exact_from_pose as rod_extension_exact_from
 from ._geometry import six_six_layout as six_six_layout
 from ._geometry import stiffness_matrix as stiffness_matrix
 from ._geometry import twist_from_rod_rates as twist_from_rod_rates
-from ._identify import Identification as Identification
+from ._identification import FitOptions as FitOptions
+from ._identification import Identification as Identification
+from ._identification import write_identification_json as write_identification_json
 from ._identify import identify as identify
-from ._identify import write_identification_json as write_identification_json
 from ._io import atomic_path as atomic_path
 from ._io import json_ready as json_ready
 from ._io import load_npz as load_npz
@@ -83,10 +85,12 @@ from ._observation import Sensor as Sensor
 from ._observation import pose_channels as pose_channels
 from ._observation import predict_channels as predict_channels
 from ._observation import sensor_readings as sensor_readings
+from ._outcome import Outcome as Outcome
 from ._parameters import PARAMETER_NAMES as PARAMETER_NAMES
 from ._parameters import PARAMETERS as PARAMETERS
 from ._parameters import ParameterInfo as ParameterInfo
 from ._parameters import apply_parameters as apply_parameters
+from ._parameters import parameter_unit as parameter_unit
 from ._parameters import parameter_value as parameter_value
 from ._parameters import set_parameter as set_parameter
 from ._parameters import truth_value as truth_value
@@ -97,10 +101,11 @@ from ._plot import plot_sweep as plot_sweep
 from ._plot import plot_trajectory as plot_trajectory
 from ._printed import PrintedRodModel as PrintedRodModel
 from ._printed import PrintedRodState as PrintedRodState
-from ._problem import Delayed as Delayed
 from ._problem import FreeParameter as FreeParameter
 from ._problem import parse_free as parse_free
 from ._problem import predict_records as predict_records
+from ._profile import Profile as Profile
+from ._profile import profile as profile
 from ._records import Record as Record
 from ._records import load_record as load_record
 from ._records import write_record as write_record

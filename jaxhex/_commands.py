@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._specs import parse_excitation, parse_fuzzy, parse_start, solver
+from ._specs import parse_excitation, parse_fuzzy, parse_priors, parse_start, solver
 
 
 def join_processes(args) -> bool:
@@ -90,11 +90,10 @@ def sweep_command(args) -> int:
 
 def identify_command(args) -> int:
     import jax
-    import numpy as np
 
     import jaxhex
 
-    from ._plot import plot_fit
+    from ._plot import plot_fit, plot_profile
 
     records = [jaxhex.load_record(path) for path in args.records]
     for r in records:
@@ -119,8 +118,14 @@ def identify_command(args) -> int:
                 "pass one with --config"
             )
         model = models[0]
+    options = jaxhex.FitOptions(max_steps=args.max_steps, path=args.path)
+    priors = parse_priors(args.prior)
+    insist = [s.strip() for s in (args.insist or "").split(",") if s.strip()]
     if args.each:
-        return _identify_each(args, records, models, free, start, strategy)
+        return _identify_each(args, records, models, free, start, strategy, options)
+    for name in args.profile or []:
+        if name not in {p.label for p in free}:
+            raise ValueError(f"--profile {name}: not a free parameter ({args.free})")
     print(
         f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
         f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "
@@ -132,60 +137,64 @@ def identify_command(args) -> int:
         free,
         model=model,
         start=start,
+        priors=priors,
+        insist=insist,
         starts=args.starts,
         strategy=strategy,
-        max_steps=args.max_steps,
+        options=options,
     )
     truth = records[0].truth if len(records) == 1 else None
+    profiles = []
+    for name in args.profile or []:
+        print(f"  profile likelihood of {name}…", file=sys.stderr, flush=True)
+        profiles.append(
+            jaxhex.profile(
+                records, free, name, model=model, result=result, priors=priors, options=options
+            )
+        )
     main = jax.process_index() == 0  # in a multi-process run only process 0 writes
     if main:
-        jaxhex.write_identification_json(
-            args.out, result, truth=truth, extra={"records": [str(r.path) for r in records]}
-        )
-    print(
-        f"\n  {'parameter':<12} {'estimate':>13} {'95 % interval':>29} {'truth':>13} {'error':>8}"
-    )
-    for j, lab in enumerate(result.labels):
-        lo, hi = result.interval[j]
-        t = jaxhex.truth_value(truth, lab) if truth else None
-        err = f"{100 * (result.estimate[j] - t) / t:+.2f} %" if t else ""
-        ts_ = f"{t:.6g}" if t is not None else "—"
-        print(
-            f"  {lab:<12} {result.estimate[j]:>13.6g} [{lo:>12.6g}, {hi:>12.6g}] {ts_:>13} {err:>8}"
-        )
-    print(
-        f"\n  cost {result.cost:.6g}, residual RMS/σ {np.round(result.residual_rms, 3).tolist()}, "
-        f"{result.steps} LM steps, {result.wall_time:.1f} s; status {result.status}"
-    )
-    for w in result.warnings:
-        print(f"  warning: {w}")
+        extra = {"records": [str(r.path) for r in records]}
+        if profiles:
+            extra["profiles"] = {pr.label: pr.to_dict() for pr in profiles}
+        jaxhex.write_identification_json(args.out, result, truth=truth, extra=extra)
+    print()
+    print(result.summary(truth))
+    for pr in profiles:
+        lo, hi = (f"{v:.6g}" if v is not None else "open" for v in pr.interval)
+        print(f"  profile {pr.label}: 95 % interval [{lo}, {hi}] (Δχ² ≤ {pr.threshold:.3g})")
     print(f"  wrote {args.out}", file=sys.stderr)
     if args.plot and main:
-        fitted = jaxhex.predict_records(records, free, result.estimate, model=model)[0]
+        fitted = result.fitted[0]
         r0 = records[0]
+        parts = [
+            f"{lab} = {v:.4g} ± {se:.2g} {jaxhex.parameter_unit(lab)}"
+            for lab, v, se in zip(result.labels, result.estimate, result.standard_error)
+        ]
         plot_fit(
             args.plot,
             r0.ts,
             r0.channels,
             r0.values,
             fitted,
-            title=f"{r0.path.name}: "
-            + ", ".join(f"{lab} = {v:.4g}" for lab, v in zip(result.labels, result.estimate)),
+            title=f"{r0.path.name} ({result.outcome.value}): " + ", ".join(parts),
         )
         print(f"  wrote {args.plot}", file=sys.stderr)
-    return 0
+        for pr in profiles:
+            target = Path(args.plot)
+            tag = pr.label.replace("@", "_").replace("/", "-")
+            out = target.with_name(f"{target.stem}.profile_{tag}{target.suffix}")
+            plot_profile(out, pr)
+            print(f"  wrote {out}", file=sys.stderr)
+    return result.outcome.exit_code
 
 
-def _identify_each(args, records, models, free, start, strategy) -> int:
+def _identify_each(args, records, models, free, start, strategy, options) -> int:
     """`identify --each`: every record fitted on its own, all solves vmapped; with
     `C_m` and `C_a` free, their fuzzy numbers from the ensemble."""
-    import json
-
     import jax
 
     import jaxhex
-
-    from ._io import atomic_path
 
     if len(records) < 2:
         raise ValueError("--each needs at least two records")
@@ -198,14 +207,14 @@ def _identify_each(args, records, models, free, start, strategy) -> int:
         file=sys.stderr,
     )
     result = jaxhex.identify_ensemble(
-        records, free, model=models, start=start, windows=windows, max_steps=args.max_steps
+        records, free, model=models, start=start, windows=windows, options=options
     )
     report = result.to_dict([r.truth for r in records])
     labels = set(result.labels)
-    if {"C_m", "C_a"} <= labels:
+    if {"C_m", "C_a"} <= labels and result.converged.sum() >= 2:
         fuzzy = jaxhex.ensemble_fuzzy_numbers(result)
         report["fuzzy_numbers"] = fuzzy.to_dict()
-    print(f"\n  {'record':<14}" + "".join(f" {lab:>26}" for lab in result.labels))
+    print(f"\n  {'record':<14} {'outcome':<10}" + "".join(f" {lab:>26}" for lab in result.labels))
     for row in report["records"]:
         cells = []
         for lab in result.labels:
@@ -214,7 +223,7 @@ def _identify_each(args, records, models, free, start, strategy) -> int:
                 f" {100 * e['relative_error']:+.2f}%" if e.get("relative_error") is not None else ""
             )
             cells.append(f"{e['estimate']:.5g} ± {e['standard_error']:.2g}{err}")
-        print(f"  {row['record']:<14}" + "".join(f" {c:>26}" for c in cells))
+        print(f"  {row['record']:<14} {row['outcome']:<10}" + "".join(f" {c:>26}" for c in cells))
     for lab, f in report.get("fuzzy_numbers", {}).items():
         print(
             f"  fuzzy number {lab}: tri({f['support'][0]:.5g}, {f['peak']:.5g}, "
@@ -222,12 +231,10 @@ def _identify_each(args, records, models, free, start, strategy) -> int:
         )
     print(f"  {result.wall_time:.1f} s")
     if jax.process_index() == 0:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(out) as tmp:
-            tmp.write_text(json.dumps(report, indent=1))
+        jaxhex.write_json(args.out, report)
         print(f"  wrote {args.out}", file=sys.stderr)
-    return 0
+    worst = max(result.outcomes, key=lambda o: o.exit_code)
+    return worst.exit_code
 
 
 def _excitation_and_times(args):

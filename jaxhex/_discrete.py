@@ -50,7 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._excitation import AbstractSignal, Excitation, Sampled, Sum, Zero
+from ._excitation import AbstractSignal, Delayed, Excitation, Sampled, Sum, Zero
 from ._geometry import inverse_jacobian
 from ._linear import assemble_linear
 from ._model import Hexapod, State
@@ -365,6 +365,8 @@ def _signal_kinks(signal: AbstractSignal) -> list[Array]:
         return [signal.times]
     if isinstance(signal, Sum):
         return [k for term in signal.terms for k in _signal_kinks(term)]
+    if isinstance(signal, Delayed):
+        return [k + signal.delay for k in _signal_kinks(signal.signal)]
     return []
 
 

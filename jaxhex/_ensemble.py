@@ -23,16 +23,17 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
-from . import _distributed
+from ._assessment import assess
 from ._fuzzy import MembershipFit, fit_membership
-from ._identify import start_point
-from ._least_squares import lm_run, uncertainty
+from ._identification import FitOptions
+from ._least_squares import LevenbergMarquardt, solve_members
 from ._model import Hexapod
+from ._outcome import Outcome
 from ._parameters import truth_value
-from ._problem import FreeParameter, Problem, record_data
+from ._problem import FreeParameter, Problem, choose_path, make_problem
 from ._records import Record
+from ._starts import start_point
 
 
 class EnsembleIdentification(eqx.Module):
@@ -41,8 +42,9 @@ class EnsembleIdentification(eqx.Module):
     - `labels`: the free parameters; `names`: the records' file stems.
     - `estimate`, `standard_error` `(m, p)`; `interval` `(m, p, 2)` (95 %).
     - `correlation` `(m, p, p)`; `cost` `(m,)`, ½χ² on the whole record.
-    - `converged` `(m,)`: the last stage's solver reported success; `steps` `(m,)`.
-    - `wall_time`: seconds, compile included.
+    - `outcomes`, `messages` `(m,)`: each record's `Outcome` and what happened;
+      `converged` `(m,)` is `outcome == Outcome.CONVERGED`; `steps` `(m,)`.
+    - `path`: "exact" or "adaptive"; `wall_time`: seconds, compile included.
     """
 
     labels: tuple[str, ...]
@@ -52,9 +54,16 @@ class EnsembleIdentification(eqx.Module):
     interval: np.ndarray
     correlation: np.ndarray
     cost: np.ndarray
-    converged: np.ndarray
+    outcomes: tuple[Outcome, ...]
+    messages: tuple[str, ...]
     steps: np.ndarray
+    path: str
     wall_time: float
+
+    @property
+    def converged(self) -> np.ndarray:
+        """Per record: the outcome is `converged`."""
+        return np.array([o is Outcome.CONVERGED for o in self.outcomes])
 
     def relative_standard_error(self) -> np.ndarray:
         """`standard_error / |estimate|`, `(m, p)`."""
@@ -68,6 +77,8 @@ class EnsembleIdentification(eqx.Module):
             row = {
                 "record": name,
                 "cost": float(self.cost[i]),
+                "outcome": self.outcomes[i].value,
+                "message": self.messages[i],
                 "converged": bool(self.converged[i]),
                 "steps": int(self.steps[i]),
                 "parameters": {},
@@ -86,7 +97,12 @@ class EnsembleIdentification(eqx.Module):
                     entry["truth_in_interval"] = bool(lo <= t <= hi)
                 row["parameters"][lab] = entry
             rows.append(row)
-        return {"labels": list(self.labels), "records": rows, "wall_time_s": self.wall_time}
+        return {
+            "labels": list(self.labels),
+            "records": rows,
+            "path": self.path,
+            "wall_time_s": self.wall_time,
+        }
 
 
 def _split(problems: Sequence[Problem], names: Sequence[str]):
@@ -112,33 +128,6 @@ def _split(problems: Sequence[Problem], names: Sequence[str]):
     return stacked, static
 
 
-def _solve_indexed(index, solver, zs, dyn, static, max_steps):
-    def one(i):
-        d = jax.tree.map(lambda x: x[i], dyn)
-        return lm_run(solver, zs[i], eqx.combine(d, static), max_steps)
-
-    return jax.vmap(one)(index)
-
-
-# The members split over all devices (and processes): the batch is the member index,
-# the stacked data are replicated.
-_solve_members_batched = _distributed.batch_map(_solve_indexed, partition="jit")
-
-
-def _solve_members(solver, zs, dyn, static, max_steps):
-    index = jnp.arange(zs.shape[0])
-    return _solve_members_batched(index, solver, zs, dyn, static, max_steps)
-
-
-@eqx.filter_jit
-def _members_jacobian(zs, dyn, static):
-    def one(z, d):
-        problem = eqx.combine(d, static)
-        return jax.jacfwd(problem.residuals)(z), problem.residuals(z)
-
-    return jax.vmap(one)(zs, dyn)
-
-
 def identify_ensemble(
     records: Sequence[Record],
     free: Sequence[FreeParameter],
@@ -146,12 +135,7 @@ def identify_ensemble(
     model: Hexapod | Sequence[Hexapod],
     start: dict[str, float] | None = None,
     windows: Sequence[float] = (0.25, 0.5, 1.0),
-    max_steps: int = 60,
-    solver_rtol: float = 1e-6,
-    solver_atol: float = 1e-8,
-    rtol: float = 1e-8,
-    atol: float = 1e-12,
-    sim_max_steps: int = 100_000,
+    options: FitOptions | None = None,
     progress: bool = True,
     stream=None,
 ) -> EnsembleIdentification:
@@ -169,16 +153,16 @@ def identify_ensemble(
       every record.
     - `windows`: window continuation — fractions of the record fitted in turn, each
       stage starting from the last (`(1.0,)` fits the whole record at once).
-    - `max_steps`, `solver_rtol`, `solver_atol`: Levenberg–Marquardt settings per
-      stage; `rtol`, `atol`, `sim_max_steps`: the simulation's.
+    - `options`: `FitOptions` (solver and simulation settings, the path).
     - `progress`: print one line per stage to `stream` (default stderr).
 
-    **Returns:** an `EnsembleIdentification`. Raises `ValueError` for an empty ensemble,
-    records of different structure, a record without a model, or a parameter that
-    refers to a record index other than 0.
+    **Returns:** an `EnsembleIdentification` with each record's outcome. Raises
+    `ValueError` for an empty ensemble, records of different structure, a record without
+    a model, or a parameter that refers to a record index other than 0.
     """
     stream = sys.stderr if stream is None else stream
     t_start = time.perf_counter()
+    options = FitOptions() if options is None else options
     records, free = list(records), tuple(free)
     if not records:
         raise ValueError("identify_ensemble: no records")
@@ -204,53 +188,76 @@ def identify_ensemble(
     if len(set(labels)) != len(labels):
         raise ValueError(f"identify_ensemble: duplicate free parameters {tuple(labels)}")
     start = dict(start or {})
-
+    path = choose_path(options.path, models[0])
     points = [
         start_point(free, [float(start.get(p.label, p.value_in(m))) for p in free]) for m in models
     ]
 
     def problem(k, frac):
-        data = (record_data(records[k], frac),)
-        return Problem(models[k], free, points[k][0], data, rtol, atol, sim_max_steps)
+        return make_problem(
+            models[k],
+            free,
+            points[k][0],
+            [records[k]],
+            window=(0.0, frac),
+            path=path,
+            rtol=options.rtol,
+            atol=options.atol,
+            max_steps=options.sim_max_steps,
+        )
 
     z = jnp.asarray(np.stack([z0 for _, z0 in points]))
-    solver = optx.LevenbergMarquardt(rtol=solver_rtol, atol=solver_atol)
-    ok = np.zeros(len(records), bool)
+    solver = LevenbergMarquardt(options.gain_tol, options.patience)
     steps = np.zeros(len(records), int)
-    for frac in tuple(windows):
+    state = None
+    windows = tuple(windows)
+    if not windows or windows[-1] != 1.0:
+        windows = (*windows, 1.0)
+    for frac in windows:
         dyn, static = _split([problem(k, frac) for k in range(len(records))], names)
         t0 = time.perf_counter()
-        z, ok_, n_, cost_ = _solve_members(solver, z, dyn, static, int(max_steps))
-        ok, steps = np.asarray(ok_), steps + np.asarray(n_)
+        state = solve_members(solver, z, dyn, static, int(options.max_steps))
+        z, steps = jnp.asarray(state.z), steps + np.asarray(state.steps)
         if progress:
-            c = np.asarray(cost_)
+            c = np.asarray(state.cost)
+            ok = state.converged(options.gain_tol)
             print(
-                f"  stage {frac:.0%} of each record: {int(ok.sum())}/{len(records)} "
-                f"converged, cost median {np.nanmedian(c):.6g} (max {np.nanmax(c):.6g}), "
-                f"{time.perf_counter() - t0:.1f} s",
+                f"  stage {frac:.0%} of each record ({path} path): {int(ok.sum())}/"
+                f"{len(records)} pass the first-order test, ½χ² median {np.nanmedian(c):.6g} "
+                f"(max {np.nanmax(c):.6g}), {time.perf_counter() - t0:.1f} s",
                 file=stream,
                 flush=True,
             )
-    dyn, static = _split([problem(k, 1.0) for k in range(len(records))], names)
-    jac, res = _members_jacobian(z, dyn, static)
-    jac, res, z = np.asarray(jac), np.asarray(res), np.asarray(z)
+    # The last stage is the whole record: its end state carries residuals and Jacobians.
+    jac, res, z = np.asarray(state.jacobian), np.asarray(state.residuals), np.asarray(z)
     rows = []
     for k in range(len(records)):
         member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
-        rows.append(uncertainty(jac[k], res[k], z[k], member.physical))
-    if not np.all(np.isfinite(res)):
-        bad = [names[k] for k in range(len(records)) if not np.all(np.isfinite(res[k]))]
-        raise RuntimeError(f"identify_ensemble: non-finite residuals for {bad}")
+        rows.append(
+            assess(
+                member,
+                free,
+                res[k],
+                jac[k],
+                z[k],
+                max_steps_reached=bool(np.asarray(state.max_steps_reached)[k]),
+                rejected=int(np.asarray(state.rejected_in_a_row)[k]),
+                options=options,
+            )
+        )
+    unc = [row["uncertainty"] for row in rows]
     return EnsembleIdentification(
         labels=tuple(labels),
         names=names,
-        estimate=np.stack([r[0] for r in rows]),
-        standard_error=np.stack([r[1] for r in rows]),
-        interval=np.stack([r[2] for r in rows]),
-        correlation=np.stack([r[3] for r in rows]),
+        estimate=np.stack([u.estimate for u in unc]),
+        standard_error=np.stack([u.standard_error for u in unc]),
+        interval=np.stack([u.interval for u in unc]),
+        correlation=np.stack([u.correlation for u in unc]),
         cost=0.5 * np.sum(res**2, axis=1),
-        converged=ok,
+        outcomes=tuple(row["outcome"] for row in rows),
+        messages=tuple(row["message"] for row in rows),
         steps=steps,
+        path=path,
         wall_time=time.perf_counter() - t_start,
     )
 

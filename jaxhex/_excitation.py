@@ -208,6 +208,19 @@ class Sum(AbstractSignal):
         return jnp.concatenate([jnp.zeros((0,))] + [s.breakpoints() for s in self.terms])
 
 
+class Delayed(AbstractSignal):
+    """`signal(t − delay)`: an input that reaches the measurement `delay` (s) late."""
+
+    signal: AbstractSignal
+    delay: Float[Array, ""]
+
+    def __call__(self, t):
+        return self.signal(t - self.delay)
+
+    def breakpoints(self):
+        return self.signal.breakpoints() + self.delay
+
+
 class Excitation(eqx.Module):
     """Inputs to the hexapod: the drives' length changes and the base-end motions.
 

@@ -1,156 +1,104 @@
 """Identification of physical parameters from measured displacement records.
 
 Weighted least squares `½ Σ ((prediction − measurement)/σ)²` over one or several
-records, solved by optimistix's Levenberg–Marquardt with forward-mode Jacobians through
-diffrax (`diffrax.ForwardMode`). Parameters live in an unconstrained space: positive
-ones through `log`, bounded ones (ξ, breakpoints with bounds) through a logistic map.
+records (parameters shared), solved by the Levenberg–Marquardt core of
+`_least_squares.py` on the residual problem of `_problem.py`. The prediction runs on the
+exact sample-rate discretisation when the model is linear (`path="exact"`), else on the
+adaptive solver.
 
-Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency
-puts the model out of phase). The default strategy uses the two known remedies:
+Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
+the model out of phase). The default strategy is, in order:
 
-1. **spectrum start** — the dominant frequency of the measured channels is compared
-   with that of the starting model, and every stiffness-like free parameter is scaled
-   by the squared frequency ratio;
-2. **window continuation** — the fit is first made on a short leading window of the
-   record (where phase errors are small), then on longer ones, each starting from the
-   last solution, ending on the whole record.
+1. **spectrum start** — the dominant frequency of the measured channels is compared with
+   the start model's, and the stiffness-like free parameters are scaled by the squared
+   ratio; for fuzzy rods, `C_a` from the early (large-amplitude) and `C_m` from the late
+   (small-amplitude) part of the record, iterated;
+2. **determinacy** — from the Fisher information at the start, a parameter whose
+   predicted relative standard error exceeds `FitOptions.determinacy`, or the modal
+   damping when every rod's first mode lies above the Nyquist frequency, is not
+   determined by the record: it is held at its start value (or fitted with a prior)
+   unless the caller insists;
+3. **window continuation** — the fit is first made on a short leading window of the
+   record (where phase errors are small), then on longer ones, ending on the whole;
+4. **smooth continuation** (fuzzy rods with the crisp law) — the fit is made with the C²
+   ramp between the breakpoints first, then with the crisp law;
+5. **restart** — when the outcome is not `converged`, eight starts drawn within ±50 % of
+   the start are solved together and the best is kept if it is better.
 
-The residual problem is `_problem.py`, the Levenberg–Marquardt runs and the
-Gauss–Newton uncertainty `_least_squares.py`.
+The outcome (`Outcome`) is decided at the end from the first-order test, the bounds and
+the misfit band; see `_outcome.py`.
 """
 
 from __future__ import annotations
 
-import json
+import dataclasses
+import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
-from jaxtyping import Array
 
-from ._io import atomic_path
-from ._least_squares import (
-    Convergence,
-    jacobian,
-    lm_init,
-    lm_step,
-    residuals,
-    solve_all,
-    track_jit,
-    uncertainty,
-)
+from ._assessment import assess, undetermined, warnings_for
+from ._identification import FitOptions, Identification
+from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
 from ._model import Hexapod
-from ._parameters import PARAMETERS, truth_value
-from ._problem import FreeParameter, Problem, record_data
+from ._outcome import Outcome, misfit_band
+from ._parameters import PARAMETERS
+from ._problem import FreeParameter, Problem, choose_path, make_problem
 from ._records import Record
-from ._simulate import simulate
+from ._starts import prior_arrays, random_starts, spectrum_start, start_point
+from ._stiffness import FuzzyStiffness
+
+STRATEGIES = ("spectrum", "window", "smooth", "restart")
+RESTARTS = 8
 
 
-class Identification(eqx.Module):
-    """Result of `identify` (NumPy arrays; see `to_dict` for the JSON report)."""
-
-    labels: tuple[str, ...]
-    estimate: np.ndarray
-    start: np.ndarray
-    standard_error: np.ndarray
-    interval: np.ndarray
-    correlation: np.ndarray
-    cost: float
-    cost_history: tuple[float, ...]
-    residual_rms: np.ndarray
-    n_residuals: int
-    status: str
-    steps: int
-    starts: int
-    starts_converged: int
-    starts_at_best: int
-    strategy: tuple[str, ...]
-    warnings: tuple[str, ...]
-    wall_time: float
-    jacobian_singular_values: np.ndarray
-
-    def to_dict(self, truth: dict | None = None) -> dict:
-        out = {
-            "parameters": {
-                lab: {
-                    "estimate": float(self.estimate[j]),
-                    "start": float(self.start[j]),
-                    "standard_error": float(self.standard_error[j]),
-                    "interval_95": [float(self.interval[j, 0]), float(self.interval[j, 1])],
-                }
-                for j, lab in enumerate(self.labels)
-            },
-            "correlation": self.correlation.tolist(),
-            "cost": self.cost,
-            "cost_history": list(self.cost_history),
-            "residual_rms_per_sigma": self.residual_rms.tolist(),
-            "n_residuals": self.n_residuals,
-            "status": self.status,
-            "steps": self.steps,
-            "starts": self.starts,
-            "starts_converged": self.starts_converged,
-            "starts_at_best": self.starts_at_best,
-            "strategy": list(self.strategy),
-            "warnings": list(self.warnings),
-            "wall_time_s": self.wall_time,
-            "jacobian_singular_values": self.jacobian_singular_values.tolist(),
-        }
-        if truth:
-            for lab, entry in out["parameters"].items():
-                t = truth_value(truth, lab)
-                if t is not None:
-                    entry["truth"] = t
-                    entry["relative_error"] = (entry["estimate"] - t) / t if t else None
-                    lo, hi = entry["interval_95"]
-                    entry["truth_in_interval"] = bool(lo <= t <= hi)
-        return out
-
-
-def _dominant_frequency(ts, values) -> float:
-    v = np.asarray(values) - np.asarray(values).mean(axis=0)
-    dt = float(ts[1] - ts[0])
-    n = 1 << (int(len(ts)) * 4 - 1).bit_length()  # zero-padded for a finer peak
-    spec = np.abs(np.fft.rfft(v * np.hanning(len(ts))[:, None], n=n, axis=0)) ** 2
-    power = (spec / np.maximum(spec.max(axis=0, keepdims=True), 1e-300)).sum(axis=1)
-    freqs = np.fft.rfftfreq(n, dt)
-    power[0] = 0.0
-    return float(freqs[np.argmax(power)])
-
-
-def _spectrum_start(model, free, records, values, stream, progress):
-    """Scale stiffness-like starts by (f_measured / f_model)² (see module docstring)."""
-    record = records[0]
-    pred = simulate(model, record.excitation, record.ts).X
-    f_model = _dominant_frequency(record.ts, record.observation().predict(pred))
-    f_meas = _dominant_frequency(record.ts, record.values)
-    ratio = (f_meas / f_model) ** 2 if f_model > 0 and f_meas > 0 else 1.0
-    ratio = float(np.clip(ratio, 0.25, 4.0))
-    new = [v * ratio if _stiffness_like(p) else v for p, v in zip(free, values)]
-    if progress:
+def _stage(problem, solver_verbose, solver_batch, z, max_steps, history, progress, stream):
+    """One stage from every row of `z`: verbose for one start, batched for several."""
+    if z.shape[0] == 1:
+        state = _expand(solve(solver_verbose, jnp.asarray(z[0]), problem, max_steps))
+    else:
+        state = solve_all(solver_batch, jnp.asarray(z), problem, max_steps)
+    cost = np.asarray(state.cost)
+    ok = np.isfinite(cost)
+    history.append(float(cost[ok].min()) if ok.any() else math.inf)
+    if progress and z.shape[0] > 1:
+        best = f"; best ½χ² {cost[ok].min():.6g}" if ok.any() else ""
         print(
-            f"  spectrum start: dominant frequency measured {f_meas:.2f} Hz, model "
-            f"{f_model:.2f} Hz → stiffness starts × {ratio:.3f}",
-            file=stream,
+            f"    {int(ok.sum())}/{z.shape[0]} starts ended finite{best}", file=stream, flush=True
         )
-    return new
+    return state
 
 
-def _stiffness_like(p: FreeParameter) -> bool:
-    return not p.is_nuisance and PARAMETERS[p.name].stiffness_like
+def _expand(state: FitState) -> FitState:
+    """A single run's state with a leading batch axis of 1 (NumPy)."""
+    return FitState(*(np.asarray(getattr(state, f.name))[None] for f in dataclasses.fields(state)))
 
 
-def start_point(free, values) -> tuple[Array, np.ndarray]:
-    """References and unconstrained coordinates of the start `values` (physical units).
-
-    Log and nuisance parameters are measured from their start value (the reference),
-    bounded ones need none."""
-    refs = [v if (p.transform == "log" or p.is_nuisance) else 1.0 for p, v in zip(free, values)]
-    z0 = np.array([p.to_unconstrained(v, r) for p, v, r in zip(free, values, refs)])
-    return jnp.asarray(refs), z0
+def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dict:
+    """The best start of the last stage (the whole record) assessed: uncertainty and
+    outcome from the residuals and Jacobian the run ended with."""
+    costs = np.asarray(state.cost)
+    finite = np.isfinite(costs)
+    best = int(np.argmin(np.where(finite, costs, np.inf)))
+    out = assess(
+        problem,
+        free,
+        np.asarray(state.residuals)[best],
+        np.asarray(state.jacobian)[best],
+        np.asarray(state.z)[best],
+        max_steps_reached=bool(np.asarray(state.max_steps_reached)[best]),
+        rejected=int(np.asarray(state.rejected_in_a_row)[best]),
+        options=options,
+    )
+    scale = max(1.0, out["scale"]) if np.isfinite(out["scale"]) else 1.0
+    out["cost"] = float(costs[best])
+    out["n_converged"] = int(np.sum(state.converged(options.gain_tol)))
+    out["n_at_best"] = int(np.sum(finite & (costs <= costs[best] + 0.5 * scale)))
+    return out
 
 
 def identify(
@@ -158,18 +106,15 @@ def identify(
     free: Sequence[FreeParameter],
     *,
     model: Hexapod,
-    start: dict[str, float] | None = None,
+    start: Mapping[str, float] | None = None,
+    priors: Mapping[str, tuple[float, float]] | None = None,
+    insist: Sequence[str] = (),
     starts: int = 1,
     start_spread: float = 0.5,
     seed: int = 0,
-    strategy: Sequence[str] = ("spectrum", "window"),
+    strategy: Sequence[str] = STRATEGIES,
     windows: Sequence[float] = (0.25, 0.5, 1.0),
-    max_steps: int = 60,
-    solver_rtol: float = 1e-6,
-    solver_atol: float = 1e-8,
-    rtol: float = 1e-8,
-    atol: float = 1e-12,
-    sim_max_steps: int = 100_000,
+    options: FitOptions | None = None,
     progress: bool = True,
     stream=None,
 ) -> Identification:
@@ -182,21 +127,30 @@ def identify(
     - `model`: the starting model (e.g. `jaxhex.record_model(records[0])`, or a robot
       configuration); the free parameters are set on it.
     - `start`: starting values by label (default: the model's values).
-    - `starts`: number of starting points; with more than one, the starts are drawn
-      log-uniformly within ±`start_spread` (relative) of the start (seeded), solved
-      together with `jax.vmap`, and the best kept.
-    - `strategy`: any of `"spectrum"` (spectrum start), `"window"` (window continuation
-      over the fractions `windows` of the record); `()` fits the whole record at once.
-    - `max_steps`, `solver_rtol`, `solver_atol`: Levenberg–Marquardt settings (per
-      stage); `rtol`, `atol`, `sim_max_steps`: the simulation's.
-    - `progress`: print one line per iteration (cost, step size, ‖grad‖) to `stream`.
+    - `priors`: Gaussian priors by label, `(mean, sd)` in physical units, applied in
+      the parameter's unconstrained space (a MAP fit); a parameter with a prior is
+      never held.
+    - `insist`: labels to fit even when the record does not determine them.
+    - `starts`: number of starts; with more than one, the starts are drawn log-uniformly
+      within ±`start_spread` (relative) of the start (seeded), solved together with
+      `jax.vmap`, and the best kept.
+    - `strategy`: any of `"spectrum"`, `"window"` (over the fractions `windows`),
+      `"smooth"`, `"restart"` (module docstring); `()` fits the whole record once.
+    - `options`: `FitOptions` (solver and simulation settings, the path).
+    - `progress`: print the stages and one line per iteration to `stream` (stderr).
 
-    **Returns:** an `Identification`.
+    **Returns:** an `Identification`, whatever the outcome: read `outcome` and `message`
+    (and `summary()`); nothing is raised for a fit that does not converge, a parameter
+    at a bound or a failed simulation. Raises `ValueError` for a bad request (no records,
+    duplicate or unknown parameters, starts outside a parameter's domain, …).
     """
-    stream = sys.stderr if stream is None else stream  # resolved now: it may be redirected
+    stream = sys.stderr if stream is None else stream
     t_start = time.perf_counter()
-    records = list(records)
-    free = tuple(free)
+    options = FitOptions() if options is None else options
+    records, free = list(records), tuple(free)
+    priors = dict(priors or {})
+    insist = set(insist)
+    strategy = tuple(strategy)
     if not records:
         raise ValueError("identify: no records")
     if model is None:
@@ -204,9 +158,19 @@ def identify(
             "identify: no model; pass the robot (e.g. jaxhex.record_model(record) or "
             "jaxhex.load_config(path))"
         )
+    if not free:
+        raise ValueError("identify: no free parameters")
     labels = tuple(p.label for p in free)
     if len(set(labels)) != len(labels):
         raise ValueError(f"identify: duplicate free parameters {labels}")
+    unknown = sorted((set(priors) | insist | set(start or {})) - set(labels))
+    if unknown:
+        raise ValueError(f"identify: {unknown} are not free parameters ({list(labels)})")
+    bad = sorted(set(strategy) - set(STRATEGIES))
+    if bad:
+        raise ValueError(f"identify: unknown strategy {bad}; choose from {list(STRATEGIES)}")
+    if int(starts) < 1:
+        raise ValueError(f"identify: starts must be >= 1, got {starts}")
     for p in free:
         if p.record >= len(records):
             raise ValueError(f"{p.label}: record index {p.record} but only {len(records)} records")
@@ -214,196 +178,176 @@ def identify(
             raise ValueError(f"{p.label}: record has no channel {p.channel!r}")
     start = dict(start or {})
     values = [float(start.get(p.label, p.value_in(model))) for p in free]
-    strategy = tuple(strategy)
-    if "spectrum" in strategy:
-        start_model = model
-        for p, v in zip(free, values):
-            if not p.is_nuisance:
-                start_model = p.apply(start_model, jnp.asarray(v))
-        values = _spectrum_start(start_model, free, records, values, stream, progress)
-    references, z0 = start_point(free, values)
+    start_point(free, values)  # validates each start against its transform's domain
+    path = choose_path(options.path, model)
+    if progress:
+        print(
+            f"  path: {path}; compiling the residuals and their Jacobian…", file=stream, flush=True
+        )
+
+    def problem_for(fit_free, fit_values, fit_model, window=(0.0, 1.0)):
+        refs, _ = start_point(fit_free, fit_values)
+        return make_problem(
+            fit_model,
+            fit_free,
+            refs,
+            records,
+            window=window,
+            priors=prior_arrays(fit_free, refs, priors),
+            path=path,
+            rtol=options.rtol,
+            atol=options.atol,
+            max_steps=options.sim_max_steps,
+        )
+
+    if "spectrum" in strategy and any(
+        not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free
+    ):
+
+        def predict(vals):  # record 0's channels from the residuals (no other compile)
+            problem = problem_for(free, vals, model)
+            z_vals = jnp.asarray(start_point(free, vals)[1])
+            r = np.asarray(probe(z_vals, problem, options.max_steps).residuals)
+            d = problem.data[0]
+            n = d.values.size
+            sigma = np.asarray(d.observation.sigma)
+            return np.asarray(d.values) + r[:n].reshape(d.values.shape) * sigma
+
+        values = spectrum_start(predict, model, free, records[0], values, stream, progress)
+
+    # Determinacy at the start: hold what the record cannot determine.
+    full = problem_for(free, values, model)
+    _, z_all = start_point(free, values)
+    at_start = probe(jnp.asarray(z_all), full, options.max_steps)
+    r0, jac0 = np.asarray(at_start.residuals), np.asarray(at_start.jacobian)
+    start_failed = not (np.all(np.isfinite(r0)) and np.all(np.isfinite(jac0)))
+    held = {}
+    if not start_failed:
+        held = undetermined(full, r0, jac0, z_all, free, model, records, options, insist, priors)
+    fit_model = model
+    for j, p in enumerate(free):
+        if p.label in held:
+            held[p.label]["value"] = float(values[j])
+            fit_model = p.apply(fit_model, jnp.asarray(values[j]))
+    fit_free = tuple(p for p in free if p.label not in held)
+    fit_values = [v for p, v in zip(free, values) if p.label not in held]
+    if not fit_free:
+        reasons = ", ".join(f"{k}: {v['reason']}" for k, v in held.items())
+        raise ValueError(
+            "identify: the record determines none of the free parameters "
+            f"({reasons}); give priors or insist"
+        )
+    if progress:
+        for lab, h in held.items():
+            print(f"  held {lab} = {h['value']:.6g}: not determined — {h['reason']}", file=stream)
+
+    refs, z0 = start_point(fit_free, fit_values)
+    rng = np.random.default_rng(seed)
+    z = z0[None]
     if starts > 1:
-        rng = np.random.default_rng(seed)
-        factors = np.exp(
-            rng.uniform(
-                np.log(1 - start_spread), np.log(1 + start_spread), size=(starts - 1, len(free))
-            )
-        )
-        extra = []
-        for f in factors:
-            row = []
-            for p, v, r, fj in zip(free, values, references, f):
-                if p.is_nuisance:
-                    row.append(p.to_unconstrained(v, float(r)))
-                    continue
-                target = v * fj
-                if p.transform == "bounded":
-                    target = float(
-                        np.clip(
-                            target,
-                            p.lower + 1e-9 * (p.upper - p.lower),
-                            p.upper - 1e-9 * (p.upper - p.lower),
-                        )
-                    )
-                row.append(p.to_unconstrained(target, float(r)))
-            extra.append(row)
-        z0 = np.vstack([z0[None], np.array(extra)])
-    else:
-        z0 = z0[None]
+        z = np.vstack([z, random_starts(fit_free, fit_values, refs, starts - 1, start_spread, rng)])
 
-    fractions = tuple(windows) if "window" in strategy else (1.0,)
-    history: list[float] = []
-    solver = optx.LevenbergMarquardt(rtol=solver_rtol, atol=solver_atol)
-    z = jnp.asarray(z0)
-    status, steps = "successful", 0
-    for frac in fractions:
-        data = tuple(record_data(r, frac) for r in records)
-        problem = Problem(model, free, references, data, rtol, atol, sim_max_steps)
-        if progress:
-            n = int(sum(float(jnp.sum(d.mask)) * d.values.shape[1] for d in data))
-            print(
-                f"  stage: {frac:.0%} of the record ({n} samples × channels), "
-                f"{z.shape[0]} start(s)",
-                file=stream,
-            )
-        z, stage_status, stage_steps = _solve_stage(
-            problem, solver, z, max_steps, history, progress, stream
-        )
-        steps += stage_steps
-        status = stage_status
-
-    # Final evaluation on the full record: best start, Jacobian, covariance.
-    data = tuple(record_data(r) for r in records)
-    problem = Problem(model, free, references, data, rtol, atol, sim_max_steps)
-    costs = np.array([0.5 * float(jnp.sum(residuals(zz, problem) ** 2)) for zz in z])
-    finite = np.isfinite(costs)
-    if not finite.any():
-        raise RuntimeError("identify: every start ended with a non-finite cost")
-    best = int(np.nanargmin(np.where(finite, costs, np.inf)))
-    best_cost = costs[best]
-    at_best = int(np.sum(finite & (costs <= best_cost * (1 + 1e-3) + 1e-12)))
-    zb = z[best]
-    jac = np.asarray(jacobian(zb, problem))
-    r = np.asarray(residuals(zb, problem))
-    theta, se, interval, corr, sv = uncertainty(jac, r, zb, problem.physical)
-    n_res = r.size
-    warns = _warnings(free, theta, se, corr, sv, model, records)
-    rms = []
-    offset = 0
-    for dd in data:
-        k = dd.values.size
-        rms.append(float(np.sqrt(np.mean(r[offset : offset + k] ** 2))))
-        offset += k
-    start_theta = np.asarray(problem.physical(jnp.asarray(z0[0])))
-    return Identification(
-        labels=labels,
-        estimate=theta,
-        start=start_theta,
-        standard_error=se,
-        interval=interval,
-        correlation=corr,
-        cost=float(best_cost),
-        cost_history=tuple(history),
-        residual_rms=np.array(rms),
-        n_residuals=n_res,
-        status=status,
-        steps=steps,
-        starts=int(z0.shape[0]),
-        starts_converged=int(finite.sum()),
-        starts_at_best=at_best,
-        strategy=tuple(f"{s}" for s in strategy) or ("whole record",),
-        warnings=tuple(warns),
-        wall_time=time.perf_counter() - t_start,
-        jacobian_singular_values=sv,
+    smooth_first = (
+        "smooth" in strategy
+        and isinstance(fit_model.rods.stiffness, FuzzyStiffness)
+        and not fit_model.rods.stiffness.smooth
+        and any(p.name in ("C_m", "C_a", "A_1", "A_2", "dC_m", "dC_a") for p in fit_free)
     )
-
-
-def _solve_stage(problem, solver, z, max_steps, history, progress, stream):
-    if z.shape[0] > 1:
-        values, ok, n, costs = solve_all(solver, z, problem, max_steps)
-        ok, costs = np.asarray(ok), np.asarray(costs)
-        history.append(float(np.nanmin(costs)))
-        if progress:
-            print(
-                f"    {int(ok.sum())}/{z.shape[0]} starts converged; best cost "
-                f"{np.nanmin(costs):.6g}, median {np.nanmedian(costs):.6g}",
-                file=stream,
+    laws = [True, False] if smooth_first else [None]
+    verbose = LevenbergMarquardt(options.gain_tol, options.patience, progress=progress)
+    batch = LevenbergMarquardt(options.gain_tol, options.patience)
+    windows = tuple(windows)
+    if not windows or windows[-1] != 1.0:
+        windows = (*windows, 1.0)  # the last stage is always the whole record
+    history: list[float] = []
+    steps = 0
+    state = None
+    for smooth in laws:
+        stage_model = fit_model
+        if smooth is not None:
+            stage_model = eqx.tree_at(
+                lambda m: m.rods.stiffness,
+                fit_model,
+                dataclasses.replace(fit_model.rods.stiffness, smooth=smooth),
             )
-        status = "successful" if bool(ok.any()) else "max_steps"
-        return values, status, int(np.max(np.asarray(n)))
-    return _solve_verbose(problem, solver, z, max_steps, history, progress, stream)
-
-
-def _solve_verbose(problem, solver, z, max_steps, history, progress, stream):
-    """One start, one jitted Levenberg–Marquardt step at a time, reporting each."""
-    y = z[0]
-    state = lm_init(solver, y, problem)
-    status, k = "max_steps", 0
-    conv = Convergence.empty()
-    for k in range(1, max_steps + 1):
-        y, state, done, result, cost, grad, n_acc = lm_step(solver, y, state, problem)
-        conv, converged = track_jit(conv, cost, n_acc, k)
-        if k > 1:  # the first step only evaluates the start
-            history.append(float(cost))
+        fractions = tuple(windows) if ("window" in strategy and smooth is not False) else (1.0,)
+        for frac in fractions:
+            problem = problem_for(fit_free, fit_values, stage_model, (0.0, frac))
             if progress:
+                kind = "" if smooth is None else (" (smooth ramp)" if smooth else " (crisp law)")
+                n_res = int(np.asarray(problem.n_data()))
                 print(
-                    f"    iter {k - 1:3d}: cost {float(cost):.6e}  ‖grad‖ "
-                    f"{float(jnp.linalg.norm(grad)):.3e}  step "
-                    f"{float(jnp.linalg.norm(y - z[0])):.3e}",
+                    f"  stage: {frac:.0%} of the record{kind}, {n_res} residuals, "
+                    f"{z.shape[0]} start(s)",
                     file=stream,
                     flush=True,
                 )
-        # optimistix's termination test can fire spuriously in a stage's first two steps.
-        if bool(done) and k > 2:
-            status = "successful" if result == optx.RESULTS.successful else str(result)
-            break
-        if bool(converged):
-            status = "successful"
-            break
-    return y[None], status, k
+            state = _stage(problem, verbose, batch, z, options.max_steps, history, progress, stream)
+            steps += int(np.max(np.asarray(state.steps)))
+            z = np.asarray(state.z)
 
-
-def _warnings(free, theta, se, corr, sv, model, records):
-    out = []
-    for j, p in enumerate(free):
-        if not np.isfinite(se[j]):
-            out.append(f"{p.label}: the data cannot determine it (singular Jacobian)")
-        elif theta[j] != 0 and se[j] > 0.5 * abs(theta[j]):
-            out.append(
-                f"{p.label}: poorly determined (standard error "
-                f"{100 * se[j] / abs(theta[j]):.0f} % of the estimate)"
+    final = problem_for(fit_free, fit_values, fit_model)
+    result = _finish(final, fit_free, state, options)
+    restarts = 0
+    if "restart" in strategy and starts == 1 and result["outcome"] is not Outcome.CONVERGED:
+        restarts = RESTARTS
+        if progress:
+            print(
+                f"  outcome {result['outcome'].value}: restarting from {RESTARTS} starts within "
+                f"±{start_spread:.0%} of the start",
+                file=stream,
+                flush=True,
             )
-    m = len(free)
-    for a in range(m):
-        for b in range(a + 1, m):
-            if abs(corr[a, b]) > 0.95:
-                out.append(
-                    f"{free[a].label} and {free[b].label} are strongly correlated "
-                    f"(ρ = {corr[a, b]:+.3f}): the data determine mainly a combination "
-                    "(e.g. rod and hinge stiffness act in series below the rods' first mode)"
-                )
-    if sv.size and sv[-1] <= 1e-10 * sv[0]:
-        out.append(
-            f"the Jacobian is numerically rank deficient (σ_min/σ_max = {sv[-1] / sv[0]:.1e})"
+        zr = np.vstack(
+            [z0[None], random_starts(fit_free, fit_values, refs, RESTARTS - 1, start_spread, rng)]
         )
-    nyquist = 0.5 / min(float(r.dt) for r in records)
-    for p in free:
-        if p.name == "xi":
-            f_top = float(np.min(np.asarray(model.rod_frequencies())[:, -1])) / (2 * np.pi)
-            if f_top > nyquist:
-                out.append(
-                    f"{p.label}: the highest rod modes (up to {f_top:.0f} Hz) lie above the "
-                    f"Nyquist frequency {nyquist:.0f} Hz; their damping is not observable — "
-                    "ξ is shared, so it is set by the lower modes"
-                )
-    return out
+        state_r = _stage(final, verbose, batch, zr, options.max_steps, history, progress, stream)
+        steps += int(np.max(np.asarray(state_r.steps)))
+        again = _finish(final, fit_free, state_r, options)
+        if again["cost"] < result["cost"] or (
+            again["outcome"] is Outcome.CONVERGED and result["outcome"] is not Outcome.CONVERGED
+        ):
+            result = again
+            state = state_r
+    if start_failed and progress:
+        print("  the simulation failed at the start point", file=stream)
 
-
-def write_identification_json(path, result: Identification, *, truth=None, extra=None):
-    """Write the JSON report atomically."""
-    report = result.to_dict(truth)
-    if extra:
-        report.update(extra)
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(report, indent=1, allow_nan=True), encoding="utf-8")
-    return path
+    unc = result["uncertainty"]
+    band = misfit_band(unc.dof)
+    fit_labels = tuple(p.label for p in fit_free)
+    warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof)
+    start_theta = np.asarray(final.physical(jnp.asarray(z0)))
+    return Identification(
+        outcome=result["outcome"],
+        message=result["message"],
+        labels=tuple(p.label for p in fit_free),
+        estimate=unc.estimate,
+        start=start_theta,
+        standard_error=unc.standard_error if final.noise_known else unc.standard_error_scaled,
+        interval=unc.interval if final.noise_known else unc.interval_scaled,
+        standard_error_scaled=unc.standard_error_scaled,
+        interval_scaled=unc.interval_scaled,
+        error_basis="nominal" if final.noise_known else "scaled",
+        correlation=unc.correlation,
+        jacobian_singular_values=unc.singular_values,
+        held=held,
+        chi2=unc.chi2,
+        dof=unc.dof,
+        misfit_band=band,
+        residual_rms=result["rms"],
+        gain=result["gain"],
+        cost=result["cost"],
+        cost_history=tuple(history),
+        n_residuals=int(unc.dof + len(fit_free)),
+        fitted=result["fitted"],
+        path=path,
+        steps=steps,
+        starts=int(z.shape[0]),
+        starts_converged=result["n_converged"],
+        starts_at_best=result["n_at_best"],
+        restarts=restarts,
+        strategy=strategy or ("whole record",),
+        priors={k: (float(v[0]), float(v[1])) for k, v in priors.items()},
+        warnings=tuple(warns),
+        wall_time=time.perf_counter() - t_start,
+    )

@@ -1,167 +1,335 @@
-"""The least-squares core of identification: Levenberg–Marquardt runs and the
-Gauss–Newton uncertainty at their optimum.
+"""The least-squares core of identification: one Levenberg–Marquardt solver, its runs
+(one start, a batch of starts, an ensemble of problems) and the uncertainty at the
+optimum.
 
-The problem is `½ Σ r(z)²` with the weighted residuals `r` of a `Problem`, solved by
-optimistix's Levenberg–Marquardt with forward-mode Jacobians (the residuals' Jacobian
-is materialised, so `Jᵀr` costs no transpose through diffrax). Uncertainty: the
-covariance `s² (JᵀJ)⁻¹` at the optimum, `s² = Σr²/(n − p)`, in the unconstrained space;
-standard errors by the delta method, 95 % intervals mapped back from the unconstrained
-space (positive parameters keep positive intervals), and the correlation matrix.
+The problem is `½ Σ r(z)²` with the weighted residuals `r` of a `Problem` (data in
+units of their noise σ, then prior residuals). It is solved by `optimistix.least_squares`
+with `LevenbergMarquardt` below: optimistix's damped Newton descent in a classical
+trust region, with its own stopping rule. The Jacobian comes from forward mode and is
+materialised once per evaluated point (`weighted_residuals` carries it through a custom
+JVP), so the trust-region solves and the stopping rule reuse it.
+
+**Stopping rule (scale-free, first order).** At the current point the Gauss–Newton
+model predicts that a full step lowers `½χ²` by `gain = ½‖P_J r‖²` (`P_J` the projection
+onto the range of the Jacobian). One standard error of the parameters moves `½χ²` by
+`½ s²` (`s² = max(1, χ²/dof)` when the noise σ is stated, `χ²/dof` otherwise), so
+`gain ≤ gain_tol · s²` means every parameter is within `≈ √(2 gain_tol)` standard errors
+of the optimum of the local model: converged. A run also stops after `patience` trials
+in a row that the trust region rejected (a stall: the model predicts a gain the
+function does not deliver) and at its step limit; the three are told apart by the
+gain at the end (`FitState`). A point where the simulation failed has infinite cost:
+every trial there is rejected, a start there ends at once.
+
+**Uncertainty.** `(JᵀJ)⁻¹` at the optimum in the unconstrained space: nominal (σ as
+stated) and scaled by `s² = χ²/dof`; standard errors by the delta method, 95 % intervals
+mapped back from the unconstrained space (positive parameters keep positive intervals),
+and the correlation matrix.
 """
 
 from __future__ import annotations
 
+import sys
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 import optimistix as optx
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 
 from . import _distributed
 
+Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 
-def _lm_fn(z, problem):
+
+@eqx.filter_custom_jvp
+def weighted_residuals(z, problem):
+    """`problem.residuals(z)`, differentiable in `z` with a materialised Jacobian."""
     return problem.residuals(z)
 
 
-# Module-level jitted pieces, so that later stages and calls reuse the compilation
-# (window stages change only array data).
-_FN = optx._misc.OutAsArray(optx._misc.NoneAux(_lm_fn))
+@weighted_residuals.def_jvp
+def _weighted_residuals_jvp(primals, tangents):
+    z, problem = primals
+    dz, _ = tangents  # the problem is data: never differentiated here
+    r, jac = residuals_and_jacobian(z, problem)
+    return r, jac @ dz
+
+
+def residuals_and_jacobian(z, problem) -> tuple[Float[Array, " m"], Float[Array, "m p"]]:
+    """The residuals at `z` and their Jacobian (forward mode, one pass)."""
+    jac, r = jax.jacfwd(lambda zz: (problem.residuals(zz),) * 2, has_aux=True)(z)
+    return r, jac
+
+
+def gain_and_scale(
+    r: Float[Array, " m"], jac: Float[Array, "m p"], n_data, noise_known: bool
+) -> tuple[Array, Array, Array]:
+    """`(gain, s², χ²)`: the Gauss–Newton model's predicted reduction of `½χ²`, the
+    variance scale of one standard error (module docstring) and `χ² = Σ r²`."""
+    u, sv, _ = jnp.linalg.svd(jac, full_matrices=False)
+    keep = sv > 1e-12 * jnp.max(sv)
+    proj = (u.T @ r) * keep
+    gain = 0.5 * jnp.sum(proj**2)
+    chi2 = jnp.sum(r**2)
+    dof = jnp.maximum(n_data - jac.shape[1], 1)
+    s2 = chi2 / dof
+    if noise_known:
+        s2 = jnp.maximum(s2, 1.0)
+    return gain, s2, chi2
+
+
+def _quiet(**kwargs) -> None:
+    del kwargs
+
+
+def _print_iteration_if(started, *values):
+    # Under vmap the flag arrives batched; batched runs pass progress=False.
+    if np.ndim(started) == 0 and bool(started):
+        _print_iteration(*values)
+
+
+def _print_iteration(step, accepted, since, cost, gain_ratio, rms):
+    mark = "" if int(since) == 0 else f"  (trial rejected, {int(since)} in a row)"
+    print(
+        f"    iter {int(step):3d}: ½χ² {float(cost):.6e}  RMS/σ {float(rms):7.3f}  "
+        f"predicted gain {float(gain_ratio):.2e} SE²  accepted {int(accepted):3d}{mark}",
+        file=sys.stderr,  # looked up per call: it may be redirected
+        flush=True,
+    )
+
+
+class LevenbergMarquardt(optx.AbstractGaussNewton):
+    """optimistix's Levenberg–Marquardt (damped Newton descent, classical trust region)
+    with the scale-free stopping rule of the module docstring.
+
+    **Arguments:**
+
+    - `gain_tol`: converged when the predicted reduction of `½χ²` is at most
+      `gain_tol · s²` (default 1e-3: within ≈ 0.045 standard errors); `inf` stops after
+      the first evaluation (a probe of the start: its residuals and Jacobian).
+    - `patience`: stop after this many rejected trials in a row (a stall).
+    - `progress`: print one line per iteration to standard error (a host callback).
+
+    All three are array leaves, so solvers that differ in them share one compilation.
+
+    Options (the `options` of `optimistix.least_squares`): `n_data` — the number of
+    data residuals (default: all residuals); `noise_known` — whether the residuals are
+    in units of a stated noise (default False).
+    """
+
+    rtol: float
+    atol: float
+    norm: Any
+    descent: optx.DampedNewtonDescent
+    search: optx.ClassicalTrustRegion
+    verbose: Any
+    gain_tol: Array
+    patience: Array
+    progress: Array
+
+    def __init__(self, gain_tol: float = 1e-3, patience: int = 12, progress: bool = False):
+        # optimistix's Cauchy test on accepted steps never fires with zero tolerances.
+        self.rtol, self.atol = 0.0, 0.0
+        self.norm = optx.max_norm
+        self.descent = optx.DampedNewtonDescent(linear_solver=lx.QR())
+        self.search = optx.ClassicalTrustRegion()
+        self.verbose = _quiet
+        self.gain_tol = jnp.asarray(gain_tol, dtype=float)
+        self.patience = jnp.asarray(patience, dtype=int)
+        self.progress = jnp.asarray(progress, dtype=bool)
+
+    def terminate(self, fn, y, args, options, state, tags):
+        r = state.f_info.residual
+        jac = state.f_info.jac.as_matrix()
+        n_data = options.get("n_data", r.shape[0])
+        gain, s2, chi2 = gain_and_scale(r, jac, n_data, bool(options.get("noise_known", False)))
+        started = jnp.invert(state.first_step) & (state.num_accepted_steps > 0)
+        finite = jnp.isfinite(chi2)
+        converged = started & finite & (gain <= self.gain_tol * s2)
+        stalled = started & (state.num_steps_since_acceptance >= self.patience)
+        failed = started & jnp.invert(finite)
+        jax.debug.callback(  # always compiled in: `progress` is data, not structure
+            _print_iteration_if,
+            started & self.progress,
+            state.num_steps,
+            state.num_accepted_steps,
+            state.num_steps_since_acceptance,
+            0.5 * chi2,
+            gain / s2,
+            jnp.sqrt(chi2 / n_data),
+        )
+        return converged | stalled | failed, optx.RESULTS.successful
+
+
+class FitState(eqx.Module):
+    """Where one Levenberg–Marquardt run ended (arrays; a leading axis under `vmap`).
+
+    - `z`: the last accepted point (unconstrained coordinates).
+    - `cost`: `½ Σ r²` there (data and prior residuals); `gain`, `scale`: the predicted
+      reduction of `½χ²` and the variance scale `s²` of the stopping rule.
+    - `steps`, `accepted`, `rejected_in_a_row`: iterations, accepted steps, and rejected
+      trials at the end.
+    - `max_steps_reached`: the step limit ended the run.
+    - `residuals` (m,), `jacobian` (m, p): at `z` — what the uncertainty needs, so the
+      end point is not evaluated again.
+    """
+
+    z: Float[Array, "*b p"]
+    cost: Float[Array, "*b"]
+    gain: Float[Array, "*b"]
+    scale: Float[Array, "*b"]
+    steps: Int[Array, "*b"]
+    accepted: Int[Array, "*b"]
+    rejected_in_a_row: Int[Array, "*b"]
+    max_steps_reached: Array
+    residuals: Float[Array, "*b m"]
+    jacobian: Float[Array, "*b m p"]
+
+    def converged(self, gain_tol: float) -> np.ndarray:
+        """The first-order test held at the end (finite cost, gain ≤ tolerance·s²)."""
+        return np.asarray(
+            np.isfinite(np.asarray(self.cost))
+            & (np.asarray(self.gain) <= gain_tol * np.asarray(self.scale))
+        )
+
+
+def _run(solver, z0, problem, max_steps):
+    options = {"n_data": problem.n_data(), "noise_known": problem.noise_known}
+    sol = optx.least_squares(
+        weighted_residuals,
+        solver,
+        z0,
+        problem,
+        options=options,
+        max_steps=max_steps,
+        throw=False,
+    )
+    state = sol.state
+    r = state.f_info.residual
+    jac = state.f_info.jac.as_matrix()
+    gain, s2, chi2 = gain_and_scale(r, jac, options["n_data"], problem.noise_known)
+    return FitState(
+        z=sol.value,
+        cost=0.5 * chi2,
+        gain=gain,
+        scale=s2,
+        steps=sol.stats["num_steps"],
+        accepted=state.num_accepted_steps,
+        rejected_in_a_row=state.num_steps_since_acceptance,
+        max_steps_reached=sol.result == optx.RESULTS.nonlinear_max_steps_reached,
+        residuals=r,
+        jacobian=jac,
+    )
 
 
 @eqx.filter_jit
-def residuals(z, problem):
-    return problem.residuals(z)
+def solve(solver: LevenbergMarquardt, z0, problem, max_steps: int) -> FitState:
+    """One Levenberg–Marquardt run from `z0`."""
+    return _run(solver, z0, problem, max_steps)
 
 
-@eqx.filter_jit
-def jacobian(z, problem):
-    return jax.jacfwd(problem.residuals)(z)
-
-
-@eqx.filter_jit
-def lm_init(solver, y, problem):
-    f_struct, aux_struct = jax.eval_shape(_FN, y, problem)
-    return solver.init(_FN, y, problem, {}, f_struct, aux_struct, frozenset())
-
-
-@eqx.filter_jit
-def lm_step(solver, y, state, problem):
-    y, state, _ = solver.step(_FN, y, problem, {}, state, frozenset())
-    done, result = solver.terminate(_FN, y, problem, {}, state, frozenset())
-    # Jᵀr from the materialised (forward-mode) Jacobian: no transpose through diffrax.
-    grad = state.f_info.jac.as_matrix().T @ state.f_info.residual
-    cost = 0.5 * jnp.sum(state.f_info.residual**2)
-    return y, state, done, result, cost, grad, state.num_accepted_steps
-
-
-class Convergence(eqx.Module):
-    """Bookkeeping of the statistical stopping rule of one Levenberg–Marquardt run.
-
-    `accepted`: the cost ½χ² after the last four accepted steps (newest last);
-    `recent`: the cost after each of the last six iterations; counts of both."""
-
-    accepted: Float[Array, "4"]
-    n_accepted: Array
-    recent: Float[Array, "6"]
-    n_recent: Array
-
-    @classmethod
-    def empty(cls) -> Convergence:
-        zero = jnp.zeros((), dtype=int)
-        return cls(jnp.full(4, jnp.inf), zero, jnp.full(6, jnp.inf), zero)
-
-
-def track(conv: Convergence, cost, num_accepted, k) -> tuple[Convergence, Array]:
-    """Record iteration `k` (1-based; the first only evaluates the start) and decide.
-
-    Converged in the statistical sense: three accepted steps lowered ½χ² by less than
-    1e-3 together. One standard error moves ½χ² by ½, so the parameters are then fixed
-    to ≪ 0.1 σ and further steps only cost Jacobians. Or: past the first steps, six
-    iterations in a row (rejected trials while the trust region shrinks) left the cost
-    where it was."""
-    new_acc = num_accepted > conv.n_accepted
-    accepted = jnp.where(new_acc, jnp.append(conv.accepted[1:], cost), conv.accepted)
-    n_acc = jnp.where(new_acc, num_accepted, conv.n_accepted)
-    counted = jnp.asarray(k) > 1
-    recent = jnp.where(counted, jnp.append(conv.recent[1:], cost), conv.recent)
-    n_recent = conv.n_recent + counted.astype(int)
-    drop = accepted[0] - accepted[3]
-    converged = (n_acc >= 4) & (drop <= jnp.maximum(1e-3, 1e-12 * accepted[3]))
-    flat = (n_acc >= 2) & (n_recent >= 6) & (jnp.max(recent) - jnp.min(recent) <= 1e-3)
-    return Convergence(accepted, n_acc, recent, n_recent), converged | flat
-
-
-def lm_run(solver, z0, problem, max_steps):
-    """One Levenberg–Marquardt run as a `lax.while_loop` with the statistical stopping
-    rule of `track` (under `vmap` each member stops on its own test). Returns
-    `(z, ok, iterations, cost)`."""
-    f_struct, aux_struct = jax.eval_shape(_FN, z0, problem)
-    state = solver.init(_FN, z0, problem, {}, f_struct, aux_struct, frozenset())
-    # The solver state holds non-array parts (closed-over jaxprs of its operators):
-    # only the arrays go through the loop, as in optimistix's own iterative solve.
-    dyn_state, static_state = eqx.partition(state, eqx.is_array)
-
-    def cond(carry):
-        *_, k, stop = carry
-        return (k < max_steps) & jnp.logical_not(stop)
-
-    def body(carry):
-        y, dyn, conv, k, _ = carry
-        state = eqx.combine(dyn, static_state)
-        y, state, _ = solver.step(_FN, y, problem, {}, state, frozenset())
-        done, result = solver.terminate(_FN, y, problem, {}, state, frozenset())
-        cost = 0.5 * jnp.sum(state.f_info.residual**2)
-        conv, converged = track(conv, cost, state.num_accepted_steps, k + 1)
-        # optimistix's own test compares with the previous iterate; in the first two
-        # steps (start evaluation, first descent) it can fire spuriously.
-        stop = converged | (done & (k + 1 > 2) & (result == optx.RESULTS.successful))
-        return y, eqx.filter(state, eqx.is_array), conv, k + 1, stop
-
-    zero = jnp.zeros((), dtype=int)
-    carry = (z0, dyn_state, Convergence.empty(), zero, jnp.zeros((), dtype=bool))
-    y, _, _, k, stop = jax.lax.while_loop(cond, body, carry)
-    cost = 0.5 * jnp.sum(problem.residuals(y) ** 2)
-    return y, stop, k, cost
-
-
-track_jit = jax.jit(track)
+def probe(z0, problem, max_steps: int) -> FitState:
+    """The residuals and Jacobian at `z0`, from the compiled run of `solve` (a solver
+    whose test passes at the first evaluation): no compilation of its own."""
+    return solve(LevenbergMarquardt(gain_tol=np.inf), z0, problem, max_steps)
 
 
 def _solve_batch(zs, solver, problem, max_steps):
-    return jax.vmap(lambda z0: lm_run(solver, z0, problem, max_steps))(zs)
+    return jax.vmap(lambda z0: _run(solver, z0, problem, max_steps))(zs)
 
 
 # The starts split over all devices (and processes); on one device a plain jitted vmap.
 _solve_batched = _distributed.batch_map(_solve_batch, partition="jit")
 
 
-def solve_all(solver, zs, problem, max_steps):
-    """`lm_run` from every start `zs` (p-vectors, rows), batched over all devices."""
+def solve_all(solver: LevenbergMarquardt, zs, problem, max_steps: int) -> FitState:
+    """A run from every row of `zs`, batched (vmapped) over all devices; each member
+    stops on its own test and a failed member is a member, not an exception."""
     return _solve_batched(zs, solver, problem, max_steps)
 
 
-def uncertainty(jac, r, z, physical):
-    """Gauss–Newton uncertainty at the optimum `z` (see the module docstring).
+def _solve_indexed(index, solver, zs, dyn, static, max_steps):
+    def one(i):
+        d = jax.tree.map(lambda x: x[i], dyn)
+        return _run(solver, zs[i], eqx.combine(d, static), max_steps)
 
-    `jac` (n, p) and `r` (n,) are the weighted residuals' Jacobian and values,
-    `physical` maps unconstrained coordinates to physical values. Returns
-    `(theta, se, interval, corr, sv)`.
+    return jax.vmap(one)(index)
+
+
+# Ensemble members split over all devices: the batch is the member index, the stacked
+# problems are replicated.
+_solve_members_batched = _distributed.batch_map(_solve_indexed, partition="jit")
+
+
+def solve_members(solver: LevenbergMarquardt, zs, dyn, static, max_steps: int) -> FitState:
+    """Run `i` solves problem `combine(dyn[i], static)` from `zs[i]` (an ensemble of
+    problems of one structure, stacked), all at once."""
+    index = jnp.arange(zs.shape[0])
+    return _solve_members_batched(index, solver, zs, dyn, static, max_steps)
+
+
+@eqx.filter_jit
+def evaluate(z, problem):
+    """Residuals and Jacobian at `z` (jitted; cached by the problem's shapes)."""
+    return residuals_and_jacobian(z, problem)
+
+
+@eqx.filter_jit
+def evaluate_members(zs, dyn, static):
+    """`evaluate` for each member of a stacked ensemble of problems."""
+
+    def one(z, d):
+        return residuals_and_jacobian(z, eqx.combine(d, static))
+
+    return jax.vmap(one)(zs, dyn)
+
+
+class Uncertainty(eqx.Module):
+    """The uncertainty at an optimum (NumPy arrays).
+
+    - `estimate` (p,): physical values; `standard_error`, `interval` (p,), (p, 2): from
+      the stated noise (nominal); `standard_error_scaled`, `interval_scaled`: scaled by
+      `√(χ²/dof)`; `correlation` (p, p); `singular_values` of the Jacobian.
+    - `chi2`, `dof`: of the data residuals.
     """
+
+    estimate: np.ndarray
+    standard_error: np.ndarray
+    interval: np.ndarray
+    standard_error_scaled: np.ndarray
+    interval_scaled: np.ndarray
+    correlation: np.ndarray
+    singular_values: np.ndarray
+    chi2: float
+    dof: int
+
+
+def uncertainty(jac, r, z, physical, n_data: int) -> Uncertainty:
+    """Gauss–Newton uncertainty at the optimum `z` (module docstring). `jac` (m, p), `r`
+    (m,): the residuals' Jacobian and values (data rows first: `n_data` of them, then
+    priors), `physical` maps unconstrained coordinates to physical values."""
     jac, r, z = np.asarray(jac), np.asarray(r), jnp.asarray(z)
     theta = np.asarray(physical(z))
-    dof = max(r.size - z.shape[0], 1)
-    s2 = float(r @ r) / dof
+    p = z.shape[0]
+    chi2 = float(r[:n_data] @ r[:n_data])
+    dof = max(int(n_data) - p, 1)
     sv = np.linalg.svd(jac, compute_uv=False)
-    cov_z = s2 * np.linalg.pinv(jac.T @ jac, rcond=1e-14)
+    cov_z = np.linalg.pinv(jac.T @ jac, rcond=1e-14)
     dtheta = np.asarray(jax.jacfwd(physical)(z)).diagonal()
-    cov = dtheta[:, None] * cov_z * dtheta[None, :]
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    se_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
-    lo = np.asarray(physical(z - 1.959964 * se_z))
-    hi = np.asarray(physical(z + 1.959964 * se_z))
-    interval = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
     d = np.sqrt(np.maximum(np.diag(cov_z), 1e-300))
     corr = cov_z / d[:, None] / d[None, :]
-    return theta, se, interval, corr, sv
+
+    def errors(scale):
+        cov = scale * cov_z
+        se_z = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        se = np.abs(dtheta) * se_z
+        lo = np.asarray(physical(z - Z95 * se_z))
+        hi = np.asarray(physical(z + Z95 * se_z))
+        return se, np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
+
+    se, interval = errors(1.0)
+    se_s, interval_s = errors(chi2 / dof)
+    return Uncertainty(theta, se, interval, se_s, interval_s, corr, sv, chi2, dof)

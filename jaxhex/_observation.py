@@ -177,6 +177,8 @@ class Observation(eqx.Module):
     - `sensors`: one `Sensor` per `s`-channel, in order.
     - `sigma`: the noise standard deviation of each channel (m or rad), `(k,)`: a
       sensor's `noise` (or `POSE_NOISE` if it is 0), `POSE_NOISE` for pose channels.
+    - `noise_known` (static): every σ is a stated sensor noise, so residuals in units of
+      σ are standard normal for an adequate model; otherwise σ only weights channels.
 
     `predict(X)` maps a pose trajectory `(n, 6)` to the channels `(n, k)`.
     """
@@ -184,6 +186,7 @@ class Observation(eqx.Module):
     channels: tuple[str, ...] = eqx.field(static=True)
     sensors: tuple[Sensor, ...]
     sigma: Float[Array, " k"]
+    noise_known: bool = eqx.field(static=True, default=False)
 
     def predict(self, X: Float[ArrayLike, "*n 6"]) -> Float[Array, "*n k"]:
         """The channels from a pose trajectory `X` (m, rad)."""
@@ -194,5 +197,6 @@ def observation(channels: Sequence[str], sensors: Sequence[Sensor]) -> Observati
     """The `Observation` of `channels` measured by `sensors` (σ as in `Observation`)."""
     by_name = {s.name: s for s in sensors}
     sigma = np.array([float(by_name[c].noise) if c in by_name else POSE_NOISE for c in channels])
+    known = all(c in by_name and float(by_name[c].noise) > 0 for c in channels)
     sigma = np.where(sigma > 0, sigma, POSE_NOISE)
-    return Observation(tuple(channels), tuple(sensors), jnp.asarray(sigma))
+    return Observation(tuple(channels), tuple(sensors), jnp.asarray(sigma), known)

@@ -124,6 +124,14 @@ PARAMETER_NAMES = tuple(PARAMETERS)
 NUISANCE = {"offset": ("m or rad", 1e-6), "delay": ("s", 1e-4)}  # name → (unit, scale)
 
 
+def parameter_unit(label: str) -> str:
+    """The unit of a parameter label (`NAME[@rods]`, `offset:CH`, `delay`)."""
+    name = label.partition("@")[0].partition(":")[0].partition("#")[0]
+    if name in PARAMETERS:
+        return PARAMETERS[name].unit
+    return NUISANCE[name][0] if name in NUISANCE else ""
+
+
 def parameter_info(name: str) -> ParameterInfo:
     """The table entry of `name`; `ValueError` listing the names for an unknown one."""
     if name not in PARAMETERS:

@@ -168,3 +168,34 @@ def plot_fit(path: str | os.PathLike, ts, channels, measured, fitted, *, title: 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
+
+
+def plot_profile(path: str | os.PathLike, profile) -> None:
+    """The profile likelihood of one parameter: `Δχ²` against its value, the 95 % level
+    and the interval it gives. Written atomically in the format of `path`'s extension."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._io import save_figure
+    from ._parameters import PARAMETERS
+
+    name = profile.label.partition("@")[0]
+    unit = PARAMETERS[name].unit if name in PARAMETERS else ""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    d = np.where(np.isfinite(profile.delta_chi2), profile.delta_chi2, np.nan)
+    ax.plot(profile.values, d, "o-", ms=3)
+    ax.axhline(profile.threshold, color="tab:red", lw=0.8, label="95 % level")
+    for v in profile.interval:
+        if v is not None:
+            ax.axvline(v, color="tab:red", ls="--", lw=0.8)
+    lo, hi = (f"{v:.4g}" if v is not None else "open" for v in profile.interval)
+    ax.set_xlabel(f"{profile.label} ({unit})")
+    ax.set_ylabel("Δχ² (re-fitted)")
+    if np.all(profile.values > 0) and profile.values.max() / profile.values.min() > 20:
+        ax.set_xscale("log")
+    ax.set_title(f"profile likelihood of {profile.label}: 95 % interval [{lo}, {hi}] {unit}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -19,7 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._excitation import AbstractSignal, Excitation
+from ._discrete import check_linear, simulate_linear
+from ._excitation import Delayed, Excitation
 from ._model import Hexapod
 from ._observation import Observation
 from ._parameters import NUISANCE, PARAMETERS, parameter_value, set_parameter
@@ -160,19 +161,6 @@ def parse_free(spec: str) -> list[FreeParameter]:
     return out
 
 
-class Delayed(AbstractSignal):
-    """`signal(t − delay)`: an input that reaches the measurement `delay` (s) late."""
-
-    signal: AbstractSignal
-    delay: Float[Array, ""]
-
-    def __call__(self, t):
-        return self.signal(t - self.delay)
-
-    def breakpoints(self):
-        return self.signal.breakpoints() + self.delay
-
-
 class RecordData(eqx.Module):
     """One record, as the residual function needs it (arrays only, no metadata).
 
@@ -186,28 +174,60 @@ class RecordData(eqx.Module):
     excitation: Excitation
 
 
-def record_data(record: Record, fraction: float = 1.0) -> RecordData:
+def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> RecordData:
+    """A record's arrays with the samples of `window` (fractions of the record, from its
+    start) selected (at least 8 samples)."""
     obs = record.observation()
     n = record.ts.shape[0]
-    keep = max(8, int(round(fraction * n)))
-    mask = (np.arange(n) < keep).astype(float)
+    first = min(int(round(window[0] * n)), n - 8)
+    last = max(first + 8, int(round(window[1] * n)))
+    index = np.arange(n)
+    mask = ((index >= first) & (index < last)).astype(float)
     return RecordData(record.ts, record.values, obs, jnp.asarray(mask), record.excitation)
 
 
+PATHS = ("exact", "adaptive")
+
+
 class Problem(eqx.Module):
+    """The weighted least-squares problem of one identification.
+
+    - `model`: the starting model; the free parameters are set on it.
+    - `free` (static): the `FreeParameter`s, `references`: their scales (the start
+      value of log and nuisance parameters, 1 otherwise), so `z = 0` is the start.
+    - `data`: the records (`RecordData`).
+    - `prior_mean`, `prior_weight` (p,): a Gaussian prior in the unconstrained space,
+      `(z − mean)·weight` appended to the residuals (weight 0: no prior).
+    - `path` (static): `"exact"` — the linear model's exact sample-rate discretisation
+      (`simulate_linear`) — or `"adaptive"` (`simulate`, diffrax, forward mode).
+    - `rtol`, `atol`, `max_steps` (static): the adaptive solve's settings.
+
+    The residuals of a failed simulation (step limit, non-finite state) are `inf`: a
+    trial step there is rejected, a start there is a failed start — never an exception.
+    """
+
     model: Hexapod
     free: tuple[FreeParameter, ...] = eqx.field(static=True)
     references: Float[Array, " p"]
     data: tuple[RecordData, ...]
-    rtol: float = eqx.field(static=True)
-    atol: float = eqx.field(static=True)
-    max_steps: int = eqx.field(static=True)
+    prior_mean: Float[Array, " p"]
+    prior_weight: Float[Array, " p"]
+    path: str = eqx.field(static=True, default="adaptive")
+    rtol: float = eqx.field(static=True, default=1e-8)
+    atol: float = eqx.field(static=True, default=1e-12)
+    max_steps: int = eqx.field(static=True, default=100_000)
 
-    def physical(self, z):
+    def __check_init__(self):
+        if self.path not in PATHS:
+            raise ValueError(f"path must be one of {PATHS}, got {self.path!r}")
+
+    def physical(self, z: Float[Array, " p"]) -> Float[Array, " p"]:
+        """Unconstrained coordinates → parameter values (physical units)."""
         return jnp.stack([p.to_physical(z[j], self.references[j]) for j, p in enumerate(self.free)])
 
-    def predict(self, z, k):
-        theta = self.physical(z)
+    def predict_values(self, theta: Float[Array, " p"], k: int) -> Float[Array, "n c"]:
+        """The channels of record `k` with the free parameters at `theta` (physical
+        units); `inf` where the simulation failed."""
         model = self.model
         delay, offsets = jnp.zeros(()), {}
         for j, p in enumerate(self.free):
@@ -221,40 +241,110 @@ class Problem(eqx.Module):
         exc = d.excitation
         if any(p.name == "delay" and p.record == k for p in self.free):
             exc = Excitation(Delayed(exc.drive, delay), Delayed(exc.base, delay))
-        traj = simulate(
-            model,
-            exc,
-            d.ts,
-            rtol=self.rtol,
-            atol=self.atol,
-            adjoint=diffrax.ForwardMode(),
-            max_steps=self.max_steps,
-        )
+        if self.path == "exact":
+            traj = simulate_linear(model, exc, d.ts)
+        else:
+            traj = simulate(
+                model,
+                exc,
+                d.ts,
+                rtol=self.rtol,
+                atol=self.atol,
+                adjoint=diffrax.ForwardMode(),
+                max_steps=self.max_steps,
+                throw=False,
+            )
         pred = d.observation.predict(traj.X)
         shift = jnp.array([offsets.get(c, 0.0) for c in d.observation.channels])
-        return pred + shift
+        return jnp.where(traj.ok, pred + shift, jnp.inf)
 
-    def residuals(self, z):
+    def predict(self, z: Float[Array, " p"], k: int) -> Float[Array, "n c"]:
+        """The channels of record `k` at the unconstrained coordinates `z`."""
+        return self.predict_values(self.physical(z), k)
+
+    def data_residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
+        """`(prediction − measurement)/σ` of every record, window-masked, flattened."""
         parts = []
         for k, d in enumerate(self.data):
             r = (self.predict(z, k) - d.values) / d.observation.sigma * d.mask[:, None]
             parts.append(r.reshape(-1))
         return jnp.concatenate(parts)
 
+    def residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
+        """The data residuals, then one prior residual per parameter."""
+        prior = (z - self.prior_mean) * self.prior_weight
+        return jnp.concatenate([self.data_residuals(z), prior])
 
-def predict_records(records, free, values, *, model: Hexapod) -> list[np.ndarray]:
-    """The measured channels of each record predicted by `model` with the free parameters
-    set to `values` (physical units), e.g. the estimates of an `Identification`."""
+    def n_data(self) -> Array:
+        """Number of data residuals in the current windows."""
+        return sum(jnp.sum(d.mask) * d.values.shape[1] for d in self.data)
+
+    @property
+    def noise_known(self) -> bool:
+        """Every channel's σ is a stated sensor noise (not a placeholder weight)."""
+        return all(d.observation.noise_known for d in self.data)
+
+
+def make_problem(
+    model: Hexapod,
+    free,
+    references,
+    records,
+    *,
+    window=(0.0, 1.0),
+    priors=None,
+    path: str = "adaptive",
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    max_steps: int = 100_000,
+) -> Problem:
+    """A `Problem` from records; `priors`: `(mean, weight)` arrays in the unconstrained
+    space (default none)."""
     free = tuple(free)
-    problem = Problem(
+    p = len(free)
+    mean, weight = (np.zeros(p), np.zeros(p)) if priors is None else priors
+    return Problem(
         model,
         free,
-        jnp.ones(len(free)),
-        tuple(record_data(r) for r in records),
-        1e-8,
-        1e-12,
-        100_000,
+        jnp.asarray(references, dtype=float),
+        tuple(record_data(r, window) for r in records),
+        jnp.asarray(mean, dtype=float),
+        jnp.asarray(weight, dtype=float),
+        path=path,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
     )
-    # With unit references the unconstrained coordinates of `values` are exact.
-    z = jnp.asarray([p.to_unconstrained(v, 1.0) for p, v in zip(free, values)])
-    return [np.asarray(problem.predict(z, k)) for k in range(len(records))]
+
+
+def choose_path(option: str, model: Hexapod) -> str:
+    """The prediction path for `option` (`"auto"`, `"exact"`, `"adaptive"`): `"auto"` is
+    the exact discretisation when the model is linear (small angles, linear stiffness,
+    a modal rod variant), else the adaptive solver; `"exact"` for a model that is not
+    linear raises `ValueError` saying why."""
+    if option not in ("auto", *PATHS):
+        raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {option!r}")
+    if option == "adaptive":
+        return "adaptive"
+    try:
+        check_linear(model, "the exact path")
+    except ValueError as e:
+        if option == "exact":
+            raise
+        del e
+        return "adaptive"
+    return "exact"
+
+
+def predict_records(records, free, values, *, model: Hexapod, path: str = "adaptive"):
+    """The measured channels of each record predicted by `model` with the free parameters
+    set to `values` (physical units), e.g. the estimates of an `Identification`; `inf`
+    where the simulation fails."""
+    problem = make_problem(model, free, np.ones(len(tuple(free))), records, path=path)
+    theta = jnp.asarray(values, dtype=float)
+    return [np.asarray(_predict(problem, theta, k)) for k in range(len(records))]
+
+
+@eqx.filter_jit
+def _predict(problem, theta, k):
+    return problem.predict_values(theta, k)

@@ -92,6 +92,24 @@ def parse_start(spec: str | None) -> dict[str, float]:
     return start
 
 
+def parse_priors(specs) -> dict[str, tuple[float, float]]:
+    """`NAME=MEAN±SD` items (or `MEAN+-SD`), comma-separated or repeated, e.g.
+    `xi=0.005±0.003` → `{"xi": (0.005, 0.003)}` (physical units)."""
+    out: dict[str, tuple[float, float]] = {}
+    for spec in specs or []:
+        for item in filter(None, (s.strip() for s in spec.split(","))):
+            name, eq, rest = item.partition("=")
+            rest = rest.replace("+-", "±")
+            mean, pm, sd = rest.partition("±")
+            if not eq or not pm:
+                raise ValueError(f"--prior expects NAME=MEAN±SD (or MEAN+-SD), got {item!r}")
+            try:
+                out[name.strip()] = (float(mean), float(sd))
+            except ValueError:
+                raise ValueError(f"--prior {name}: {mean!r}±{sd!r} are not numbers") from None
+    return out
+
+
 SOLVERS = ("tsit5", "dopri5", "dopri8", "kvaerno5")
 
 

@@ -123,9 +123,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="random starts within ±50 %% solved together (vmap), best kept",
     )
     ide.add_argument(
+        "--prior",
+        action="append",
+        metavar="NAME=MEAN±SD",
+        help="Gaussian prior (physical units, applied in the parameter's unconstrained "
+        "space; a MAP fit), e.g. 'xi=0.005±0.003' or 'xi=0.005+-0.003'; repeatable",
+    )
+    ide.add_argument(
+        "--insist",
+        metavar="LIST",
+        help="fit these even where the record does not determine them (default: such "
+        "parameters are held at their start and reported)",
+    )
+    ide.add_argument(
+        "--profile",
+        action="append",
+        metavar="NAME",
+        help="profile likelihood of a free parameter: the cost curve and the interval it "
+        "gives (JSON 'profiles'; with --plot also a figure); repeatable",
+    )
+    ide.add_argument(
+        "--path",
+        choices=("auto", "exact", "adaptive"),
+        default="auto",
+        help="prediction path: the exact discretisation of a linear model or the adaptive "
+        "solver (default auto: exact when the model is linear)",
+    )
+    ide.add_argument(
         "--strategy",
-        default="spectrum,window",
-        help="'spectrum,window' (default), 'spectrum', 'window' or 'none'",
+        default="spectrum,window,smooth,restart",
+        help="any of spectrum, window, smooth, restart, comma-separated (default all), or "
+        "'none' (the whole record at once)",
     )
     ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
     ide.add_argument(

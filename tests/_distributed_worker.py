@@ -49,6 +49,13 @@ class ToyProblem(eqx.Module):
     def residuals(self, z):
         return (z[0] * jnp.exp(-z[1] * self.t) - self.y) / 1e-7
 
+    def n_data(self):
+        return self.t.shape[0]
+
+    @property
+    def noise_known(self) -> bool:
+        return True
+
 
 def toy_problem() -> ToyProblem:
     t = jnp.linspace(0.0, 2.0, 41)
@@ -59,15 +66,15 @@ TOY_STARTS = np.array([[1.0, 1.0], [3.0, 2.0], [0.5, 5.0], [2.5, 0.5], [1.5, 4.0
 
 
 def solve_toy():
-    import optimistix as optx
+    from jaxhex._least_squares import LevenbergMarquardt, solve_all
 
-    from jaxhex._least_squares import solve_all
-
-    solver = optx.LevenbergMarquardt(rtol=1e-10, atol=1e-12)
-    values, ok, steps, costs = solve_all(solver, jnp.asarray(TOY_STARTS), toy_problem(), 100)
+    # A first-order test far below the default, so the optimum is reached to ~1e-10.
+    solver = LevenbergMarquardt(gain_tol=1e-14, patience=30)
+    state = solve_all(solver, jnp.asarray(TOY_STARTS), toy_problem(), 100)
+    ok = state.converged(1e-14)
     return {
         k: np.asarray(v)
-        for k, v in zip(("values", "ok", "steps", "costs"), (values, ok, steps, costs))
+        for k, v in zip(("values", "ok", "steps", "costs"), (state.z, ok, state.steps, state.cost))
     }
 
 

@@ -122,8 +122,11 @@ def test_identify_command_prints_table_and_writes_report(tmp_path, capsys):
     )
     assert code == 0
     text = capsys.readouterr()
-    assert "iter   1: cost" in text.err and "95 % interval" in text.out
+    assert "iter   1: ½χ²" in text.err and "95 % interval" in text.out
+    assert text.out.lstrip().startswith("outcome: converged")  # the outcome comes first
     report = json.loads(out.read_text())
+    assert report["outcome"] == "converged" and report["exit_code"] == 0
+    assert report["path"] == "exact"  # a linear model: the exact discretisation
     for name, tol in (("C", 0.01), ("c_h", 0.05)):
         entry = report["parameters"][name]
         print(name, entry)

@@ -7,7 +7,8 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# A test may import the private module it tests (test_sweep.py ↔ jaxhex/_sweep.py).
+# A test may import the private module it tests (test_sweep.py ↔ jaxhex/_sweep.py),
+# and these the modules listed (tests of more than one module).
 OWN = {
     "test_rod_transfer.py": {"_rod", "_printed"},  # W1 identity and the printed variant
     "test_rigid_body.py": {"_platform"},
@@ -15,6 +16,7 @@ OWN = {
     "test_static_test.py": {"_static_test"},
     "test_static_correction.py": {"_static_correction"},
     "test_least_squares.py": {"_least_squares"},
+    "test_problem.py": {"_problem", "_least_squares"},  # the residuals' Jacobian
     "test_damper.py": {"_damper"},
     "test_stop.py": {"_stop"},
     "test_sweep.py": {"_sweep"},
@@ -57,7 +59,8 @@ def test_scripts_use_only_public_names():
 def test_tests_import_only_their_own_private_module():
     bad = {}
     for path in sorted((ROOT / "tests").glob("*.py")):
-        names = _private_imports(path) - OWN.get(path.name, set())
+        own = OWN.get(path.name, set()) | {"_" + path.stem.removeprefix("test_")}
+        names = _private_imports(path) - own
         if names:
             bad[path.name] = sorted(names)
     assert not bad, bad

@@ -1,38 +1,114 @@
-"""The least-squares core: the statistical stopping rule on exact cost sequences."""
+"""The least-squares core on problems with known answers: a linear least-squares problem
+(the optimum in closed form), a stall (a cost the Gauss–Newton model cannot lower), a
+failing member of a batch, and the uncertainty against the closed form."""
 
+import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
+import pytest
 
-from jaxhex._least_squares import Convergence, track
-
-
-def _run_rule(costs, accepted):
-    """Feed iterations (cost, accepted?) to the rule; return the 1-based stop index."""
-    conv, n_acc = Convergence.empty(), 0
-    for k, (cost, acc) in enumerate(zip(costs, accepted), start=1):
-        n_acc += int(acc)
-        conv, stop = track(conv, jnp.asarray(cost), jnp.asarray(n_acc), k)
-        if bool(stop):
-            return k
-    return None
+from jaxhex._least_squares import LevenbergMarquardt, solve, solve_all, uncertainty
 
 
-def test_stopping_rule_statistical():
-    # Accepted steps lowering ½χ² by 10, then by 1e-4: stops once three accepted steps
-    # together lower it by less than 1e-3 (the fourth small-step iteration).
-    costs = [1000.0, 990.0, 980.0, 970.0] + [970.0 - 1e-4 * i for i in range(1, 10)]
-    assert _run_rule(costs, [True] * len(costs)) == 7
-    # Three steps lowering it by 4e-4 each (1.2e-3 together) are not converged yet.
-    costs = [1000.0, 990.0] + [990.0 - 4e-4 * i for i in range(1, 4)] + [900.0]
-    assert _run_rule(costs, [True] * len(costs)) is None
+class Linear(eqx.Module):
+    """`r = (A z − b)/σ` with σ = 1 (the noise is stated)."""
+
+    a: jnp.ndarray
+    b: jnp.ndarray
+
+    def residuals(self, z):
+        return self.a @ z - self.b
+
+    def n_data(self):
+        return self.b.shape[0]
+
+    @property
+    def noise_known(self) -> bool:
+        return True
 
 
-def test_stopping_rule_flat_cost():
-    # Two accepted steps, then rejected trials at an unchanged cost: the first counted
-    # iteration is k = 2, so six flat counted iterations end at k = 7.
-    costs = [500.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
-    accepted = [True, True, False, False, False, False, False, False]
-    assert _run_rule(costs, accepted) == 7
-    # A cost moving by more than 1e-3 within the last six does not stop: the 399.99 at
-    # k = 4 leaves the window only at k = 10.
-    costs = [500.0, 400.0, 400.0, 399.99, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
-    assert _run_rule(costs, accepted + [False] * 3) == 10
+class Cliff(eqx.Module):
+    """`r = z − 1` left of `z = 0.5`, and a wall of `r = 100` right of it: from `z = 0`
+    every Gauss–Newton step aims at `z = 1` behind the wall. The cost falls towards the
+    wall but never reaches a point where the model predicts no gain: a stall, not an
+    optimum (a rule that watches only the change of the cost calls it converged)."""
+
+    def residuals(self, z):
+        return jnp.where(z < 0.5, z - 1.0, 100.0)
+
+    def n_data(self):
+        return 1
+
+    @property
+    def noise_known(self) -> bool:
+        return True
+
+
+class Failing(eqx.Module):
+    """A linear problem whose 'simulation' fails (infinite residuals) for `z[0] > 5`."""
+
+    inner: Linear
+
+    def residuals(self, z):
+        r = self.inner.residuals(z)
+        return jnp.where(z[0] > 5.0, jnp.inf, r)
+
+    def n_data(self):
+        return self.inner.n_data()
+
+    @property
+    def noise_known(self) -> bool:
+        return True
+
+
+@pytest.fixture(scope="module")
+def linear():
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((50, 3))
+    z_true = np.array([1.0, -2.0, 0.5])
+    b = a @ z_true + rng.standard_normal(50)
+    return Linear(jnp.asarray(a), jnp.asarray(b))
+
+
+def test_linear_least_squares_reaches_the_closed_form(linear):
+    exact = np.linalg.lstsq(np.asarray(linear.a), np.asarray(linear.b), rcond=None)[0]
+    se = np.sqrt(np.diag(np.linalg.inv(np.asarray(linear.a).T @ np.asarray(linear.a))))
+    # The default test stops within √(2·1e-3) ≈ 0.045 standard errors of the optimum …
+    state = solve(LevenbergMarquardt(), jnp.zeros(3), linear, 50)
+    assert bool(state.converged(1e-3)) and not bool(state.max_steps_reached)
+    assert np.all(np.abs(np.asarray(state.z) - exact) / se <= np.sqrt(2e-3))
+    # … and a tight one at the optimum itself.
+    state = solve(LevenbergMarquardt(gain_tol=1e-16), jnp.zeros(3), linear, 50)
+    np.testing.assert_allclose(np.asarray(state.z), exact, rtol=0, atol=1e-8)
+    # The uncertainty is the closed form (AᵀA)⁻¹ (σ = 1) and its χ²/dof scaling.
+    r = np.asarray(linear.residuals(state.z))
+    unc = uncertainty(np.asarray(linear.a), r, state.z, lambda z: z, 50)
+    cov = np.linalg.inv(np.asarray(linear.a).T @ np.asarray(linear.a))
+    np.testing.assert_allclose(unc.standard_error, np.sqrt(np.diag(cov)), rtol=1e-10)
+    s = np.sqrt(float(r @ r) / 47)
+    np.testing.assert_allclose(unc.standard_error_scaled, s * np.sqrt(np.diag(cov)), rtol=1e-10)
+    np.testing.assert_allclose(
+        unc.interval[:, 1] - unc.interval[:, 0], 2 * 1.959964 * np.sqrt(np.diag(cov)), rtol=1e-9
+    )
+
+
+def test_a_stall_is_not_convergence():
+    state = solve(LevenbergMarquardt(patience=8), jnp.zeros(1), Cliff(), 200)
+    assert float(state.z[0]) < 0.5  # it stayed left of the wall
+    assert not bool(state.converged(1e-3))  # the model still predicts a gain
+    assert float(state.gain) > 0.1 * float(state.scale)
+    assert int(state.rejected_in_a_row) >= 8 or bool(state.max_steps_reached)
+
+
+def test_a_failing_member_costs_that_member_not_the_batch(linear):
+    problem = Failing(linear)
+    starts = jnp.array([[0.0, 0.0, 0.0], [7.0, 0.0, 0.0], [1.0, 1.0, 1.0]])  # member 1 fails
+    state = solve_all(LevenbergMarquardt(), starts, problem, 50)
+    cost = np.asarray(state.cost)
+    assert np.isinf(cost[1]) and np.all(np.isfinite(cost[[0, 2]]))
+    ok = state.converged(1e-3)
+    assert ok[0] and ok[2] and not ok[1]
+    exact = np.linalg.lstsq(np.asarray(linear.a), np.asarray(linear.b), rcond=None)[0]
+    se = np.sqrt(np.diag(np.linalg.inv(np.asarray(linear.a).T @ np.asarray(linear.a))))
+    for k in (0, 2):  # both within the test's ≈ 0.045 standard errors of the optimum
+        assert np.all(np.abs(np.asarray(state.z)[k] - exact) / se <= np.sqrt(2e-3))

@@ -1,0 +1,216 @@
+"""How an identification is judged: what the record determines (before the fit), and
+at the end the uncertainty, the outcome and the warnings."""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._least_squares import Uncertainty, gain_and_scale, uncertainty
+from ._model import Hexapod
+from ._outcome import Outcome, classify, misfit_band
+from ._problem import Problem
+
+BOUND_MARGIN = 1e-4  # a bounded parameter within this fraction of its range sits at the bound
+
+
+def _nyquist_reason(model: Hexapod, records) -> str | None:
+    nyquist = 0.5 / min(float(r.dt) for r in records)
+    first = float(np.min(np.asarray(model.rod_frequencies())[:, 0])) / (2 * np.pi)
+    if first > nyquist:
+        return (
+            f"every rod's first mode ({first:.0f} Hz and up) lies above the Nyquist "
+            f"frequency {nyquist:.0f} Hz of the record: the modal damping acts on motion the "
+            "record cannot resolve"
+        )
+    return None
+
+
+def _relative_se(jac, z, physical, free) -> np.ndarray:
+    cov = np.linalg.pinv(np.asarray(jac).T @ np.asarray(jac), rcond=1e-14)
+    theta = np.asarray(physical(jnp.asarray(z)))
+    step = 1e-6
+    rel = np.empty(len(free))
+    for j in range(len(free)):
+        dz = np.zeros(len(free))
+        dz[j] = step
+        dtheta = (np.asarray(physical(jnp.asarray(z + dz)))[j] - theta[j]) / step
+        se = abs(dtheta) * math.sqrt(max(cov[j, j], 0.0))
+        rel[j] = se / abs(theta[j]) if theta[j] != 0 else (np.inf if se > 0 else 0.0)
+    return rel
+
+
+def undetermined(problem, r, jac, z0, free, model, records, options, insist, priors):
+    """Parameters the record does not determine, from the Fisher information `jacᵀjac`
+    at the start `z0` (residuals `r`): label → `{"reason", "predicted_relative_se"}`."""
+    rel = _relative_se(jac, z0, problem.physical, free) if problem.noise_known else None
+    nyq = _nyquist_reason(model, records)
+    out = {}
+    for j, p in enumerate(free):
+        if p.label in insist or p.label in priors or p.is_nuisance:
+            continue
+        predicted = None if rel is None else float(rel[j])
+        if p.name == "xi" and nyq is not None:
+            out[p.label] = {"reason": nyq, "predicted_relative_se": predicted}
+        elif predicted is not None and not predicted <= options.determinacy:
+            out[p.label] = {
+                "reason": (
+                    f"the record determines it to {100 * predicted:.0f} % (predicted standard "
+                    f"error from the Fisher information at the start; the limit is "
+                    f"{100 * options.determinacy:.0f} %)"
+                ),
+                "predicted_relative_se": predicted,
+            }
+    return out
+
+
+_STIFFNESSES = {"C", "E", "C_m", "C_a"}
+_DAMPERS = {"xi", "h_h", "b_r"}
+
+
+def pair_reason(a: str, b: str) -> str:
+    """Why two parameters' estimates are strongly correlated, for the pair at hand."""
+    pa, pb = a.partition("@")[0].partition(":")[0], b.partition("@")[0].partition(":")[0]
+    pair = {pa, pb}
+    if pair & _STIFFNESSES and "c_h" in pair:
+        return (
+            "the rod and the hinge act in series: below the rods' first mode the record sees "
+            "mainly their series stiffness C·c_h/(C + c_h)"
+        )
+    if pair == {"A_1", "A_2"}:
+        return (
+            "the record shows where the stiffness changes, not how wide the ramp between the "
+            "breakpoints is"
+        )
+    if pair & {"C_m", "C_a"} and pair & {"A_1", "A_2"}:
+        return (
+            "a regime's stiffness and the breakpoint where it ends trade off: a stiffer regime "
+            "left at a lower amplitude gives almost the same decay"
+        )
+    if pair == {"C_m", "C_a"}:
+        return "the record spends too little time in one amplitude regime to separate them"
+    if len(pair & _DAMPERS) == 2:
+        return "both damp the same modes: the record determines their total"
+    if "mass" in pair and pair & (_STIFFNESSES | {"c_h"}):
+        return "mass and stiffness set the same frequencies: the record determines their ratio"
+    if pair & {"offset", "delay"}:
+        which = "offset" if "offset" in pair else "delay"
+        return f"the {which} shifts the signal much as the other parameter does"
+    return "the record determines mainly a combination of the two"
+
+
+def warnings_for(labels, unc: Uncertainty, noise_known, band, chi2_dof):
+    out = []
+    theta, se = unc.estimate, unc.standard_error
+    for j, lab in enumerate(labels):
+        if not np.isfinite(se[j]):
+            out.append(f"{lab}: the data cannot determine it (singular Jacobian)")
+        elif theta[j] != 0 and se[j] > 0.5 * abs(theta[j]):
+            out.append(
+                f"{lab}: poorly determined (standard error {100 * se[j] / abs(theta[j]):.0f} % "
+                "of the estimate)"
+            )
+    for a in range(len(labels)):
+        for b in range(a + 1, len(labels)):
+            rho = unc.correlation[a, b]
+            if abs(rho) > 0.95:
+                out.append(
+                    f"{labels[a]} and {labels[b]} are strongly correlated (ρ = {rho:+.3f}): "
+                    + pair_reason(labels[a], labels[b])
+                )
+    sv = unc.singular_values
+    if sv.size and sv[-1] <= 1e-10 * sv[0]:
+        out.append(
+            f"the Jacobian is numerically rank deficient (σ_min/σ_max = {sv[-1] / sv[0]:.1e})"
+        )
+    if not noise_known:
+        out.append(
+            "the channels' noise is not stated (pose channels): the misfit test does not "
+            "apply and the intervals are scaled by √(χ²/dof)"
+        )
+    elif chi2_dof < band[0]:
+        out.append(
+            f"χ²/dof = {chi2_dof:.3f} is below what noise explains ({band[0]:.3f}): the stated "
+            "noise is larger than the residuals; the nominal intervals are conservative"
+        )
+    return out
+
+
+def _at_bound(free, theta) -> list[str]:
+    out = []
+    for p, v in zip(free, theta):
+        if p.transform == "bounded":
+            u = (float(v) - p.lower) / (p.upper - p.lower)
+            if not BOUND_MARGIN < u < 1 - BOUND_MARGIN:
+                side = p.lower if u <= 0.5 else p.upper
+                out.append(f"{p.label} = {float(v):.6g} (bound {side:g})")
+    return out
+
+
+def assess(problem: Problem, free, r, jac, z, *, max_steps_reached, rejected, options) -> dict:
+    """The uncertainty and the outcome at the end point `z` of a run, from the residuals
+    `r` and Jacobian `jac` there (on the whole record)."""
+    n_data = int(np.asarray(problem.n_data()))
+    ok = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(jac)))
+    gain, s2 = math.inf, math.nan
+    if ok:
+        g, s, _ = gain_and_scale(jnp.asarray(r), jnp.asarray(jac), n_data, problem.noise_known)
+        gain, s2 = float(g), float(s)
+        unc = uncertainty(jac, r, z, problem.physical, n_data)
+    else:
+        p = len(free)
+        unc = Uncertainty(
+            estimate=np.asarray(problem.physical(jnp.asarray(z))),
+            standard_error=np.full(p, np.nan),
+            interval=np.full((p, 2), np.nan),
+            standard_error_scaled=np.full(p, np.nan),
+            interval_scaled=np.full((p, 2), np.nan),
+            correlation=np.full((p, p), np.nan),
+            singular_values=np.full(p, np.nan),
+            chi2=math.inf,
+            dof=max(n_data - p, 1),
+        )
+    rms, offset, misfit_records, fitted = [], 0, [], []
+    for d in problem.data:
+        k = d.values.size
+        block = r[offset : offset + k]
+        offset += k
+        rms.append(float(np.sqrt(np.mean(block**2))))
+        sigma = np.asarray(d.observation.sigma)
+        fitted.append(np.asarray(d.values) + block.reshape(d.values.shape) * sigma)
+        if problem.noise_known and rms[-1] ** 2 > misfit_band(k)[1]:
+            misfit_records.append(len(rms) - 1)
+    band = misfit_band(unc.dof)
+    chi2_dof = unc.chi2 / unc.dof
+    misfit = problem.noise_known and ok and (chi2_dof > band[1] or bool(misfit_records))
+    converged = ok and gain <= options.gain_tol * s2
+    at_bound = _at_bound(free, unc.estimate) if ok else []
+    outcome = classify(
+        finite=ok,
+        converged=converged,
+        max_steps_reached=max_steps_reached,
+        at_bound=at_bound,
+        misfit=misfit,
+    )
+    test = f"predicted gain {gain / s2:.3g} SE², test ≤ {options.gain_tol:g}" if ok else ""
+    detail = {
+        Outcome.CONVERGED: f"χ²/dof {chi2_dof:.4f} within {band[0]:.3f}…{band[1]:.3f}",
+        Outcome.MISFIT: (
+            f"χ²/dof {chi2_dof:.4f} > {band[1]:.3f}; RMS/σ per record {np.round(rms, 3).tolist()}"
+        ),
+        Outcome.AT_BOUND: ", ".join(at_bound),
+        Outcome.STALLED: f"{test}, after {rejected} rejected trials in a row",
+        Outcome.MAX_STEPS: f"{test}, at {options.max_steps} steps",
+        Outcome.FAILED: "no finite prediction at the end point",
+    }[outcome]
+    return {
+        "outcome": outcome,
+        "message": f"{outcome.description} ({detail})",
+        "uncertainty": unc,
+        "rms": np.array(rms),
+        "fitted": tuple(fitted),
+        "gain": gain / s2 if ok and s2 > 0 else math.inf,
+        "scale": s2,
+    }
