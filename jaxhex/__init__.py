@@ -90,6 +90,8 @@ from ._rod import w1_transfer as w1_transfer
 from ._simulate import SimulationError as SimulationError  # noqa: E402
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
+from ._split_solver import SplitExponential as SplitExponential  # noqa: E402
+from ._split_solver import SplitState as SplitState
 from ._static_test import StaticFit as StaticFit
 from ._static_test import StaticTests as StaticTests
 from ._static_test import StaticTestsError as StaticTestsError

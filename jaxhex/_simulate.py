@@ -138,7 +138,10 @@ def simulate(
     - `outputs`: extra outputs to save, any of `"hinge_force"`, `"midsection"`,
       `"elongation"`, `"state"` (the platform pose `X` is always saved).
     - `solver`: a diffrax solver; default `diffrax.Tsit5()` (explicit: the model is only
-      mildly stiff, see the README's solver measurements).
+      mildly stiff, see the README's solver measurements). A solver with a
+      `step_size(ts)` method (`jaxhex.SplitExponential`) is stepped at that fixed
+      size with `diffrax.ConstantStepSize` unless `stepsize_controller` is given; `ts`
+      must then be uniform.
     - `rtol`, `atol`: tolerances of the default `PIDController` (arrays are fine and do
       not recompile on a new value); ignored if `stepsize_controller` is given. The
       state mixes m, m/s and modal coordinates (√kg·m): `atol` is absolute in those.
@@ -174,6 +177,13 @@ def simulate(
     ts = jnp.asarray(ts, dtype=float)
     y0 = model.rest_state() if y0 is None else y0
     solver = diffrax.Tsit5() if solver is None else solver
+    fixed_step = getattr(solver, "step_size", None)
+    if stepsize_controller is None and fixed_step is not None:
+        # A fixed-step solver (jaxhex.SplitExponential) names its own step: a whole
+        # number of steps per output interval, so every output time is a step end.
+        _check_uniform(ts)
+        stepsize_controller = diffrax.ConstantStepSize()
+        dt0 = fixed_step(ts) if dt0 is None else dt0
     if stepsize_controller is None:
         # PI coefficients (0.3, 0.3): measured on the prototype, a third of the rejected
         # steps of the default I controller and ≈ 20 % less wall time at equal error.
@@ -229,6 +239,17 @@ def simulate(
         num_steps=n_acc,
         num_rejected=n_rej,
     )
+
+
+def _check_uniform(ts) -> None:
+    if isinstance(ts, jax.core.Tracer):
+        return
+    steps = np.diff(np.asarray(ts))
+    if np.max(np.abs(steps - steps[0])) > 1e-9 * steps[0]:
+        raise ValueError(
+            "simulate: a fixed-step solver needs uniformly spaced ts (its steps land on "
+            f"them); steps range from {steps.min():.6g} to {steps.max():.6g} s"
+        )
 
 
 def _failure_message(ts, x, result, n_acc, max_steps) -> str:
