@@ -209,7 +209,7 @@ class SplitExponential(diffrax.AbstractSolver):
         if not isinstance(model.rest_state().rods, RodState):
             raise ValueError(
                 "SplitExponential: the rods need a RodState (consistent or "
-                f"static-correction variant), got variant {model.variant!r}"
+                f"static-correction variant), got variant {model.variant.name!r}"
             )
         return _prepare(model, t1 - t0, self.reference)
 
