@@ -84,7 +84,9 @@ def _velocity_rows(model) -> np.ndarray:
     index = [np.arange(a, a + n).reshape(leaf.shape) for a, n, leaf in zip(starts, sizes, leaves)]
     tags = jax.tree_util.tree_unflatten(treedef, index)
     p, r = tags.platform, tags.rods
-    return np.concatenate([x.ravel() for x in (p.velocity, p.angular_velocity, r.top_rate, r.modal_rate)])
+    return np.concatenate(
+        [x.ravel() for x in (p.velocity, p.angular_velocity, r.top_rate, r.modal_rate)]
+    )
 
 
 def _phi_taylor(z):
@@ -144,7 +146,9 @@ def _prepare(model, dt, reference) -> SplitState:
     vel = _velocity_rows(model)
     # Balance: rates divided by a frequency scale (an exact similarity), so positions
     # and rates enter the norm alike; its derivative is irrelevant.
-    scale = jax.lax.stop_gradient(jnp.sqrt(jnp.max(jnp.abs(jac[np.ix_(vel, np.setdiff1d(np.arange(n), vel))]))))
+    scale = jax.lax.stop_gradient(
+        jnp.sqrt(jnp.max(jnp.abs(jac[np.ix_(vel, np.setdiff1d(np.arange(n), vel))])))
+    )
     t = jnp.ones(n).at[vel].set(1.0 / scale)
     z = jac * t[:, None] / t[None, :]
     half = phi_functions(0.5 * dt * z)
