@@ -39,7 +39,15 @@ HERE = Path(__file__).resolve().parent
 DT_OUT = 5e-4  # s, output interval
 RTOL, ATOL = 1e-8, 1e-12
 IMPULSE = dict(rod=1, amplitude=10e-6, duration=0.5e-3)  # m, s
-SECTIONS = ("forward", "gradients", "sweeps", "scaling", "levers", "linear_fast_path")
+SECTIONS = (
+    "forward",
+    "gradients",
+    "sweeps",
+    "scaling",
+    "levers",
+    "linear_fast_path",
+    "split_solver",
+)
 
 
 def settings(quick: bool) -> dict:
@@ -569,6 +577,12 @@ def section_levers(cfg):
 
 
 # --- linear fast path (another module, optional) --------------------------------------
+
+
+def section_split_solver(cfg):
+    from experiments.bench import split_solver
+
+    return split_solver.run(cfg["quick"])
 
 
 def section_linear_fast_path(cfg):
