@@ -127,6 +127,8 @@ from ._rotation import vector_to_quaternion as vector_to_quaternion
 from ._simulate import SimulationError as SimulationError
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
+from ._split_solver import SplitExponential as SplitExponential
+from ._split_solver import SplitState as SplitState
 from ._static_correction import StaticCorrectionRodModel as StaticCorrectionRodModel
 from ._static_test import StaticFit as StaticFit
 from ._static_test import StaticTests as StaticTests
