@@ -26,6 +26,10 @@ papers: $(BIN)/.installed  ## both papers' studies (experiments/README.md): JSON
 	$(BIN)/python -m experiments.paper001_timescales --out-dir out/papers/paper001
 	$(BIN)/python -m experiments.convergence_modes --out-dir out/papers/modelext
 	$(BIN)/python -m experiments.paper001_dampers --out-dir out/papers/modelext
+	$(BIN)/python -m experiments.paper001_braking --out-dir out/papers/paper001
+	$(BIN)/python -m experiments.paper001_rotations --out-dir out/papers/paper001
+	$(BIN)/python -m experiments.paper000_design --out-dir out/papers/paper000
+	$(BIN)/python -m experiments.paper000_bending --out-dir out/papers/paper000
 
 ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m, C_a (out/ensemble)
 	$(BIN)/python -m experiments.ensemble_fuzzy --out-dir out/ensemble

@@ -85,6 +85,17 @@ def lowest_modes(A, n=6):
     return (np.abs(lam) / (2 * np.pi)).tolist(), (-lam.real / np.abs(lam)).tolist()
 
 
+def transition(A, dt):
+    """`e^{A dt}` by scaling and squaring: the rods' fast modes make `‖A‖` large
+    (≈ 10¹⁰ s⁻¹ in these units), more than `expm`'s own squarings take."""
+    norm = float(jnp.max(jnp.sum(jnp.abs(A), axis=0))) * dt
+    squarings = max(0, int(np.ceil(np.log2(norm / 0.5))))
+    phi = jax.scipy.linalg.expm(A * (dt / 2.0**squarings))
+    for _ in range(squarings):
+        phi = phi @ phi
+    return phi
+
+
 def impulse_response(model, duration, dt):
     """Pose and pole velocity (n, 6), (n, 3) at `dt` spacing over `[0, duration]`: the
     pulse by `simulate`, the free motion after it by the exact exponential."""
@@ -92,7 +103,7 @@ def impulse_response(model, duration, dt):
     ts = jnp.linspace(0.0, n_pulse * dt, n_pulse + 1)
     traj = jaxhex.simulate(model, _excitation(), ts, outputs=("state",), rtol=1e-10, atol=1e-16)
     A, unravel = state_matrix(model)
-    phi = jax.scipy.linalg.expm(A * dt)
+    phi = transition(A, dt)
     y = jax.flatten_util.ravel_pytree(jax.tree_util.tree_map(lambda a: a[-1], traj.state))[0]
     n_free = int(round(duration / dt)) - n_pulse
 
@@ -151,7 +162,7 @@ def _axial_fit_residuals(z, args):
         model,
         (jaxhex.LinearStiffness(jnp.exp(z[0])), jnp.full(6, jnp.exp(z[1]))),
     )
-    X = jaxhex.simulate_linear(m, _excitation(), ts).X
+    X = jaxhex.simulate_linear(m, _excitation(), ts, levels=16).X
     return ((X - data) / scale).ravel()
 
 
@@ -223,7 +234,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
 
     robots = {"prototype": (jaxhex.load_prototype(), 0.2 if quick else 1.0)}
     if not quick:
-        robots["paper000 robot"] = (jaxhex.load_config(PAPER000), 3.0)
+        robots["paper000 robot"] = (jaxhex.load_config(PAPER000), 2.0)
     dt = 1e-4 if quick else 5e-5
     result, runs = {"quick": quick, "tube_EI_N_m2": TUBE_EI, "robots": {}}, {}
     for name, (model, duration) in robots.items():

@@ -68,7 +68,15 @@ def measure(ts, X, V, axes) -> dict:
         "velocity_ratio_after_0.1s": pc.peak_along(late, axes["stiff"])
         / pc.peak_along(late, axes["soft"]),
         "loop": pc.loop_frequency(ts, xy),
+        # Fading spiral: open loops (minor/major per loop ≥ 0.2), decaying envelope.
+        "spiral": _spiral(ts, xy, box),
     }
+
+
+def _spiral(ts, xy, box) -> dict:
+    loop = pc.loop_frequency(ts, xy)
+    sp = pc.spiral_measures(ts, xy, box["centre"], 1.0 / loop["f"])
+    return {k: v for k, v in sp.items() if k not in ("t_s", "openness", "peak_radius_m")}
 
 
 def _plot(path, ts, X, axes, result, rod_f1):

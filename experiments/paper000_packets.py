@@ -174,7 +174,20 @@ def main(quick: bool = False, out_dir=None) -> dict:
         "packet_phase_end_s": t_split,
         "packet_phase": ellipses(X[during, :2]),
         "single_impulse_same_window": ellipses(X1[during, :2]),
-        "fading_phase": {**ellipses(X[after, :2]), "decay": decay},
+        "fading_phase": {
+            **ellipses(X[after, :2]),
+            "decay": decay,
+            "spiral": {
+                k: v
+                for k, v in pc.spiral_measures(
+                    t_np[after],
+                    X[after, :2],
+                    pc.enclosing_ellipse(X[after, :2])["centre"],
+                    1.0 / lateral[0]["f"],
+                ).items()
+                if k not in ("t_s", "openness", "peak_radius_m")
+            },
+        },
         "lateral_modes_tau_s": modal_tau,
         "lateral_modes_hz": [m["f"] for m in lateral],
         "spacing_scan": scan,

@@ -337,12 +337,17 @@ def _plot(path, iota_grid, ratios, runs, iota_needed):
     )
     ax.set(xlabel="dimensionless inertia ι = I/(M r²)", ylabel="period ratio (dimensionless)")
     ax.legend(fontsize=7)
+    words = {
+        "shipped octahedron": "shipped octahedron",
+        "bounded": "nearest robot within plausible bounds",
+        "inertia_and_stiffness_free": "inertia and rod stiffness free",
+    }
     for ax, key, scale, unit, label in (
         (axes[1], 3, 1e3, "mrad", "ψ"),
         (axes[2], 5, 1e3, "mrad", "φ"),
     ):
         for name, run in runs.items():
-            ax.plot(run["ts"], run["X"][:, key] * scale, lw=0.8, label=name)
+            ax.plot(run["ts"], run["X"][:, key] * scale, lw=0.8, label=words[name])
         ax.set(xlabel="time after impact (s)", ylabel=f"{label} ({unit})")
         ax.set_title(f"{label} on the coupled model", fontsize=9)
         ax.legend(fontsize=7)

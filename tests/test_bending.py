@@ -167,6 +167,7 @@ def test_coupled_eigenvalues_contain_the_bending_modes():
         assert np.min(np.abs(freqs - w)) / w < 1e-8
 
 
+@pytest.mark.slow
 def test_reduces_to_the_axial_model():
     """E_b I_b → ∞ and m_r → 0: the bending variant's platform response approaches the
     axial model's, in proportion to the rod mass."""
@@ -211,3 +212,16 @@ def test_finite_kinematics_and_rates_alone_are_refused():
         model.vector_field(0.0, model.rest_state(), exc)
     with pytest.raises(ValueError, match="linear"):
         jaxhex.assemble_linear(proto.with_options(variant=jaxhex.BendingRodModel(EI)))
+
+
+@pytest.mark.slow
+def test_bending_study_quick(tmp_path):
+    from experiments import paper000_bending
+
+    result = paper000_bending.main(quick=True, out_dir=tmp_path)
+    assert (tmp_path / "paper000_bending.png").stat().st_size > 10_000
+    proto = result["robots"]["prototype"]
+    axial, bending = proto["fig10"]["axial"], proto["fig10"]["bending"]
+    # the rods' lateral inertia lowers the lateral modes; the axial fit then softens C
+    assert bending["lowest_modes_hz"][0] < axial["lowest_modes_hz"][0]
+    assert proto["identification"]["bending"]["C_bias"] < 0
