@@ -20,9 +20,10 @@ the Jacobian of the vector field). Measured: the six lowest modes, the Fig. 10 m
 (`paper000_impulse.measure`), and the largest pose difference from the axial model.
 
 **Identification.** The bending model's pose record (six channels, 0.5 ms, impulse in
-rod 1) is fitted by the axial model (`jaxhex.simulate_linear`, Levenberg–Marquardt on
-`log C`, `log c_h`): the bias of C and c_h is what ignoring bending costs. A scan of the
-rod mass (density × 0.1…3) and of `E_b I_b` shows when bending can be neglected.
+rod 1) is fitted by the axial model (`jaxhex.simulate_linear`, Levenberg–Marquardt on C
+and c_h, each kept within a factor 3 of the truth): the bias of C and c_h is what
+ignoring bending costs. A scan of the rod mass (density × 0.1…3) and of `E_b I_b` shows
+when bending can be neglected.
 
 Writes `paper000_bending.json` and `paper000_bending.png` (default out/paper000).
 `--quick`: short records, the prototype only, no scans.
@@ -155,12 +156,21 @@ def compare(model, duration, dt, rigid=True) -> tuple[dict, dict]:
     return out, runs
 
 
+def _fit_values(z, start):
+    # C and c_h within a factor 3 of the truth (tanh), so that no trial step leaves the
+    # range in which the exact discretisation at the sampling step is accurate.
+    return start * 3.0 ** jnp.tanh(z)
+
+
 def _axial_fit_residuals(z, args):
     model, data, ts, scale = args
+    c, h = _fit_values(
+        z, jnp.array([model.rods.stiffness.nominal()[0], model.rods.hinge_stiffness[0]])
+    )
     m = eqx.tree_at(
-        lambda h: (h.rods.stiffness, h.rods.hinge_stiffness),
+        lambda mm: (mm.rods.stiffness, mm.rods.hinge_stiffness),
         model,
-        (jaxhex.LinearStiffness(jnp.exp(z[0])), jnp.full(6, jnp.exp(z[1]))),
+        (jaxhex.LinearStiffness(c), jnp.full(6, h)),
     )
     X = jaxhex.simulate_linear(m, _excitation(), ts, levels=16).X
     return ((X - data) / scale).ravel()
@@ -176,14 +186,14 @@ def identification_bias(model, data_model, duration) -> dict:
     sol = optx.least_squares(
         _axial_fit_residuals,
         optx.LevenbergMarquardt(rtol=1e-10, atol=1e-12),
-        jnp.log(jnp.array([c0, h0])),
+        jnp.zeros(2),
         args=(model, data, ts, scale),
         max_steps=100,
         throw=False,
     )
     res = np.asarray(_axial_fit_residuals(sol.value, (model, data, ts, scale)))
-    zero = np.asarray(_axial_fit_residuals(jnp.log(jnp.array([c0, h0])), (model, data, ts, scale)))
-    c, h = (float(v) for v in jnp.exp(sol.value))
+    zero = np.asarray(_axial_fit_residuals(jnp.zeros(2), (model, data, ts, scale)))
+    c, h = (float(v) for v in _fit_values(sol.value, jnp.array([c0, h0])))
     return {
         "C_fit_N_per_m": c,
         "c_h_fit_N_per_m": h,
