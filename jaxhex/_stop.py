@@ -3,7 +3,7 @@
 When the master drive meets its stop at speed `V_0`, the drive's moving mass `m_1`
 and the mass `m_2` it strikes move together (`m_e = m_1 + m_2`) at the entry speed
 `V_e = V_0 m_1/(m_1 + m_2)`, pressed by the constant force `F_c = p_0 S` of the supply
-pressure on the piston (DESIGN.md §6, paper 001 eq. 3):
+pressure on the piston (paper 001 eq. 3):
 
     m_e δ̈ + b_e δ̇ + c_e δ = F_c 1(t),    δ(0) = 0,    δ̇(0) = V_e,
 
@@ -48,7 +48,7 @@ def _is_concrete(*xs) -> bool:
 
 
 class StopDrive(eqx.Module):
-    """Parameters of a drive positioning on its stop (paper 001 eq. 3, DESIGN.md §6).
+    """Parameters of a drive positioning on its stop (paper 001 eq. 3).
 
     **Arguments** (each converted to a float array; all are broadcast to one common
     shape, so a batch of drives is built by passing arrays, e.g. for `jax.vmap`):
