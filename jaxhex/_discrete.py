@@ -82,6 +82,28 @@ def check_linear(model: Hexapod, who: str = "simulate_linear") -> None:
         )
 
 
+PATHS = ("exact", "adaptive")
+
+
+def choose_path(option: str, model: Hexapod) -> str:
+    """The prediction path for `option` (`"auto"`, `"exact"`, `"adaptive"`): `"auto"` is
+    the exact discretisation when the model is linear (small angles, linear stiffness,
+    a modal rod variant), else the adaptive solver; `"exact"` for a model that is not
+    linear raises `ValueError` saying why."""
+    if option not in ("auto", *PATHS):
+        raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {option!r}")
+    if option == "adaptive":
+        return "adaptive"
+    try:
+        check_linear(model, "the exact path")
+    except ValueError as e:
+        if option == "exact":
+            raise
+        del e
+        return "adaptive"
+    return "exact"
+
+
 def _coordinates(model: Hexapod) -> int:
     """Size of `z`: platform (6), top ends (6) and the modal coordinates (6·m)."""
     return 12 + 6 * model.variant.n_coordinates(model.n_modes)

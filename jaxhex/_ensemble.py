@@ -25,13 +25,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._assessment import assess
+from ._discrete import choose_path
 from ._fuzzy import MembershipFit, fit_membership
 from ._identification import FitOptions
 from ._least_squares import LevenbergMarquardt, solve_members
 from ._model import Hexapod
 from ._outcome import Outcome
 from ._parameters import truth_value
-from ._problem import FreeParameter, Problem, choose_path, make_problem
+from ._problem import FreeParameter, Problem, make_problem
 from ._records import Record
 from ._starts import start_point
 

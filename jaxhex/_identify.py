@@ -12,7 +12,8 @@ the model out of phase). The default strategy is, in order:
 1. **spectrum start** — the dominant frequency of the measured channels is compared with
    the start model's, and the stiffness-like free parameters are scaled by the squared
    ratio; for fuzzy rods, `C_a` from the early (large-amplitude) and `C_m` from the late
-   (small-amplitude) part of the record, iterated;
+   (small-amplitude) part of the record, iterated; free breakpoints start at the best
+   point of a grid over the rods' elongation amplitudes in the record;
 2. **determinacy** — from the Fisher information at the start, a parameter whose
    predicted relative standard error exceeds `FitOptions.determinacy`, or the modal
    damping when every rod's first mode lies above the Nyquist frequency, is not
@@ -20,10 +21,11 @@ the model out of phase). The default strategy is, in order:
    unless the caller insists;
 3. **window continuation** — the fit is first made on a short leading window of the
    record (where phase errors are small), then on longer ones, ending on the whole;
-4. **smooth continuation** (fuzzy rods with the crisp law) — the fit is made with the C²
-   ramp between the breakpoints first, then with the crisp law;
+4. **smooth continuation** (optional, `"smooth"`; fuzzy rods with the crisp law) — the
+   fit is made with the C² ramp between the breakpoints first, then with the crisp law;
 5. **restart** — when the outcome is not `converged`, eight starts drawn within ±50 % of
-   the start are solved together and the best is kept if it is better.
+   the start (with free breakpoints: the amplitude grid around the best point so far)
+   are solved together and the best is kept if it is better.
 
 The outcome (`Outcome`) is decided at the end from the first-order test, the bounds and
 the misfit band; see `_outcome.py`.
@@ -42,17 +44,26 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._assessment import assess, undetermined, warnings_for
+from ._discrete import choose_path
 from ._identification import FitOptions, Identification
 from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
 from ._model import Hexapod
 from ._outcome import Outcome, misfit_band
 from ._parameters import PARAMETERS
-from ._problem import FreeParameter, Problem, choose_path, make_problem
+from ._problem import FreeParameter, Problem, make_problem
 from ._records import Record
-from ._starts import prior_arrays, random_starts, spectrum_start, start_point
+from ._simulate import simulate
+from ._starts import (
+    breakpoint_starts,
+    prior_arrays,
+    random_starts,
+    spectrum_start,
+    start_point,
+)
 from ._stiffness import FuzzyStiffness
 
 STRATEGIES = ("spectrum", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("spectrum", "window", "restart")
 RESTARTS = 8
 
 
@@ -76,6 +87,42 @@ def _stage(problem, solver_verbose, solver_batch, z, max_steps, history, progres
 def _expand(state: FitState) -> FitState:
     """A single run's state with a leading batch axis of 1 (NumPy)."""
     return FitState(*(np.asarray(getattr(state, f.name))[None] for f in dataclasses.fields(state)))
+
+
+def _set_values(model, free, values):
+    for p, v in zip(free, values):
+        if not p.is_nuisance:
+            model = p.apply(model, jnp.asarray(v))
+    return model
+
+
+def _breakpoint_start(problem_for, model, free, values, records, options):
+    """The fuzzy breakpoints' start: the best of a grid over the amplitudes the rods go
+    through in the record (the cost at every grid pair, evaluated together), the other
+    parameters at their start."""
+    r0 = records[0]
+    traj = simulate(
+        _set_values(model, free, values),
+        r0.excitation,
+        r0.ts,
+        outputs=("elongation",),
+        rtol=options.rtol,
+        atol=options.atol,
+        throw=False,
+    )
+    refs, z = start_point(free, values)
+    grid = breakpoint_starts(free, z, refs, traj.elongation)
+    if not grid.size:
+        return values
+    zs = np.vstack([z[None], grid])
+    problem = problem_for(free, values, model)
+    probe_all = LevenbergMarquardt(gain_tol=np.inf)  # evaluates each start once
+    state = solve_all(probe_all, jnp.asarray(zs), problem, options.max_steps)
+    cost = np.asarray(state.cost)
+    if not np.isfinite(cost).any():
+        return values
+    best = zs[int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))]
+    return [float(v) for v in problem.physical(jnp.asarray(best))]
 
 
 def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dict:
@@ -112,7 +159,7 @@ def identify(
     starts: int = 1,
     start_spread: float = 0.5,
     seed: int = 0,
-    strategy: Sequence[str] = STRATEGIES,
+    strategy: Sequence[str] = DEFAULT_STRATEGY,
     windows: Sequence[float] = (0.25, 0.5, 1.0),
     options: FitOptions | None = None,
     progress: bool = True,
@@ -214,6 +261,13 @@ def identify(
             return np.asarray(d.values) + r[:n].reshape(d.values.shape) * sigma
 
         values = spectrum_start(predict, model, free, records[0], values, stream, progress)
+        if any(p.name in ("A_1", "A_2") for p in free):
+            values = _breakpoint_start(problem_for, model, free, values, records, options)
+            if progress:
+                got = ", ".join(
+                    f"{p.label} {v:.3g}" for p, v in zip(free, values) if p.name in ("A_1", "A_2")
+                )
+                print(f"  breakpoint start (grid over the rods' amplitudes): {got}", file=stream)
 
     # Determinacy at the start: hold what the record cannot determine.
     full = problem_for(free, values, model)
@@ -290,17 +344,31 @@ def identify(
     result = _finish(final, fit_free, state, options)
     restarts = 0
     if "restart" in strategy and starts == 1 and result["outcome"] is not Outcome.CONVERGED:
-        restarts = RESTARTS
         if progress:
             print(
-                f"  outcome {result['outcome'].value}: restarting from {RESTARTS} starts within "
-                f"±{start_spread:.0%} of the start",
+                f"  outcome {result['outcome'].value}: restarting (random starts within "
+                f"±{start_spread:.0%} of the start; for breakpoints a grid over the rods' "
+                "amplitudes)",
                 file=stream,
                 flush=True,
             )
         zr = np.vstack(
             [z0[None], random_starts(fit_free, fit_values, refs, RESTARTS - 1, start_spread, rng)]
         )
+        if any(p.name in ("A_1", "A_2") for p in fit_free):
+            # Breakpoints: a grid over the amplitudes the rods go through, from the best
+            # point so far (the stiffness peaks are usually right by then).
+            z_best = np.asarray(state.z)[int(np.nanargmin(np.asarray(state.cost)))]
+            best_model = fit_model
+            theta = np.asarray(final.physical(jnp.asarray(z_best)))
+            for p, v in zip(fit_free, theta):
+                if not p.is_nuisance:
+                    best_model = p.apply(best_model, jnp.asarray(v))
+            r0 = records[0]
+            traj = simulate(best_model, r0.excitation, r0.ts, outputs=("elongation",), throw=False)
+            grid = breakpoint_starts(fit_free, z_best, refs, traj.elongation)
+            zr = np.vstack([z_best[None], grid]) if grid.size else zr
+        restarts = int(zr.shape[0])
         state_r = _stage(final, verbose, batch, zr, options.max_steps, history, progress, stream)
         steps += int(np.max(np.asarray(state_r.steps)))
         again = _finish(final, fit_free, state_r, options)

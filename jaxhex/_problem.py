@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._discrete import check_linear, simulate_linear
+from ._discrete import PATHS, simulate_linear
 from ._excitation import Delayed, Excitation
 from ._model import Hexapod
 from ._observation import Observation
@@ -186,9 +186,6 @@ def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> Rec
     return RecordData(record.ts, record.values, obs, jnp.asarray(mask), record.excitation)
 
 
-PATHS = ("exact", "adaptive")
-
-
 class Problem(eqx.Module):
     """The weighted least-squares problem of one identification.
 
@@ -315,25 +312,6 @@ def make_problem(
         atol=atol,
         max_steps=max_steps,
     )
-
-
-def choose_path(option: str, model: Hexapod) -> str:
-    """The prediction path for `option` (`"auto"`, `"exact"`, `"adaptive"`): `"auto"` is
-    the exact discretisation when the model is linear (small angles, linear stiffness,
-    a modal rod variant), else the adaptive solver; `"exact"` for a model that is not
-    linear raises `ValueError` saying why."""
-    if option not in ("auto", *PATHS):
-        raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {option!r}")
-    if option == "adaptive":
-        return "adaptive"
-    try:
-        check_linear(model, "the exact path")
-    except ValueError as e:
-        if option == "exact":
-            raise
-        del e
-        return "adaptive"
-    return "exact"
 
 
 def predict_records(records, free, values, *, model: Hexapod, path: str = "adaptive"):

@@ -18,10 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._discrete import choose_path
 from ._identification import FitOptions, Identification
 from ._least_squares import LevenbergMarquardt, solve_members
 from ._model import Hexapod
-from ._problem import FreeParameter, choose_path, make_problem
+from ._problem import FreeParameter, make_problem
 from ._records import Record
 from ._starts import prior_arrays, start_point
 

@@ -121,3 +121,35 @@ def prior_arrays(free, refs, priors: Mapping[str, tuple[float, float]]):
         )
         mean[j], weight[j] = z, abs(dtheta_dz) / sd
     return mean, weight
+
+
+def breakpoint_starts(free, z_best, refs, elongation, count: int = 5) -> np.ndarray:
+    """Starts for a fuzzy fit whose breakpoints are free: every pair `A_1 < A_2` of
+    `count` amplitudes log-spaced over the rods' elongation range in the record (from
+    the envelope at its end to its peak; `elongation` (n, 6) of a simulation), the
+    other parameters at `z_best`. A wrong breakpoint is a local minimum that random
+    starts around it seldom leave; the grid covers every regime the record visits."""
+    env = np.max(np.abs(np.asarray(elongation)), axis=1)
+    n = env.shape[0]
+    lo = float(np.max(env[-max(n // 10, 1) :]))
+    hi = float(np.max(env))
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        return np.zeros((0, len(free)))
+    grid = np.geomspace(lo, hi, count)
+    labels = [p.name for p in free]
+    j1 = labels.index("A_1") if "A_1" in labels else None
+    j2 = labels.index("A_2") if "A_2" in labels else None
+    rows = []
+    for a in range(count):
+        for b in range(a + 1, count):
+            z = np.array(z_best, dtype=float)
+            for j, value in ((j1, grid[a]), (j2, grid[b])):
+                if j is None:
+                    continue
+                p = free[j]
+                if p.transform == "bounded":
+                    width = p.upper - p.lower
+                    value = float(np.clip(value, p.lower + 1e-6 * width, p.upper - 1e-6 * width))
+                z[j] = p.to_unconstrained(value, float(refs[j]))
+            rows.append(z)
+    return np.unique(np.array(rows), axis=0)

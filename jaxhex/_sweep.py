@@ -37,6 +37,7 @@ import optax
 from jaxtyping import Array
 
 from . import _distributed
+from ._discrete import choose_path, simulate_linear
 from ._excitation import Excitation
 from ._fuzzy import TriangularFuzzyNumber
 from ._io import atomic_path, load_npz, save_npz
@@ -170,23 +171,26 @@ def _progress(i, n, members, seconds, stream):
     )
 
 
+def _uniform(ts) -> bool:
+    steps = np.diff(np.asarray(ts))
+    return steps.size > 0 and float(np.max(np.abs(steps - steps.mean()))) <= 1e-9 * steps.mean()
+
+
 def _pose(trajectory):
     """The default sweep output: the platform pose `X` (n, 6)."""
     return trajectory.X
 
 
 @eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
-def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, max_steps):
+def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, max_steps, path):
     def one(v):
-        traj = simulate(
-            apply_parameters(model, params, v),
-            excitation,
-            ts,
-            rtol=rtol,
-            atol=atol,
-            max_steps=max_steps,
-            throw=False,
-        )
+        member = apply_parameters(model, params, v)
+        if path == "exact":  # the linear model's exact sample-rate discretisation
+            traj = simulate_linear(member, excitation, ts)
+        else:
+            traj = simulate(
+                member, excitation, ts, rtol=rtol, atol=atol, max_steps=max_steps, throw=False
+            )
         return output(traj), traj.ok
 
     return jax.vmap(one)(values)
@@ -208,10 +212,17 @@ def evaluate_members(
     rtol: float = 1e-8,
     atol: float = 1e-12,
     max_steps: int = 200_000,
+    path: str = "auto",
     progress: bool = True,
     stream=None,
 ) -> tuple[np.ndarray, int]:
     """Simulate every parameter set in `members` (M, m) in vmapped chunks.
+
+    `path`: `"auto"` (default) simulates a linear model (linear rods, small angles, a
+    modal rod variant) on uniformly spaced `ts` by its exact sample-rate discretisation
+    (`simulate_linear`), anything else with the adaptive solver (`"adaptive"` forces it,
+    `"exact"` requires the linear one); `rtol`, `atol`, `max_steps` are the adaptive
+    solver's.
 
     `output(trajectory) -> (n, k)` selects the channels (default: the pose `X`); pass a
     module-level function, not a new lambda per call, to reuse the compiled solve.
@@ -228,6 +239,9 @@ def evaluate_members(
     members = np.asarray(members, dtype=float)
     ts = jnp.asarray(ts, dtype=float)
     n_members = members.shape[0]
+    path = choose_path(path, model)
+    if path == "exact" and not _uniform(ts):
+        path = "adaptive"
     chunk = max(1, min(int(chunk), n_members))
     n_chunks = -(-n_members // chunk)
 
@@ -244,6 +258,7 @@ def evaluate_members(
             jnp.asarray(rtol, dtype=float),
             jnp.asarray(atol, dtype=float),
             int(max_steps),
+            path,
         )
 
     main = _distributed.is_main_process()  # only process 0 writes files and prints
@@ -262,7 +277,7 @@ def evaluate_members(
             chunk,
             rtol,
             atol,
-            getattr(output or _pose, "__name__", "output"),
+            f"{getattr(output or _pose, '__name__', 'output')}:{path}",
         )
         manifest = directory / "manifest.json"
         if manifest.exists():

@@ -151,9 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ide.add_argument(
         "--strategy",
-        default="spectrum,window,smooth,restart",
-        help="any of spectrum, window, smooth, restart, comma-separated (default all), or "
-        "'none' (the whole record at once)",
+        default="spectrum,window,restart",
+        help="any of spectrum, window, smooth, restart, comma-separated (default "
+        "spectrum,window,restart), or 'none' (the whole record at once)",
     )
     ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
     ide.add_argument(

@@ -57,8 +57,10 @@ def _fake_ensemble(estimate, se):
         interval=np.stack([estimate - 2 * se, estimate + 2 * se], axis=-1),
         correlation=np.tile(np.eye(p), (m, 1, 1)),
         cost=np.zeros(m),
-        converged=np.ones(m, bool),
+        outcomes=(jaxhex.Outcome.CONVERGED,) * m,
+        messages=("",) * m,
         steps=np.ones(m, int),
+        path="exact",
         wall_time=0.0,
     )
 

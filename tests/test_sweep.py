@@ -36,9 +36,13 @@ def test_envelopes_nested_and_peak_level_is_crisp(prototype, sweeps):
     _, general, _ = sweeps
     assert np.all(general.lower[0] <= general.lower[1] + 1e-20)
     assert np.all(general.upper[1] <= general.upper[0] + 1e-20)
-    crisp = jaxhex.simulate(prototype, EXC, TS).X
-    np.testing.assert_allclose(general.lower[2], crisp, rtol=0, atol=1e-18)
-    np.testing.assert_allclose(general.upper[2], crisp, rtol=0, atol=1e-18)
+    # A linear model sweeps on the exact discretisation: the peak level is its crisp
+    # run. The vmapped and the single run differ by ≈ 1e-8 of the peak (measured: 3e-14 m;
+    # XLA orders the batched products differently); the path's own accuracy is 1e-6.
+    crisp = jaxhex.simulate_linear(prototype, EXC, TS).X
+    tol = 1e-7 * float(np.max(np.abs(np.asarray(crisp))))
+    np.testing.assert_allclose(general.lower[2], crisp, rtol=0, atol=tol)
+    np.testing.assert_allclose(general.upper[2], crisp, rtol=0, atol=tol)
 
 
 def test_monte_carlo_inside_transformation_envelope_while_monotonic(sweeps):
@@ -53,6 +57,27 @@ def test_monte_carlo_inside_transformation_envelope_while_monotonic(sweeps):
         under = np.max(general.lower[j, window, :2] - out) / scale
         print(f"α = {a}: MC beyond the transformation envelope by {max(over, under):.1e}")
         assert over <= 1e-12 and under <= 1e-12
+
+
+def test_exact_path_sweep_equals_the_adaptive_one(prototype, sweeps):
+    # The same sweep on the adaptive solver at tight tolerance: the envelopes agree to
+    # the fast path's accuracy (relative to each channel's peak).
+    _, general, _ = sweeps
+    adaptive = jaxhex.fuzzy_sweep(
+        prototype,
+        EXC,
+        TS,
+        [C_FUZZY],
+        ALPHAS,
+        chunk=8,
+        path="adaptive",
+        rtol=1e-11,
+        atol=1e-16,
+        progress=False,
+    )
+    scale = np.max(np.abs(adaptive.upper), axis=(0, 1))
+    for a, b in ((general.lower, adaptive.lower), (general.upper, adaptive.upper)):
+        assert np.max(np.abs(a - b) / scale) < 1e-6
 
 
 def test_second_sweep_call_does_not_recompile(prototype, sweeps):

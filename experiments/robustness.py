@@ -1,0 +1,209 @@
+"""The robustness benchmark of identification: records jaxhex's model did not make.
+
+Usage: python -m experiments.robustness [--only r01,r13] [--sets default,held_xi]
+       [--out out/robustness.json] [--markdown out/robustness.md]
+
+Every record of `data/records/robustness/` (finite-element reference, each on a robot of
+its own: three geometries, rods on both sides of the Nyquist rate, linear and fuzzy,
+all four excitation kinds; `experiments/robustness_records.py`) is identified with each
+free-parameter set of its manifest entry, from the manifest's seeded start within
+±50 % of the truth, with `jaxhex.identify`'s defaults. One row per fit: the outcome,
+for every parameter the error in % and in standard errors and whether the 95 %
+interval covers the truth, what was held, and the wall time.
+
+The criteria (the benchmark's "done"):
+
+- no fit reported `converged` with a parameter more than 3 standard errors from the
+  truth, or with a misfit (a misfit is its own outcome);
+- no parameter at a bound reported as converged;
+- at least 90 % of the fits converge with every parameter the record determines (the
+  manifest's `determined`: its predicted relative standard error is at most a third of
+  the tolerance) within C 1 %, c_h 5 %, C_m/C_a 5 %, A_1/A_2 25 %;
+- no traceback for any start: an exception in a fit is a row with outcome "exception"
+  and fails the benchmark.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tomllib
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+import jaxhex
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "data" / "records" / "robustness"
+
+
+def load_manifest(directory: Path = RECORDS) -> dict:
+    return tomllib.loads((directory / "manifest.toml").read_text(encoding="utf-8"))
+
+
+def run_one(entry: dict, free_set: dict, tolerance: dict, directory: Path = RECORDS) -> dict:
+    """One fit of the benchmark: a row of the table."""
+    row = {"record": entry["name"], "set": free_set["set"], "rods": entry["rods"]}
+    row |= {"excitation": entry["excitation"], "geometry": entry["geometry"]}
+    t0 = time.perf_counter()
+    try:
+        record = jaxhex.load_record(directory / entry["csv"])
+        model = jaxhex.load_config(directory / entry["robot"])
+        free = jaxhex.parse_free(",".join(free_set["parameters"]))
+        start = {k: float(v) for k, v in free_set["start"].items()}
+        res = jaxhex.identify([record], free, model=model, start=start, progress=False)
+    except Exception as e:  # noqa: BLE001 — a benchmark row, never a crash of the study
+        row.update(outcome="exception", message=f"{type(e).__name__}: {e}")
+        row["traceback"] = traceback.format_exc()
+        row["wall_s"] = time.perf_counter() - t0
+        return row
+    row["wall_s"] = time.perf_counter() - t0
+    row["outcome"] = res.outcome.value
+    row["message"] = res.message
+    row["held"] = sorted(res.held)
+    row["path"] = res.path
+    row["chi2_per_dof"] = res.chi2 / res.dof
+    truth = free_set["truth"]
+    params = {}
+    for lab, value in res.values().items():
+        t = float(truth[lab])
+        entry_p = {"estimate": value, "truth": t, "error_percent": 100 * (value - t) / t}
+        if lab in res.labels:
+            j = res.labels.index(lab)
+            se = float(res.standard_error[j])
+            lo, hi = (float(v) for v in res.interval[j])
+            entry_p |= {
+                "standard_error": se,
+                "error_in_se": (value - t) / se if se > 0 else None,
+                "covered": bool(lo <= t <= hi),
+            }
+        else:
+            entry_p["held"] = True
+        params[lab] = entry_p
+    row["parameters"] = params
+    determined = free_set.get("determined", [])
+    within = all(abs(params[lab]["error_percent"]) <= 100 * tolerance[lab] for lab in determined)
+    row["determined_within_tolerance"] = bool(within)
+    row["success"] = bool(row["outcome"] == "converged" and within)
+    row["dishonest"] = bool(
+        row["outcome"] == "converged"
+        and any(
+            p.get("error_in_se") is not None and abs(p["error_in_se"]) > 3 for p in params.values()
+        )
+    )
+    return row
+
+
+def summarise(rows: list[dict]) -> dict:
+    n = len(rows)
+    outcomes: dict[str, int] = {}
+    for r in rows:
+        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    covered = [
+        p["covered"] for r in rows for p in r.get("parameters", {}).values() if "covered" in p
+    ]
+    success = sum(r.get("success", False) for r in rows)
+    return {
+        "fits": n,
+        "outcomes": outcomes,
+        "converged_within_tolerance": success,
+        "fraction_converged_within_tolerance": success / n if n else None,
+        "converged_but_more_than_3_se_off": sum(r.get("dishonest", False) for r in rows),
+        "exceptions": outcomes.get("exception", 0),
+        "interval_coverage": float(np.mean(covered)) if covered else None,
+        "wall_s_total": sum(r["wall_s"] for r in rows),
+        "criteria_met": bool(
+            n
+            and success / n >= 0.9
+            and not any(r.get("dishonest") for r in rows)
+            and outcomes.get("exception", 0) == 0
+        ),
+    }
+
+
+def markdown(rows: list[dict], summary: dict) -> str:
+    lines = [
+        "| record | set | rods | excitation | outcome | held | errors (% / SE) | covered | s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        cells = []
+        for lab, p in r.get("parameters", {}).items():
+            if p.get("held"):
+                cells.append(f"{lab} held ({p['error_percent']:+.1f} %)")
+            else:
+                se = p.get("error_in_se")
+                cells.append(
+                    f"{lab} {p['error_percent']:+.2f} % / {se:+.1f}" if se is not None else lab
+                )
+        cov = [p["covered"] for p in r.get("parameters", {}).values() if "covered" in p]
+        lines.append(
+            f"| {r['record']} | {r['set']} | {r['rods']} | {r['excitation']} | "
+            f"**{r['outcome']}** | {', '.join(r.get('held', [])) or '—'} | "
+            f"{'; '.join(cells) or r.get('message', '')[:80]} | "
+            f"{sum(cov)}/{len(cov)} | {r['wall_s']:.0f} |"
+        )
+    s = summary
+    lines += [
+        "",
+        f"{s['fits']} fits: outcomes {s['outcomes']}; converged with every determined parameter "
+        f"within tolerance: {s['converged_within_tolerance']} "
+        f"({100 * (s['fraction_converged_within_tolerance'] or 0):.0f} %); converged but > 3 SE "
+        f"off: {s['converged_but_more_than_3_se_off']}; exceptions: {s['exceptions']}; "
+        f"interval coverage {100 * (s['interval_coverage'] or 0):.0f} %; "
+        f"{s['wall_s_total']:.0f} s in all. Criteria met: {s['criteria_met']}.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", help="record names or prefixes, comma-separated (e.g. r01,r13)")
+    ap.add_argument("--sets", help="free-parameter sets, comma-separated (default all)")
+    ap.add_argument("--out", default="out/robustness.json")
+    ap.add_argument("--markdown", help="also write the table as Markdown")
+    args = ap.parse_args(argv)
+    manifest = load_manifest()
+    only = [s for s in (args.only or "").split(",") if s]
+    sets = [s for s in (args.sets or "").split(",") if s]
+    rows = []
+    for entry in manifest["record"]:
+        if only and not any(entry["name"].startswith(o) for o in only):
+            continue
+        for free_set in entry["free"]:
+            if sets and free_set["set"] not in sets:
+                continue
+            print(f"{entry['name']} [{free_set['set']}] …", file=sys.stderr, flush=True)
+            row = run_one(entry, free_set, manifest["tolerance"])
+            print(
+                f"  {row['outcome']} in {row['wall_s']:.0f} s"
+                + ("" if "parameters" not in row else f"; success {row['success']}"),
+                file=sys.stderr,
+                flush=True,
+            )
+            rows.append(row)
+    summary = summarise(rows)
+    report = {"rows": rows, "summary": summary, "machine_load": _load()}
+    jaxhex.write_json(args.out, report)
+    text = markdown(rows, summary)
+    if args.markdown:
+        with jaxhex.atomic_path(args.markdown) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    print(text)
+    return 0 if summary["criteria_met"] else 1
+
+
+def _load():
+    try:
+        import os
+
+        return list(os.getloadavg())
+    except OSError:
+        return None
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
