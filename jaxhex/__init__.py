@@ -115,4 +115,15 @@ from ._sweep import apply_parameters as apply_parameters
 from ._sweep import evaluate_members as evaluate_members
 from ._sweep import fuzzy_sweep as fuzzy_sweep
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("jaxhex")
+    except PackageNotFoundError:  # imported from a source tree that was never installed
+        return "0+unknown"
+
+
+__version__ = _version()
+"""The installed version, from the package metadata (set in `pyproject.toml`)."""
