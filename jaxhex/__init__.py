@@ -70,6 +70,11 @@ from ._io import save_npz as save_npz
 from ._io import write_trajectory_csv as write_trajectory_csv
 from ._linear import LinearSystem as LinearSystem  # noqa: E402
 from ._linear import assemble_linear as assemble_linear
+from ._modal import FrequencyResponse as FrequencyResponse  # noqa: E402
+from ._modal import Modes as Modes
+from ._modal import coordinate_labels as coordinate_labels
+from ._modal import frf as frf
+from ._modal import modes as modes
 from ._model import Hexapod as Hexapod  # noqa: E402
 from ._model import State as State
 from ._platform import PlatformState as PlatformState  # noqa: E402
@@ -87,6 +92,8 @@ from ._rod import Rods as Rods
 from ._rod import RodState as RodState
 from ._rod import w1_continuum as w1_continuum
 from ._rod import w1_transfer as w1_transfer
+from ._save_config import config_to_dict as config_to_dict  # noqa: E402
+from ._save_config import save_config as save_config
 from ._simulate import SimulationError as SimulationError  # noqa: E402
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
