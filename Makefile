@@ -50,7 +50,7 @@ ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m,
 coverage: $(BIN)/.installed  ## 95 % interval coverage over 50 noise realisations (out/coverage.json)
 	$(BIN)/python experiments/identify_studies.py coverage --n 50 --out out/coverage.json
 
-bench: $(BIN)/.installed  ## issue #4 benchmarks: table + experiments/bench/results.json
+bench: $(BIN)/.installed  ## the performance benchmarks: table + experiments/bench/results.json
 	$(BIN)/python experiments/bench/bench.py
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
@@ -60,7 +60,7 @@ test-slow: $(BIN)/.installed  ## the long identification and α-level optimisati
 	$(BIN)/python -m pytest -m slow
 
 docs: $(BIN)/.installed  ## the documentation site (physics, file formats, API) → site/, warnings are errors
-	$(BIN)/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check jaxhex tests experiments

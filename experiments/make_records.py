@@ -898,7 +898,7 @@ def fuzzy_config_text(prototype: Path = PROTOTYPE) -> str:
     data = tomllib.loads(prototype.read_text(encoding="utf-8"))
     data["rods"]["stiffness"] = {"kind": "fuzzy", **FUZZY}
     header = (
-        "jaxhex — the laboratory prototype with fuzzy rod stiffness (DESIGN.md §4).\n"
+        "jaxhex — the laboratory prototype with fuzzy rod stiffness (docs/model.md).\n"
         "Written by experiments/make_records.py from data/prototype.toml: every value as\n"
         "there except [rods.stiffness], the prototype's commented fuzzy alternative\n"
         "(C_a/C_m = 2.5, paper 000 Fig. 7). The fuzzy records in this directory use it."
