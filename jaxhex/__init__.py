@@ -27,6 +27,10 @@ from ._ensemble import EnsembleFuzzyNumbers as EnsembleFuzzyNumbers
 from ._ensemble import EnsembleIdentification as EnsembleIdentification
 from ._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
 from ._ensemble import identify_ensemble as identify_ensemble
+from ._examples import data_dir as data_dir  # noqa: E402
+from ._examples import example_config as example_config
+from ._examples import example_names as example_names
+from ._examples import example_record as example_record
 from ._excitation import AbstractSignal as AbstractSignal
 from ._excitation import Excitation as Excitation
 from ._excitation import HalfSine as HalfSine

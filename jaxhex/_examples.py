@@ -1,0 +1,102 @@
+"""The example data shipped with jaxhex: robot configurations and measurement records.
+
+In a source tree they are the files of `data/`; in an installed wheel the same tree is
+`jaxhex/data/`, so a record's sidecar that names its robot by a relative path
+(`config = "../prototype.toml"`) finds it in both. A name with the prefix `jaxhex:`
+(`jaxhex:impulse_linear`, `jaxhex:octahedron`) stands for a shipped file wherever a
+path to a record or a configuration is expected.
+"""
+
+from __future__ import annotations
+
+import os
+from importlib import resources
+from pathlib import Path
+
+PREFIX = "jaxhex:"
+
+_CONFIGS = {
+    "prototype": "prototype.toml",
+    "octahedron": "octahedron.toml",
+    "prototype_fuzzy": "records/prototype_fuzzy.toml",
+    "paper001_stop": "paper001_stop.toml",
+}
+_RECORDS = ("impulse_linear", "packet_linear", "decay_fuzzy") + tuple(
+    f"ensemble/e{i:02d}" for i in range(1, 13)
+)
+_OTHER = {"static_tests": "static_tests.csv", "static_tests_truth": "static_tests_truth.json"}
+
+
+def data_dir() -> Path:
+    """Directory of the shipped example data (`jaxhex/data` when installed)."""
+    packaged = resources.files("jaxhex") / "data"
+    if (packaged / "prototype.toml").is_file():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parent.parent / "data"
+
+
+def example_names() -> dict[str, tuple[str, ...]]:
+    """The names `example_config` and `example_record` accept."""
+    return {"configs": tuple(_CONFIGS), "records": _RECORDS, "other": tuple(_OTHER)}
+
+
+def _strip(name: str) -> str:
+    name = str(name)
+    return name[len(PREFIX) :] if name.startswith(PREFIX) else name
+
+
+def example_config(name: str = "prototype") -> Path:
+    """Path of a shipped configuration.
+
+    **Arguments:** `name` — `"prototype"` (the laboratory prototype), `"octahedron"`
+    (paper 001's octahedral mechanism), `"prototype_fuzzy"` (the prototype with fuzzy
+    rod stiffness), or `"paper001_stop"` (paper 001's drive on the stop: a
+    `[stop]` table for `jaxhex.StopDrive`, not a robot); a leading `jaxhex:` is allowed.
+
+    **Returns:** the path, e.g. for `jaxhex.load_config`. Raises `ValueError` for an
+    unknown name, listing the known ones.
+    """
+    key = _strip(name).removesuffix(".toml")
+    if key not in _CONFIGS:
+        raise ValueError(f"no shipped configuration {name!r}; known: {', '.join(_CONFIGS)}")
+    return data_dir() / _CONFIGS[key]
+
+
+def example_record(name: str = "impulse_linear") -> Path:
+    """Path of a shipped measurement record's CSV (its TOML sidecar lies beside it).
+
+    **Arguments:** `name` — `"impulse_linear"`, `"packet_linear"`, `"decay_fuzzy"` or
+    `"ensemble/e01"` … `"ensemble/e12"` (synthetic records of six laser sensors from an
+    independent finite-element model, their truth in the sidecar); a leading
+    `jaxhex:` is allowed, and so is `records/` before the name or `.csv` after it.
+
+    **Returns:** the CSV path, e.g. for `jaxhex.load_record`. Raises `ValueError` for an
+    unknown name, listing the known ones.
+    """
+    key = _strip(name).removeprefix("records/").removesuffix(".csv")
+    if key not in _RECORDS:
+        raise ValueError(
+            f"no shipped record {name!r}; known: {', '.join(_RECORDS[:3])}, "
+            "ensemble/e01 … ensemble/e12"
+        )
+    return data_dir() / "records" / f"{key}.csv"
+
+
+def resolve(path: str | os.PathLike) -> Path:
+    """`jaxhex:NAME` → the shipped file (a record, a configuration, or `static_tests`);
+    any other path is returned as a `Path` unchanged."""
+    text = os.fspath(path)
+    if not text.startswith(PREFIX):
+        return Path(text)
+    key = _strip(text)
+    if key.removesuffix(".toml") in _CONFIGS:
+        return example_config(key)
+    if key in _OTHER:
+        return data_dir() / _OTHER[key]
+    try:
+        return example_record(key)
+    except ValueError:
+        raise ValueError(
+            f"no shipped file {text!r}; records: {', '.join(_RECORDS[:3])}, ensemble/e01 … "
+            f"ensemble/e12; configurations: {', '.join(_CONFIGS)}; other: {', '.join(_OTHER)}"
+        ) from None
