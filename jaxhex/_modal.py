@@ -33,7 +33,7 @@ _assemble = eqx.filter_jit(assemble_linear)
 
 def coordinate_labels(model: Hexapod) -> tuple[str, ...]:
     """Names of the coordinates of `assemble_linear(model)`, in order (module docstring)."""
-    n = model.n_modes + (2 if model.variant == "static_correction" else 0)
+    n = model.variant.n_coordinates(model.n_modes)
     rods = tuple(f"u{k}" for k in range(1, 7))
     modal = tuple(f"q{k}_{i}" for k in range(1, 7) for i in range(1, n + 1))
     return POSE_LABELS + rods + modal
@@ -126,7 +126,8 @@ def modes(model: Hexapod, *, system: LinearSystem | None = None) -> Modes:
 
     **Arguments:**
 
-    - `model`: a `Hexapod` with the consistent or static-correction rods; the stiffness
+    - `model`: a `Hexapod` whose rods have a second-order form (consistent or static
+      correction); the stiffness
       law is taken at zero amplitude, the kinematics linearised about the nominal pose
       (see `assemble_linear`).
     - `system`: optional, the `LinearSystem` to analyse instead of
@@ -162,7 +163,7 @@ def modes(model: Hexapod, *, system: LinearSystem | None = None) -> Modes:
     share = np.real(np.einsum("ir,ij,jr->r", shape[:6].conj(), m_pp, shape[:6]))
     omega = np.abs(lam_o)
     zeta = -lam_o.real / omega
-    labels = coordinate_labels(model) if model.variant != "printed" else ()
+    labels = coordinate_labels(model)
     if len(labels) != n:
         labels = labels[:n] + tuple(f"z{i}" for i in range(len(labels), n))
     return Modes(
@@ -230,11 +231,6 @@ def _input_forces(model: Hexapod, inputs, labels):
     if isinstance(inputs, str) and inputs in ("drive", "base"):
         from ._discrete import input_matrices  # the same matrices as the fast path
 
-        if model.variant != "consistent":
-            raise ValueError(
-                f"frf: {inputs} inputs are derived for the consistent rods only "
-                f"(variant {model.variant!r}); use generalised-force inputs"
-            )
         b_e, b_rate, b_acc = input_matrices(model)
         zero = jnp.zeros_like(b_acc)
         # e = u_0 + d: a drive length change d enters through e only; base motion u_0
@@ -284,7 +280,8 @@ def frf(
 
     **Arguments:**
 
-    - `model`: a `Hexapod` with consistent rods (static-correction rods for force inputs).
+    - `model`: a `Hexapod` whose rods have a second-order form (consistent or static
+      correction).
     - `freqs`: frequencies (Hz).
     - `inputs`: `"force"` (default) — a generalised force on each platform coordinate:
       forces `x, y, z` (N) at the pole and moments `psi, theta, phi` (N·m), so `H` is

@@ -16,8 +16,8 @@ import numpy as np
 
 from ._io import atomic_path
 from ._model import Hexapod
-from ._records import toml_dumps
 from ._stiffness import FuzzyStiffness, LinearStiffness
+from ._toml import toml_dumps
 
 
 def _per_rod(value) -> float | list[float]:
@@ -80,7 +80,7 @@ def config_to_dict(model: Hexapod) -> dict[str, Any]:
         "model": {
             "n_modes": int(model.n_modes),
             "kinematics": model.kinematics,
-            "variant": model.variant,
+            "variant": model.variant.name,
         },
         "geometry": {
             "kind": "joints",

@@ -15,7 +15,7 @@ def test_every_example_loads():
             assert isinstance(jaxhex.load_config(path), jaxhex.Hexapod)
     for name in names["records"]:
         record = jaxhex.load_record(jaxhex.example_record(name))
-        assert record.truth and record.model is not None, name
+        assert record.truth and isinstance(jaxhex.record_model(record), jaxhex.Hexapod), name
     assert len(names["records"]) == 15
 
 

@@ -237,11 +237,11 @@ def test_frf_units_labels_and_errors(prototype):
     with pytest.raises(ValueError, match="inputs must be"):
         jaxhex.frf(prototype, [10.0], inputs="torque")
     printed = prototype.with_options(variant="printed")
-    with pytest.raises(ValueError, match="consistent"):
+    with pytest.raises(ValueError, match="second-order"):
         jaxhex.modes(printed)
+    with pytest.raises(ValueError, match="second-order"):
+        jaxhex.frf(printed, [10.0], inputs="drive")
     sc = prototype.with_options(variant="static_correction")
-    with pytest.raises(ValueError, match="consistent rods only"):
-        jaxhex.frf(sc, [10.0], inputs="drive")
     assert len(jaxhex.coordinate_labels(sc)) == 12 + 6 * (prototype.n_modes + 2)
 
 
