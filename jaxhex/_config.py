@@ -329,7 +329,7 @@ def record_model(record) -> Hexapod | None:
         return None
     try:
         if isinstance(config, dict):
-            return config_from_dict(config, source=f"{record.sidecar} [config]")
+            return config_from_dict(config, source=f"{record.sidecar or record.path} [config]")
         return load_config(config)
     except (ConfigError, FileNotFoundError) as e:
         raise RecordError(f"{record.config_origin}: {e}") from e

@@ -87,6 +87,101 @@ class Record(eqx.Module):
     description: str = eqx.field(static=True)
     warnings: tuple[str, ...] = eqx.field(static=True)
 
+    @classmethod
+    def from_arrays(
+        cls,
+        ts: Float[ArrayLike, " n"],
+        channels: Mapping[str, Float[ArrayLike, " n"]],
+        *,
+        excitation: Excitation | None = None,
+        sensors: Mapping[str, Sensor] | None = None,
+        config=None,
+        truth: Mapping | None = None,
+        description: str = "",
+        name: str = "<arrays>",
+    ) -> Record:
+        """A record from data already in memory, checked as `load_record` checks files.
+
+        **Arguments:**
+
+        - `ts`: sample times (s), strictly increasing and uniformly sampled.
+        - `channels`: measured channel name → samples `(n,)`: `x, y, z` (m),
+          `psi, theta, phi` (rad) or sensor readings `s1 …` (m); in the order given.
+        - `excitation`: the `Excitation` that drove the robot (default: none).
+        - `sensors`: sensor channel name → `Sensor` (its `name` must match), one per
+          `s`-channel; pose channels need none.
+        - `config`: the robot — a `Hexapod` (kept as its configuration tables), a path to
+          a robot TOML, a configuration table, or None; `jaxhex.record_model` builds it.
+        - `truth`: optional true values, as a sidecar's `[truth]` table.
+        - `description`, `name`: text for reports and messages (`path` is `Path(name)`).
+
+        Raises `RecordError` naming the channel or sample that is wrong.
+        """
+        from ._model import Hexapod
+
+        ts = np.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.shape[0] < 2:
+            raise RecordError(f"{name}: ts must be 1-D with at least 2 samples, got {ts.shape}")
+        if not np.all(np.isfinite(ts)):
+            raise RecordError(f"{name}: ts has non-finite values")
+        dts = np.diff(ts)
+        median = float(np.median(dts))
+        bad = np.flatnonzero(~(dts > 0) | (np.abs(dts - median) > TIME_TOLERANCE * median))
+        if bad.size:
+            i = int(bad[0])
+            raise RecordError(
+                f"{name}: ts must increase uniformly: step {dts[i]!r} s at sample {i + 1} "
+                f"(median step {median!r} s)"
+            )
+        names = [str(c) for c in channels]
+        if not names:
+            raise RecordError(f"{name}: needs at least one measured channel")
+        sensors = dict(sensors or {})
+        columns = []
+        for c in names:
+            if _kind(c) not in ("pose", "sensor"):
+                raise RecordError(
+                    f"{name}: channel {c!r} is not a measured channel (x, y, z, psi, theta, "
+                    "phi, s1…sK)"
+                )
+            col = np.asarray(channels[c], dtype=float)
+            if col.shape != ts.shape:
+                raise RecordError(f"{name}: channel {c!r} has shape {col.shape}, ts {ts.shape}")
+            if not np.all(np.isfinite(col)):
+                raise RecordError(f"{name}: channel {c!r} has non-finite values")
+            if _kind(c) == "sensor":
+                if c not in sensors or sensors[c].name != c:
+                    raise RecordError(f"{name}: channel {c!r} needs a Sensor named {c!r}")
+            columns.append(col)
+        extra = sorted(set(sensors) - set(names))
+        if extra:
+            raise RecordError(f"{name}: sensors {extra} have no channel")
+        if isinstance(config, Hexapod):
+            from ._save_config import config_to_dict
+
+            config = config_to_dict(config)
+        elif config is not None and not isinstance(config, dict):
+            config = Path(config)
+        warnings = [] if excitation is not None else ["no excitation given: zero inputs"]
+        return cls(
+            path=Path(name),
+            sidecar=None,
+            ts=jnp.asarray(ts),
+            dt=float((ts[-1] - ts[0]) / (ts.shape[0] - 1)),
+            channels=tuple(names),
+            values=jnp.asarray(np.column_stack(columns)),
+            inputs=(),
+            input_values=jnp.zeros((ts.shape[0], 0)),
+            sensors=tuple(sensors[c] for c in names if c in sensors),
+            excitation=Excitation() if excitation is None else excitation,
+            config=config,
+            config_origin=f"{name}: config",
+            truth=dict(truth or {}),
+            meta={},
+            description=description,
+            warnings=tuple(warnings),
+        )
+
     def observation(self) -> Observation:
         """The record's `Observation`: its channels, sensors and their noise σ."""
         return observation(self.channels, self.sensors)
