@@ -1,12 +1,33 @@
-"""The command line's commands: simulate, sweep, identify (parsing is in `cli.py`)."""
+"""The command line's commands: simulate, sweep, identify, modes (parsing is in
+`cli.py`). Progress and messages go to stderr; tables of results to stdout."""
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from pathlib import Path
 
+from ._examples import resolve
 from ._specs import parse_excitation, parse_fuzzy, parse_start, solver
+
+
+def _load_model(config):
+    """The robot of a CONFIG argument (a path or `jaxhex:NAME`), or the prototype."""
+    import jaxhex
+
+    if not config:
+        return jaxhex.load_prototype(), str(jaxhex.prototype_path())
+    path = resolve(config)
+    return jaxhex.load_config(path), str(path)
+
+
+def _check_figure(path) -> None:
+    """Refuse an unsupported figure extension before any computation."""
+    if path:
+        from ._io import figure_format
+
+        figure_format(path)
 
 
 def join_processes(args) -> bool:
@@ -28,7 +49,8 @@ def sweep_command(args) -> int:
 
     from ._plot import plot_sweep
 
-    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    _check_figure(args.plot)
+    model, _ = _load_model(args.config)
     specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
     if not specs:
         if isinstance(model.rods.stiffness, jaxhex.FuzzyStiffness):
@@ -94,9 +116,12 @@ def identify_command(args) -> int:
 
     import jaxhex
 
-    from ._plot import plot_fit
+    from ._plot import fit_title, plot_fit
 
-    records = [jaxhex.load_record(path) for path in args.records]
+    _check_figure(args.plot)
+    if args.save_config and args.each:
+        raise ValueError("--save-config writes one fitted robot; it does not go with --each")
+    records = [jaxhex.load_record(resolve(path)) for path in args.records]
     for r in records:
         for w in r.warnings:
             if args.config is None or "config" not in w:
@@ -108,7 +133,7 @@ def identify_command(args) -> int:
         raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
     strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
     if args.config:
-        model = jaxhex.load_config(args.config)
+        model = jaxhex.load_config(resolve(args.config))
         models = [model] * len(records)
     else:  # each record's own robot, resolved once here
         models = [jaxhex.record_model(r) for r in records]
@@ -124,7 +149,8 @@ def identify_command(args) -> int:
     print(
         f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
         f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "
-        f"{', '.join(strategy) or 'whole record'}",
+        f"{', '.join(strategy) or 'whole record'}\n"
+        "  compiling the simulation and its Jacobian (first solve)…",
         file=sys.stderr,
     )
     result = jaxhex.identify(
@@ -169,11 +195,31 @@ def identify_command(args) -> int:
             r0.channels,
             r0.values,
             fitted,
-            title=f"{r0.path.name}: "
-            + ", ".join(f"{lab} = {v:.4g}" for lab, v in zip(result.labels, result.estimate)),
+            title=fit_title(r0.path.name, result.labels, result.estimate, result.standard_error),
         )
         print(f"  wrote {args.plot}", file=sys.stderr)
+    if args.save_config and main:
+        _save_fitted(args.save_config, model, free, result, records)
     return 0
+
+
+def _save_fitted(path, model, free, result, records) -> None:
+    """Write the identified robot: `model` with the fitted robot parameters (offsets and
+    delays belong to the records and are left out)."""
+    import jaxhex
+
+    fitted = model
+    for p, value in zip(free, result.estimate):
+        if not p.is_nuisance:
+            fitted = p.apply(fitted, value)
+    lines = [f"identified by jaxhex identify from {', '.join(str(r.path) for r in records)}:"]
+    lines += [
+        f"  {lab} = {v!r} ± {se:.3g} (standard error)"
+        for lab, v, se in zip(result.labels, result.estimate, result.standard_error)
+    ]
+    lines.append(f"status {result.status}; every other value as in the starting configuration")
+    jaxhex.save_config(fitted, path, comment="\n".join(lines))
+    print(f"  wrote {path} (the identified robot)", file=sys.stderr)
 
 
 def _identify_each(args, records, models, free, start, strategy) -> int:
@@ -254,28 +300,32 @@ def simulate_command(args) -> int:
     from ._io import write_trajectory_csv
     from ._plot import plot_trajectory
 
-    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
-    source = args.config or str(jaxhex.prototype_path())
+    _check_figure(args.plot)
+    model, source = _load_model(args.config)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
     print(
         f"jaxhex simulate: {source} ({model.n_modes} modes/rod, {model.kinematics} kinematics, "
-        f"{model.variant} rods); {len(specs)} excitation(s); {n} outputs over "
-        f"{float(ts[-1]):g} s",
+        f"{model.variant.name} rods); {len(specs)} excitation(s); {n} outputs over "
+        f"{float(ts[-1]):g} s\n  compiling and solving…",
         file=sys.stderr,
     )
     start = time.perf_counter()
-    traj = jaxhex.simulate(
-        model,
-        excitation,
-        ts,
-        solver=solver(args.solver),
-        rtol=args.rtol,
-        atol=args.atol,
-        max_steps=args.max_steps,
-        progress_meter=diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None,
-    )
-    traj.X.block_until_ready()
+    # diffrax's progress meter prints to stdout; all progress belongs on stderr.
+    with contextlib.redirect_stdout(sys.stderr):
+        traj = jaxhex.simulate(
+            model,
+            excitation,
+            ts,
+            solver=solver(args.solver),
+            rtol=args.rtol,
+            atol=args.atol,
+            max_steps=args.max_steps,
+            progress_meter=(
+                diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None
+            ),
+        )
+        traj.X.block_until_ready()
     wall = time.perf_counter() - start
     write_trajectory_csv(args.out, traj.ts, traj.X)
     peak = np.max(np.abs(np.asarray(traj.X)), axis=0)
@@ -296,5 +346,48 @@ def simulate_command(args) -> int:
             axes=np.asarray(axes),
             title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
         )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def modes_command(args) -> int:
+    """`jaxhex modes`: the damped modes of the linearised model, a table (stdout), and
+    optionally a JSON file and a figure."""
+    import numpy as np
+
+    import jaxhex
+
+    from ._plot import plot_modes
+
+    _check_figure(args.plot)
+    model, source = _load_model(args.config)
+    print(
+        f"jaxhex modes: {source} ({model.n_modes} modes/rod, {model.variant.name} rods), "
+        "linearised about the nominal pose at rest (stiffness at zero amplitude)\n"
+        "  assembling M, D, K and solving the eigenproblem…",
+        file=sys.stderr,
+    )
+    modes = jaxhex.modes(model)
+    count = len(modes.frequency) if args.all else min(args.max, len(modes.frequency))
+    print(modes.summary(count))
+    if args.out:
+        shape = np.asarray(modes.platform_shape)
+        jaxhex.write_json(
+            args.out,
+            {
+                "config": source,
+                "units": {"frequency": "Hz", "damping_ratio": "1", "platform_share": "1"},
+                "frequency": np.asarray(modes.frequency),
+                "damped_frequency": np.asarray(modes.damped_frequency),
+                "damping_ratio": np.asarray(modes.damping_ratio),
+                "platform_share": np.asarray(modes.platform_share),
+                "coordinates": list(modes.labels),
+                "platform_shape_real": shape.real,
+                "platform_shape_imag": shape.imag,
+            },
+        )
+        print(f"  wrote {args.out}", file=sys.stderr)
+    if args.plot:
+        plot_modes(args.plot, modes, max_modes=count, title=f"{Path(source).name}: modes")
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0

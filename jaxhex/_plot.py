@@ -1,4 +1,8 @@
-"""Plots of platform trajectories (matplotlib, headless Agg backend)."""
+"""The figures of the command line (matplotlib, headless Agg backend).
+
+Every figure is written by `save_figure`: the format is the one the file's extension
+names (`.png`, `.pdf`, `.svg`), atomically. Every axis and title states its unit.
+"""
 
 from __future__ import annotations
 
@@ -6,20 +10,39 @@ import os
 
 import numpy as np
 
-from ._io import atomic_path
+from ._io import save_figure
+from ._parameters import NUISANCE, PARAMETERS
+
+_ROTATIONS = ("psi", "theta", "phi")
+_SYMBOLS = {"psi": "ψ", "theta": "θ", "phi": "φ"}
+
+
+def parameter_unit(label: str) -> str:
+    """Unit of a parameter label (`C`, `c_h@1/2`, `offset:s1`, `delay`)."""
+    name = label.split("@", 1)[0].split(":", 1)[0].split("#", 1)[0]
+    if name in PARAMETERS:
+        return PARAMETERS[name].unit
+    return NUISANCE[name][0] if name in NUISANCE else ""
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=None) -> None:
-    """Save a PNG: the pole's path in the x–y plane and the six time histories.
+    """Save a figure (format from `path`'s extension): the pole's path in the x–y plane
+    and the six time histories.
 
     **Arguments:** `ts` (s), `X` (n, 6) in m and rad; `axes`: optional principal
     stiffness directions (3×3, columns) drawn as lines through the origin of the x–y
     plot. Written atomically.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     ts = np.asarray(ts)
     X = np.asarray(X)
@@ -46,12 +69,13 @@ def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=Non
     ax_xy.set_xlabel("x (µm)")
     ax_xy.set_ylabel("y (µm)")
     ax_xy.set_aspect("equal", adjustable="datalim")
-    ax_xy.set_title("pole trajectory in the x–y plane")
+    ax_xy.set_title("pole trajectory in the x–y plane (µm)")
     ax_xy.legend(loc="best", fontsize=8)
     ax_t = fig.add_subplot(grid[0, 1])
     for k, name in enumerate("xyz"):
         ax_t.plot(ts * 1e3, X[:, k] * um, lw=0.8, label=name)
     ax_t.set_ylabel("displacement (µm)")
+    ax_t.set_title("pole displacement (µm) and platform rotation (µrad)")
     ax_t.legend(loc="upper right", fontsize=8)
     ax_r = fig.add_subplot(grid[1, 1], sharex=ax_t)
     for k, name in enumerate(("ψ", "θ", "φ")):
@@ -61,18 +85,14 @@ def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=Non
     ax_r.legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> None:
-    """Save a PNG of a fuzzy sweep: nested α-level envelopes of the chosen channels over
-    time (µm / µrad) and the membership functions of the fuzzy parameters."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Save a figure of a fuzzy sweep (format from `path`'s extension): nested α-level
+    envelopes of the chosen channels over time (µm / µrad) and the membership functions
+    of the fuzzy parameters (in their units)."""
+    plt = _pyplot()
 
     alphas = np.asarray(result.alphas)
     ts = np.asarray(result.ts) * 1e3
@@ -85,7 +105,7 @@ def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> N
     for i, ch in enumerate(channels):
         ax = fig.add_subplot(grid[i * span : (i + 1) * span, 0])
         name = result.channels[ch]
-        unit = "µrad" if name in ("psi", "theta", "phi") else "µm"
+        unit = "µrad" if name in _ROTATIONS else "µm"
         for j in np.argsort(alphas):  # widest (α = 0) first, nested inside
             colour = cmap(0.15 + 0.75 * alphas[j])
             lo, hi = result.lower[j, :, ch] * 1e6, result.upper[j, :, ch] * 1e6
@@ -100,7 +120,7 @@ def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> N
         if i == len(channels) - 1:
             ax.set_xlabel("t (ms)")
         if i == 0:
-            ax.set_title("response envelopes per α-level")
+            ax.set_title("response envelopes per α-level (µm, µrad)")
     pspan = rows // max(n_par, 1)
     for k, p in enumerate(params):
         ax = fig.add_subplot(grid[k * pspan : (k + 1) * pspan, 1])
@@ -113,21 +133,19 @@ def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> N
             lo, hi = (float(v) for v in p.alpha_cut(a))
             ax.hlines(a, lo, hi, color=cmap(0.15 + 0.75 * a), lw=3)
         ax.set_ylim(-0.05, 1.05)
-        ax.set_ylabel("μ")
-        ax.set_title(f"{p.label}", fontsize=9)
+        ax.set_ylabel("membership μ (1)")
+        unit = parameter_unit(p.label)
+        ax.set_xlabel(f"{p.label} ({unit})" if unit else p.label)
+        ax.set_title(f"fuzzy {p.label}: α-cuts", fontsize=9)
         ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def plot_fit(path: str | os.PathLike, ts, channels, measured, fitted, *, title: str = "") -> None:
-    """Save a PNG comparing a record with the identified model: measured and fitted
-    channels (µm), the residuals, and the residuals' amplitude spectrum."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Save a figure (format from `path`'s extension) comparing a record with the
+    identified model: measured and fitted channels (µm, µrad), the residuals, and the
+    residuals' one-sided amplitude spectrum (µm, µrad) over frequency (Hz)."""
+    plt = _pyplot()
 
     ts = np.asarray(ts)
     measured, fitted = np.asarray(measured), np.asarray(fitted)
@@ -144,7 +162,7 @@ def plot_fit(path: str | os.PathLike, ts, channels, measured, fitted, *, title: 
     freqs = np.fft.rfftfreq(ts.size, dt)
     for i, name in enumerate(channels):
         scale = 1e6
-        unit = "µrad" if name in ("psi", "theta", "phi") else "µm"
+        unit = "µrad" if name in _ROTATIONS else "µm"
         ax = axes[i, 0]
         ax.plot(ts * 1e3, measured[:, i] * scale, ".", ms=1.5, color="grey", label="measured")
         ax.plot(ts * 1e3, fitted[:, i] * scale, lw=0.9, color="tab:blue", label="fitted")
@@ -154,17 +172,83 @@ def plot_fit(path: str | os.PathLike, ts, channels, measured, fitted, *, title: 
         axes[i, 1].set_ylabel(f"residual ({unit})")
         spec = np.abs(np.fft.rfft(res)) * 2 / ts.size
         axes[i, 2].semilogy(freqs, np.maximum(spec, 1e-12), lw=0.7, color="tab:red")
-        axes[i, 2].set_ylabel("|R(f)|")
+        axes[i, 2].set_ylabel(f"|R(f)| ({unit})")
         if i == 0:
             ax.legend(loc="upper right", fontsize=7, markerscale=4)
-            ax.set_title("measured and fitted")
-            axes[i, 1].set_title("residual")
-            axes[i, 2].set_title("residual spectrum")
+            ax.set_title("measured and fitted (µm)")
+            axes[i, 1].set_title("residual = measured − fitted (µm)")
+            axes[i, 2].set_title("residual amplitude spectrum (µm)")
     axes[-1, 0].set_xlabel("t (ms)")
     axes[-1, 1].set_xlabel("t (ms)")
     axes[-1, 2].set_xlabel("f (Hz)")
     if title:
         fig.suptitle(title)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
+
+
+def fit_title(name: str, labels, estimate, standard_error) -> str:
+    """`name: C = 1.0003e+06 ± 1.2e+03 N/m, …` (estimates ± standard errors, units)."""
+    parts = []
+    for lab, v, se in zip(labels, np.asarray(estimate), np.asarray(standard_error)):
+        unit = parameter_unit(lab)
+        parts.append(f"{lab} = {v:.5g} ± {se:.2g}" + (f" {unit}" if unit else ""))
+    return f"{name}: " + ", ".join(parts) + " (estimate ± standard error)"
+
+
+def plot_modes(path: str | os.PathLike, modes, *, max_modes: int = 18, title: str = "") -> None:
+    """Save a figure of a `Modes` (format from `path`'s extension): natural frequency
+    (Hz) against damping ratio (%) of each mode, coloured by the platform's share of its
+    kinetic energy (%), and, for the six modes with the largest platform share, how
+    their kinetic energy divides over the platform coordinates (%)."""
+    plt = _pyplot()
+
+    f = np.asarray(modes.frequency)[:max_modes]
+    zeta = 100 * np.asarray(modes.damping_ratio)[:max_modes]
+    share = 100 * np.asarray(modes.platform_share)[:max_modes]
+    fig, (ax_f, ax_s) = plt.subplots(
+        1, 2, figsize=(13, 4.8), constrained_layout=True, gridspec_kw={"width_ratios": [1, 1.3]}
+    )
+    points = ax_f.scatter(f, zeta, c=share, cmap="viridis", vmin=0, vmax=100, s=36)
+    # One label per cluster of (nearly) coincident modes, e.g. "1, 2".
+    done = np.zeros(len(f), dtype=bool)
+    for j in range(len(f)):
+        if done[j]:
+            continue
+        near = np.flatnonzero(
+            ~done & (np.abs(f - f[j]) <= 0.02 * f[j]) & (np.abs(zeta - zeta[j]) <= 0.3)
+        )
+        done[near] = True
+        label = ", ".join(str(i + 1) for i in near)
+        ax_f.annotate(label, (f[j], zeta[j]), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax_f.set_xscale("log")
+    ticks = [m * 10**e for e in range(-1, 6) for m in (1, 2, 5)]
+    lo, hi = f.min() / 1.2, f.max() * 1.2
+    ax_f.set_xlim(lo, hi)
+    ax_f.set_xticks([t for t in ticks if lo <= t <= hi], [f"{t:g}" for t in ticks if lo <= t <= hi])
+    ax_f.set_xticks([], minor=True)
+    ax_f.set_xlabel("natural frequency f_n (Hz)")
+    ax_f.set_ylabel("damping ratio ζ (%)")
+    ax_f.set_title(f"modes 1–{len(f)}: f_n (Hz) and ζ (%)")
+    fig.colorbar(points, ax=ax_f, label="platform share of kinetic energy (%)")
+
+    energy = np.asarray(modes.energy)
+    platform = np.argsort(-np.asarray(modes.platform_share))[:6]
+    platform = np.sort(platform)
+    width = 0.8 / max(len(platform), 1)
+    coords = [_SYMBOLS.get(c, c) for c in modes.labels[:6]]
+    for k, j in enumerate(platform):
+        parts = 100 * energy[:6, j] / max(energy[:, j].sum(), 1e-300)
+        ax_s.bar(
+            np.arange(6) + (k - (len(platform) - 1) / 2) * width,
+            parts,
+            width,
+            label=f"mode {j + 1}: {float(modes.frequency[j]):.1f} Hz",
+        )
+    ax_s.set_xticks(np.arange(6), coords)
+    ax_s.set_xlabel("platform coordinate")
+    ax_s.set_ylabel("share of the mode's kinetic energy (%)")
+    ax_s.set_title("platform modes: kinetic energy by coordinate (%)")
+    ax_s.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    if title:
+        fig.suptitle(title)
+    save_figure(fig, path, dpi=110)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ._errors import RecordError
+from ._examples import PREFIX, example_config
 from ._excitation import AbstractSignal, Excitation, Sampled, Sum, Zero, signal_from_dict
 from ._observation import SENSOR_DEFAULTS, Sensor
 from ._toml import TomlLines
@@ -202,12 +203,19 @@ def read_excitation(side: Sidecar | None, source, header, data, warnings) -> Exc
 
 def config_reference(side: Sidecar | None, warnings) -> tuple[Path | dict | None, str]:
     """Where the record's robot is described: the sidecar's `config` path (resolved
-    from the sidecar's directory; it must exist) or inline `[config]` table, or None;
+    from the sidecar's directory; it must exist; `jaxhex:NAME` names a shipped one, see
+    `jaxhex.example_config`) or inline `[config]` table, or None;
     and the place to name in an error about it."""
     if side is None or "config" not in side.data:
         warnings.append(NO_CONFIG)
         return None, ""
     config = side.data["config"]
+    if isinstance(config, str) and config.startswith(PREFIX):  # a shipped robot
+        try:
+            path = example_config(config)
+        except ValueError as e:
+            raise side.fail(f"config = {config!r}: {e}", key="config") from None
+        return path, side.where("config = " + repr(config), key="config")
     if isinstance(config, str):
         path = Path(config)
         if not path.is_absolute():

@@ -158,13 +158,23 @@ def _spec_hash(model, excitation, ts, params, members, chunk, rtol, atol, output
     return h.hexdigest()
 
 
-def _progress(i, n, members, seconds, stream):
+def _progress(i, n, members, seconds, remaining, times, stream):
+    """One line per finished chunk: the chunk's members, time and rate, and the time
+    left for the `remaining` chunks still to compute, estimated from the chunks after
+    the first (which includes the compilation) once there are any."""
     width = 24
     done = int(width * (i + 1) / n)
     bar = "#" * done + "-" * (width - done)
     rate = members / seconds if seconds > 0 else float("inf")
+    if not remaining:
+        eta = "done"
+    elif len(times) > 1:
+        eta = f"ETA {remaining * float(np.mean(times[1:])):.0f} s"
+    else:
+        eta = f"ETA ≤ {remaining * times[0]:.0f} s (this chunk included compiling)"
     print(
-        f"  chunk {i + 1}/{n} [{bar}] {members} members in {seconds:.2f} s ({rate:.1f}/s)",
+        f"  chunk {i + 1}/{n} [{bar}] {members} members in {seconds:.2f} s "
+        f"({rate:.1f} members/s); {eta}",
         file=stream,
         flush=True,
     )
@@ -287,7 +297,8 @@ def evaluate_members(
     if directory is not None:
         saved = np.array([(directory / f"chunk_{i:05d}.npz").exists() for i in range(n_chunks)])
         saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
-    results, computed = [], 0
+    results, computed, times = [], 0, []
+    to_compute = int((~saved).sum())
     for i in range(n_chunks):
         rows = members[i * chunk : (i + 1) * chunk]
         path = None if directory is None else directory / f"chunk_{i:05d}.npz"
@@ -300,6 +311,12 @@ def evaluate_members(
                 )
             results.append(load_npz(path)["outputs"])
             continue
+        if progress and not times:
+            print(
+                f"  compiling the vmapped simulation of {chunk} members (first chunk)…",
+                file=stream,
+                flush=True,
+            )
         start = time.perf_counter()
         padded = np.concatenate([rows, np.repeat(rows[-1:], chunk - rows.shape[0], axis=0)])
         out, ok = batched(jnp.asarray(padded))
@@ -316,8 +333,10 @@ def evaluate_members(
             save_npz(path, outputs=out)
         results.append(out)
         computed += rows.shape[0]
+        times.append(time.perf_counter() - start)
         if progress:
-            _progress(i, n_chunks, rows.shape[0], time.perf_counter() - start, stream)
+            left = to_compute - len(times)
+            _progress(i, n_chunks, rows.shape[0], times[-1], left, times, stream)
     return np.concatenate(results, axis=0), computed
 
 

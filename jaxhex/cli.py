@@ -1,4 +1,4 @@
-"""The `jaxhex` command line: `jaxhex simulate`, `jaxhex sweep`, `jaxhex identify`.
+"""The `jaxhex` command line: `jaxhex simulate`, `sweep`, `identify`, `modes`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
 error in the user's input (a configuration, record, specification or flag; the message
@@ -12,7 +12,13 @@ import contextlib
 import io
 import sys
 
-from ._commands import identify_command, join_processes, simulate_command, sweep_command
+from ._commands import (
+    identify_command,
+    join_processes,
+    modes_command,
+    simulate_command,
+    sweep_command,
+)
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
 
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
@@ -40,8 +46,15 @@ def _add_distributed_arguments(parser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="jaxhex", description="Hexapod on elastic rods: simulation and identification."
+        prog="jaxhex",
+        description="Hexapod on elastic rods: simulation, modes and identification. "
+        "CONFIG and RECORD arguments take a path or jaxhex:NAME for the shipped examples "
+        "(jaxhex:prototype, jaxhex:octahedron, jaxhex:prototype_fuzzy; jaxhex:impulse_linear, "
+        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12).",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"jaxhex {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser(
         "simulate",
@@ -67,7 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--max-steps", type=int, default=200_000)
     sim.add_argument("--progress", action="store_true", help="print solver progress")
     sim.add_argument("--out", required=True, help="output CSV")
-    sim.add_argument("--plot", help="output PNG: x–y trajectory and time histories")
+    sim.add_argument(
+        "--plot", help="output figure (.png, .pdf or .svg): x–y trajectory and time histories"
+    )
     sim.set_defaults(func=simulate_command)
 
     sw = sub.add_parser(
@@ -95,7 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--rtol", type=float, default=1e-8)
     sw.add_argument("--atol", type=float, default=1e-12)
     sw.add_argument("--out", required=True, help="output NPZ")
-    sw.add_argument("--plot", help="output PNG: nested envelopes and membership functions")
+    sw.add_argument(
+        "--plot",
+        help="output figure (.png, .pdf or .svg): nested envelopes and membership functions",
+    )
     _add_distributed_arguments(sw)
     sw.set_defaults(func=sweep_command)
 
@@ -135,9 +153,34 @@ def build_parser() -> argparse.ArgumentParser:
         "with C_m and C_a free, also fit their fuzzy numbers to the ensemble",
     )
     ide.add_argument("--out", required=True, help="output JSON")
-    ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
+    ide.add_argument(
+        "--plot",
+        help="output figure (.png, .pdf or .svg): measured vs fitted, residuals, spectrum",
+    )
+    ide.add_argument(
+        "--save-config",
+        metavar="FITTED.toml",
+        help="write the identified robot as a robot configuration (the starting "
+        "configuration with the fitted values; read it with load_config or pass it as CONFIG)",
+    )
     _add_distributed_arguments(ide)
     ide.set_defaults(func=identify_command)
+
+    mo = sub.add_parser(
+        "modes",
+        help="natural frequencies, damping ratios and mode shapes of the linearised model",
+        description="Damped modes of the model linearised about its nominal pose at rest "
+        "(stiffness at zero amplitude): a table of f_n (Hz), ζ (%%), the platform's share "
+        "of each mode's kinetic energy and the coordinate that carries most of it.",
+    )
+    mo.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    mo.add_argument("--max", type=int, default=24, help="modes in the table, default 24")
+    mo.add_argument("--all", action="store_true", help="list every mode")
+    mo.add_argument("--out", help="output JSON: frequencies, damping, platform mode shapes")
+    mo.add_argument(
+        "--plot", help="output figure (.png, .pdf or .svg): f_n against ζ, platform modes"
+    )
+    mo.set_defaults(func=modes_command)
     return parser
 
 
