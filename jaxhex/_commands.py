@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._examples import resolve
+from ._examples import PREFIX, example_config, example_record
 from ._specs import parse_excitation, parse_fuzzy, parse_start, solver
 
 
@@ -18,8 +18,16 @@ def _load_model(config):
 
     if not config:
         return jaxhex.load_prototype(), str(jaxhex.prototype_path())
-    path = resolve(config)
+    path = _config_path(config)
     return jaxhex.load_config(path), str(path)
+
+
+def _config_path(config) -> Path:
+    return example_config(config) if str(config).startswith(PREFIX) else Path(config)
+
+
+def _record_path(record) -> Path:
+    return example_record(record) if str(record).startswith(PREFIX) else Path(record)
 
 
 def _check_figure(path) -> None:
@@ -121,7 +129,7 @@ def identify_command(args) -> int:
     _check_figure(args.plot)
     if args.save_config and args.each:
         raise ValueError("--save-config writes one fitted robot; it does not go with --each")
-    records = [jaxhex.load_record(resolve(path)) for path in args.records]
+    records = [jaxhex.load_record(_record_path(path)) for path in args.records]
     for r in records:
         for w in r.warnings:
             if args.config is None or "config" not in w:
@@ -133,7 +141,7 @@ def identify_command(args) -> int:
         raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
     strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
     if args.config:
-        model = jaxhex.load_config(resolve(args.config))
+        model = jaxhex.load_config(_config_path(args.config))
         models = [model] * len(records)
     else:  # each record's own robot, resolved once here
         models = [jaxhex.record_model(r) for r in records]

@@ -9,7 +9,6 @@ path to a record or a configuration is expected.
 
 from __future__ import annotations
 
-import os
 from importlib import resources
 from pathlib import Path
 
@@ -24,7 +23,6 @@ _CONFIGS = {
 _RECORDS = ("impulse_linear", "packet_linear", "decay_fuzzy") + tuple(
     f"ensemble/e{i:02d}" for i in range(1, 13)
 )
-_OTHER = {"static_tests": "static_tests.csv", "static_tests_truth": "static_tests_truth.json"}
 
 
 def data_dir() -> Path:
@@ -37,7 +35,7 @@ def data_dir() -> Path:
 
 def example_names() -> dict[str, tuple[str, ...]]:
     """The names `example_config` and `example_record` accept."""
-    return {"configs": tuple(_CONFIGS), "records": _RECORDS, "other": tuple(_OTHER)}
+    return {"configs": tuple(_CONFIGS), "records": _RECORDS}
 
 
 def _strip(name: str) -> str:
@@ -80,23 +78,3 @@ def example_record(name: str = "impulse_linear") -> Path:
             "ensemble/e01 … ensemble/e12"
         )
     return data_dir() / "records" / f"{key}.csv"
-
-
-def resolve(path: str | os.PathLike) -> Path:
-    """`jaxhex:NAME` → the shipped file (a record, a configuration, or `static_tests`);
-    any other path is returned as a `Path` unchanged."""
-    text = os.fspath(path)
-    if not text.startswith(PREFIX):
-        return Path(text)
-    key = _strip(text)
-    if key.removesuffix(".toml") in _CONFIGS:
-        return example_config(key)
-    if key in _OTHER:
-        return data_dir() / _OTHER[key]
-    try:
-        return example_record(key)
-    except ValueError:
-        raise ValueError(
-            f"no shipped file {text!r}; records: {', '.join(_RECORDS[:3])}, ensemble/e01 … "
-            f"ensemble/e12; configurations: {', '.join(_CONFIGS)}; other: {', '.join(_OTHER)}"
-        ) from None

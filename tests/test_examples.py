@@ -3,7 +3,6 @@
 import pytest
 
 import jaxhex
-from jaxhex._examples import resolve
 
 
 def test_every_example_loads():
@@ -23,14 +22,9 @@ def test_names_are_forgiving_and_errors_list_the_known_ones():
     a = jaxhex.example_record("impulse_linear")
     assert jaxhex.example_record("jaxhex:impulse_linear") == a
     assert jaxhex.example_record("records/impulse_linear.csv") == a
-    assert resolve("jaxhex:impulse_linear") == a
-    assert resolve("jaxhex:octahedron") == jaxhex.example_config("octahedron")
-    assert resolve("jaxhex:static_tests").name == "static_tests.csv"
-    assert resolve("some/file.csv").as_posix() == "some/file.csv"
+    assert jaxhex.example_config("jaxhex:octahedron").name == "octahedron.toml"
     assert jaxhex.example_config() == jaxhex.prototype_path()
     with pytest.raises(ValueError, match="known: impulse_linear"):
         jaxhex.example_record("impulse")
     with pytest.raises(ValueError, match="known: prototype, octahedron"):
         jaxhex.example_config("cube")
-    with pytest.raises(ValueError, match="no shipped file 'jaxhex:nothing'"):
-        resolve("jaxhex:nothing")
