@@ -113,11 +113,12 @@ def _plot(path, fuzzy, comparison, truths) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    mega = 1e-6  # stiffnesses in 10⁶ N/m: short tick labels
     labels = list(fuzzy.fits)
     fig, axes = plt.subplots(1, len(labels), figsize=(5.5 * len(labels), 3.8))
     for ax, lab in zip(np.atleast_1d(axes), labels):
         fit = fuzzy.fits[lab]
-        edges = np.asarray(fit.bin_edges)
+        edges = np.asarray(fit.bin_edges) * mega
         ax.bar(
             edges[:-1],
             np.asarray(fit.heights),
@@ -127,11 +128,17 @@ def _plot(path, fuzzy, comparison, truths) -> None:
             label="identified (relative frequency)",
         )
         tri = fit.fuzzy_number()
-        ax.plot([tri.left, tri.peak, tri.right], [0, 1, 0], "C0-", lw=2, label="fitted triangle")
+        ax.plot(
+            np.array([tri.left, tri.peak, tri.right]) * mega,
+            [0, 1, 0],
+            "C0-",
+            lw=2,
+            label="fitted triangle",
+        )
         c = comparison[lab]
         t = c["fitted_to_true_values"]
         ax.plot(
-            [t["peak"] - t["half_width"], t["peak"], t["peak"] + t["half_width"]],
+            np.array([t["peak"] - t["half_width"], t["peak"], t["peak"] + t["half_width"]]) * mega,
             [0, 1, 0],
             "k--",
             lw=1,
@@ -140,7 +147,8 @@ def _plot(path, fuzzy, comparison, truths) -> None:
         if "nominal" in c and c["nominal"]["half_width"]:
             n = c["nominal"]
             ax.plot(
-                [n["peak"] - n["half_width"], n["peak"], n["peak"] + n["half_width"]],
+                np.array([n["peak"] - n["half_width"], n["peak"], n["peak"] + n["half_width"]])
+                * mega,
                 [0, 1, 0],
                 "C3:",
                 lw=1.5,
@@ -148,17 +156,19 @@ def _plot(path, fuzzy, comparison, truths) -> None:
             )
         idx = list(fuzzy.members[lab])
         j = fuzzy.identification.labels.index(lab)
-        ax.plot(fuzzy.identification.estimate[idx, j], np.full(len(idx), 0.02), "C0|", ms=12)
-        ax.set_xlabel(f"{lab} (N/m)")
-        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
-        ax.set_ylabel("membership / relative frequency")
+        ax.plot(
+            np.asarray(fuzzy.identification.estimate)[idx, j] * mega,
+            np.full(len(idx), 0.02),
+            "C0|",
+            ms=12,
+        )
+        ax.set_xlabel(f"{lab} (10⁶ N/m)")
+        ax.set_ylabel("membership / relative frequency (1)")
         ax.set_ylim(0, 1.1)
-        ax.set_title(f"{lab}: {len(idx)} records")
+        ax.set_title(f"{lab} (10⁶ N/m): {len(idx)} records")
         ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    jaxhex.save_figure(fig, path, dpi=110)
 
 
 if __name__ == "__main__":

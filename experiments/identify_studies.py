@@ -1,4 +1,4 @@
-"""Identification studies on the FE-reference record `impulse_linear` (issue #5 targets).
+"""Identification studies on the FE-reference record `impulse_linear` (the identification targets).
 
     python -m experiments.identify_studies starts   [--n 16] [--out F]
     python -m experiments.identify_studies coverage [--n 50] [--free C,c_h] [--out F]

@@ -19,7 +19,7 @@ the model, the integrator, the kinematics and the rotation code are its own:
   node carries the hinge mass `m_j`. The drive's length change `d(t)` is a uniform
   eigenstrain `d/l`: element force `n_e C (Δu_e − d/n_e)`. `C(A)` is the rod law at
   the rod's total elongation `A = |δ|`, `δ = u_top − u_0 − d`: linear (`C` constant)
-  or the crisp fuzzy rule of DESIGN.md §4, `w_m = clip((A_2 − A)/(A_2 − A_1), 0, 1)`,
+  or the crisp fuzzy rule (docs/model.md) `w_m = clip((A_2 − A)/(A_2 − A_1), 0, 1)`,
   `C = w_m C_m + (1 − w_m) C_a`. Drive damping `−b_r (u̇_top − ḋ)` and the hinge
   reaction `−T` act on the top node, `T = c_h (u_top − η) + h_h (u̇_top − η̇)`.
 - **Modal damping, defined as in the modal model.** The chain's interior motion
@@ -114,7 +114,7 @@ PACKET_LINEAR = 250e-6
 FUZZY_PULSE = 2e-3
 DECAY_FUZZY = 100e-6
 
-# Nominal fuzzy stiffness (DESIGN.md §4, prototype.toml's commented alternative).
+# Nominal fuzzy stiffness (docs/model.md, Rod stiffness, prototype.toml's commented alternative).
 FUZZY = {"C_m": 0.6e6, "C_a": 1.5e6, "dC_m": 0.1e6, "dC_a": 0.2e6, "A_1": 2.0e-6, "A_2": 8.0e-6}
 
 # Ensemble: (rod, amplitude in m) of the 12 records' 2 ms half-sine pulses, two per
@@ -238,7 +238,7 @@ class LinearLaw:
 
 @dataclass(frozen=True)
 class FuzzyLaw:
-    """Crisp (α = 1) fuzzy rod law of DESIGN.md §4 with the clipped linear ramp."""
+    """Crisp (α = 1) fuzzy rod law of docs/model.md, Rod stiffness with the clipped linear ramp."""
 
     C_m: np.ndarray
     C_a: np.ndarray

@@ -8,7 +8,7 @@ what the paper reports about Fig. 10 (definitions in `paper000_common.py`): the
 bounding ellipse, its axis ratio and orientation against the principal stiffness axes,
 the ratio of peak velocities along the stiff and soft axes, and the loop frequency
 against the rods' first modal frequency. The same measures for an impulse in each rod
-1…6; the paper's printed structural model (DESIGN.md §5) under the same impulse; a
+1…6; the paper's printed structural model (docs/model.md, printed variant) under the same impulse; a
 platform-mass scan (can any platform mass put the loops at the rod frequency?); and a
 scan of the base shape (`base_stretch`). Writes `impulse.json`, `impulse.png` and
 `impulse_rods.png` to the output directory (default experiments/out/paper000).
@@ -109,6 +109,8 @@ def _plot(path, ts, X, axes, result, rod_f1):
     for k, v in (("soft", axes["soft"]), ("stiff", axes["stiff"])):
         ax_t.plot(ts * 1e3, X[:, :2] @ v * um, lw=0.7, label=f"along {k} axis")
     ax_t.set_ylabel("displacement (µm)")
+    ax_t.set_xlabel("t (ms)")
+    ax_t.set_title("pole displacement along the principal stiffness axes (µm)", fontsize=9)
     ax_t.legend(fontsize=7, loc="upper right")
     ax_f = fig.add_subplot(grid[1, 1])
     z = (X[:, 0] - X[:, 0].mean()) + 1j * (X[:, 1] - X[:, 1].mean())
@@ -134,7 +136,7 @@ def _plot(path, ts, X, axes, result, rod_f1):
         )
     ax_f.set_xlim(-1.3 * rod_f1, 1.3 * rod_f1)
     ax_f.set_xlabel("frequency of x + iy (Hz; > 0 counter-clockwise)")
-    ax_f.set_ylabel("|spectrum| / max")
+    ax_f.set_ylabel("|spectrum| / max (1)")
     ax_f.legend(fontsize=7, loc="upper right")
     pc.save_figure(fig, path)
 
@@ -152,6 +154,8 @@ def _plot_rods(path, runs, axes):
         v = axes["soft"]
         ax.plot([-r * v[0], r * v[0]], [-r * v[1], r * v[1]], "--", color="k", lw=0.7)
         ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (µm)", fontsize=8)
+        ax.set_ylabel("y (µm)", fontsize=8)
         ax.set_title(
             f"rod {rod}: ratio {res['enclosing_ellipse']['ratio']:.2f}, "
             f"{res['enclosing_ellipse']['major_angle_to_soft_axis_deg']:.0f}° to soft, "
@@ -159,7 +163,12 @@ def _plot_rods(path, runs, axes):
             fontsize=8,
         )
         ax.tick_params(labelsize=7)
-    fig.suptitle("impulse in each rod (dashed: soft stiffness axis)", fontsize=9)
+    fig.suptitle(
+        "pole trajectory in the x–y plane (µm) after an impulse in each rod; red: minimum-area "
+        "enclosing ellipse, dashed: soft stiffness axis; ratio = ellipse axis ratio, v ratio = "
+        "velocity along the stiff over the soft axis",
+        fontsize=9,
+    )
     pc.save_figure(fig, path, dpi=90)
 
 

@@ -129,30 +129,50 @@ def h2_two_mass(mu, zeta1, f, xi):
     return float(gram[0, 0])
 
 
+_LEGEND = {
+    "no damper": "no damper",
+    "D_xyz (centre of mass)": "one damper at the centre of mass",
+    "D_psi_theta_phi (arm)": "one damper on an arm",
+    "three on the perimeter": "three dampers on the perimeter",
+    "six near the hinges": "six dampers near the hinges",
+}
+_OPTIMA = (
+    ("den_hartog", "r*", "Den Hartog's H∞ tuning"),
+    ("h2_two_mass", "bs", "H₂ optimum of the two-mass model"),
+    ("gradient_optimum", "go", "optimum of the gradient search"),
+)
+
+
 def plot(result, curves, path):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9.0, 3.4), dpi=80)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 3.8), dpi=90)
     for name, (ts, x) in curves.items():
-        ax.plot(ts, np.linalg.norm(x[:, :3], axis=1) * 1e6, lw=0.8, label=name)
+        ax.plot(ts, np.linalg.norm(x[:, :3], axis=1) * 1e6, lw=0.8, label=_LEGEND.get(name, name))
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("|Δp| (µm)")
-    ax.legend(fontsize=6)
+    ax.set_ylabel("pole displacement |Δp| (µm)")
+    ax.set_title("impulse response with inertial dampers (µm)", fontsize=9)
+    ax.legend(fontsize=7)
     hist = result["gradient"]["history"]
-    bx.plot([h["f"] for h in hist], [h["xi"] for h in hist], "k.-", lw=0.8, label="Adam path")
-    for key, mark in (("den_hartog", "r*"), ("h2_two_mass", "bs"), ("gradient_optimum", "go")):
+    bx.plot(
+        [h["f"] for h in hist],
+        [h["xi"] for h in hist],
+        "k.-",
+        lw=0.8,
+        label="gradient search (Adam)",
+    )
+    for key, mark, label in _OPTIMA:
         p = result["gradient"][key]
-        bx.plot(p["f"], p["xi"], mark, ms=8, label=key)
-    bx.set_xlabel("f = ω_d/ω_1")
-    bx.set_ylabel("ξ = c/(2 m ω_1)")
-    bx.legend(fontsize=6)
+        bx.plot(p["f"], p["xi"], mark, ms=8, label=label)
+    bx.set_xlabel("frequency ratio f = √(k/m)/ω_1 (1)")
+    bx.set_ylabel("damping ratio ξ = c/(2 m ω_1) (1)")
+    bx.set_title("damper tuning on the least damped platform mode", fontsize=9)
+    bx.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    jaxhex.save_figure(fig, path)
 
 
 def main(quick: bool = False, out_dir=None) -> dict:

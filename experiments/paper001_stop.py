@@ -6,7 +6,7 @@ The octahedron of `data/octahedron.toml` (paper 001 Fig. 5; numbers from the pro
 with the master drive U0U (rod 1) positioning on its stop, parameters in
 `data/paper001_stop.toml`. Computes and writes, with a progress line per stage:
 
-1. the drive oscillation on the stop (DESIGN.md §6, paper 001 eq. 3–4): the corrected
+1. the drive oscillation on the stop (paper 001 eq. 3–4; docs/model.md): the corrected
    closed form against a Dopri8 solve, the printed form's branch error, the fade time;
 2. the kinematic twist at the impact (the master drive shortening at `V_0`, the other
    five locked) and the velocity of hinge U beside the paper's
@@ -62,7 +62,7 @@ MASTER = 0  # rod index of the master drive U0U
 BAND = 0.05  # settling band, fraction of the largest deviation from the final value
 CHANNELS = ("x", "y", "z", "psi", "theta", "phi")
 
-# What paper 001 reports (DESIGN.md §7), for the table.
+# What paper 001 reports (experiments/README.md), for the table.
 PAPER = {
     "drive_fade_s": [0.008, 0.01],
     "translation_settling_s": 0.1,
@@ -125,7 +125,7 @@ def master_mask(rod: int = MASTER) -> Array:
 
 def impact_twist(geometry: jaxhex.Geometry, V_0, rod: int = MASTER) -> Array:
     """Platform twist `(v, ω)` (m/s, rad/s) with drive `rod` shortening at `V_0` and the
-    other five locked: `Ẋ = J (−V_0 e_rod)` (paper 001 Fig. 5, DESIGN.md §6)."""
+    other five locked: `Ẋ = J (−V_0 e_rod)` (paper 001 Fig. 5)."""
     rates = jnp.zeros(6).at[rod].set(-jnp.asarray(V_0, dtype=float))
     return jaxhex.twist_from_rod_rates(geometry, rates)
 

@@ -96,7 +96,7 @@ def _is_concrete(*xs) -> bool:
 
 
 class TriangularFuzzyNumber(eqx.Module):
-    """The triangular fuzzy number `tri(left, peak, right)` (DESIGN.md §4).
+    """The triangular fuzzy number `tri(left, peak, right)` (docs/model.md).
 
     **Arguments** (converted to float arrays and broadcast to one shape, so a batch —
     e.g. one number per rod — is built by passing arrays):

@@ -1,6 +1,6 @@
 """Hexapod geometry: joints, rod axes, the inverse Jacobian and rod-length kinematics.
 
-References: DESIGN.md §1; paper 000 eq. 12 (linear rod-axis motion); paper 001
+References: docs/model.md (Geometry); paper 000 eq. 12 (linear rod-axis motion); paper 001
 Fig. 5 and eq. 5 (octahedral mechanism, Jacobian column of the master drive).
 """
 
@@ -145,7 +145,7 @@ def six_six_layout(
     *,
     base_stretch: tuple[float, float] = (1.0, 1.0),
 ) -> Geometry:
-    """A 6-6 hexapod with crossing rods (DESIGN.md §1).
+    """A 6-6 hexapod with crossing rods (docs/model.md, Geometry).
 
     Base joints lie in pairs at `120°·j ± γ_b/2`, platform joints in pairs at
     `60° + 120°·j ± γ_p/2`; each rod joins a base joint to the nearer joint of the

@@ -1,6 +1,6 @@
 """The rigid platform: translation of the pole and spherical motion about it.
 
-References: DESIGN.md §2; paper 000 Fig. 4–5 (four partial subsystems); paper 001
+References: docs/model.md (Platform); paper 000 Fig. 4–5 (four partial subsystems); paper 001
 eq. 6–8 (Euler's equations with the full inertia tensor, `L = I ω`).
 """
 

@@ -196,7 +196,7 @@ def w1_transfer(
 ) -> Array:
     """`W1(s) = 1/2 + sign · Σ_i K_1i s² / (T_i² s² + 2 ξ_i T_i s + 1)`.
 
-    `sign = −1` is the corrected form of DESIGN.md §3 (`ω² = −s²`); `sign = +1` is
+    `sign = −1` is the corrected form (`ω² = −s²`, docs/model.md); `sign = +1` is
     paper 000 eq. 9 as printed. `K_1i = 2l²/(π³a²)·sin(iπ/2)/i³`, `T_i = l/(iπa)`.
     """
     k1, tau, xi = w1_terms(length, wave_speed, modal_damping, n_modes)

@@ -6,7 +6,8 @@ change `Δl_k` (m) at a load amplitude `A_k` (m); its stiffness is `C_k = ΔF_k/
 class the histogram of `C_k`, normalised by its fullest bin (the paper's relative
 frequency `N`), is fitted by a triangular membership function — `μ_m` and `μ_a` of
 paper 000 Fig. 7 — whose peak and half-width are `C_m, ΔC_m` and `C_a, ΔC_a`
-(DESIGN.md §4). The equivalent modulus is `E = C l/s_e` (paper 000 eq. 4).
+(docs/model.md, Rod stiffness). The equivalent modulus is `E = C l/s_e` (paper 000
+eq. 4).
 
 This is data processing, in NumPy: loading, histograms and the triangle fit (a
 two-parameter least-squares problem with kinks, solved globally).

@@ -2,7 +2,8 @@
 
 A stiffness law maps the rod's amplitude `A = |δ|` (m) to the secant stiffness
 `C(A)` (N/m); the rod force is `F(δ) = C(|δ|) δ` and the equivalent modulus
-`E(A) = C(A) l / s_e` also sets the modal frequencies (DESIGN.md §3–4).
+`E(A) = C(A) l / s_e` also sets the modal frequencies (docs/model.md: Rods, Rod
+stiffness).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 When the master drive meets its stop at speed `V_0`, the drive's moving mass `m_1`
 and the mass `m_2` it strikes move together (`m_e = m_1 + m_2`) at the entry speed
 `V_e = V_0 m_1/(m_1 + m_2)`, pressed by the constant force `F_c = p_0 S` of the supply
-pressure on the piston (DESIGN.md §6, paper 001 eq. 3):
+pressure on the piston (paper 001 eq. 3; docs/model.md, "The drive on the stop"):
 
     m_e δ̈ + b_e δ̇ + c_e δ = F_c 1(t),    δ(0) = 0,    δ̇(0) = V_e,
 
@@ -38,7 +38,7 @@ def _is_concrete(*xs) -> bool:
 
 
 class StopDrive(eqx.Module):
-    """Parameters of a drive positioning on its stop (paper 001 eq. 3, DESIGN.md §6).
+    """Parameters of a drive positioning on its stop (paper 001 eq. 3; docs/model.md).
 
     **Arguments** (each converted to a float array; all are broadcast to one common
     shape, so a batch of drives is built by passing arrays, e.g. for `jax.vmap`):
@@ -172,7 +172,7 @@ def stop_response(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]:
 
     `δ = K + R e^{−ξt/T} sin(ω_d t + φ)` with `φ = atan2(−K sqrt(1 − ξ²), T V_e − ξK)`,
     the exact solution of `m_e δ̈ + b_e δ̇ + c_e δ = F_c`, `δ(0) = 0`, `δ̇(0) = V_e`,
-    for `0 ≤ ξ < 1` (DESIGN.md §6).
+    for `0 ≤ ξ < 1` (docs/model.md, The drive on the stop).
 
     **Arguments:**
 

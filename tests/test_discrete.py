@@ -57,7 +57,7 @@ def _rel(fast, ref):
 @pytest.mark.parametrize("name", list(CASES))
 def test_agrees_with_adaptive_solve(runs, name):
     ref, fast = runs[name]
-    # Per channel: max over time of |X_fast − X_ref| / max|X_ref| (issue #4: ≤ 1e-6).
+    # Per channel: max over time of |X_fast − X_ref| / max|X_ref| (target: ≤ 1e-6).
     assert _rel(fast.X, ref.X) < 1e-6
     assert np.max(np.abs(np.asarray(ref.X))) > 1e-9  # the response is not trivially zero
     for key in OUT:

@@ -227,7 +227,7 @@ def test_ramped_step():
 # Sampled: a natural cubic spline
 # --------------------------------------------------------------------------------------
 
-H = 0.5e-3  # s: the sensor's sampling interval (DESIGN.md §7)
+H = 0.5e-3  # s: the sensor's sampling interval (experiments/README.md)
 OMEGA = 2 * np.pi * 20.0  # rad/s
 GAINS = np.linspace(1.0, 2.0, 6)  # a different amplitude per rod
 FIRST = 1.3e-3  # first sample off a zero of f'' so the natural ends are really wrong

@@ -1,4 +1,4 @@
-"""Amplitude-dependent rod stiffness in the ODE (DESIGN.md §4, paper 000)."""
+"""Amplitude-dependent rod stiffness in the ODE (docs/model.md, Rod stiffness, paper 000)."""
 
 import equinox as eqx
 import jax

@@ -1,4 +1,4 @@
-"""Fuzzy-set primitives (DESIGN.md §4) against scikit-fuzzy, used only as a test oracle."""
+"""Fuzzy-set primitives (docs/model.md) against scikit-fuzzy, used only as a test oracle."""
 
 import equinox as eqx
 import jax

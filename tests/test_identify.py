@@ -137,7 +137,7 @@ def test_identify_command_prints_table_and_writes_report(tmp_path, capsys):
 @pytest.mark.slow
 def test_recovers_fuzzy_stiffness_from_the_decay_record():
     # decay_fuzzy: the FE reference's rods decay through both amplitude regimes.
-    # Targets (issue #5): C_m, C_a within 5 %, A_1, A_2 within 25 %.
+    # Targets: C_m, C_a within 5 %, A_1, A_2 within 25 %.
     record = jaxhex.load_record("data/records/decay_fuzzy.csv")
     free = parse_free("C_m,C_a,A_1[5e-7:5e-6],A_2[4e-6:2e-5]")
     start = {"C_m": 0.75e6, "C_a": 1.2e6, "A_1": 3e-6, "A_2": 6e-6}

@@ -1,4 +1,4 @@
-"""Smoke tests of the issue #6 (items 6–7) experiment scripts at reduced length."""
+"""Smoke tests of the model-extension experiment scripts at reduced length."""
 
 import importlib
 import json

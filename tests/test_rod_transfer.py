@@ -1,4 +1,5 @@
-"""DESIGN.md §3 identity (modal rod ↔ corrected W1 ↔ continuum) and the §5 finding."""
+"""The modal rod's identity (modal rod ↔ corrected W1 ↔ continuum) and the printed
+variant's instability (docs/model.md)."""
 
 import jax
 import jax.numpy as jnp

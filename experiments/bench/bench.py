@@ -1,4 +1,4 @@
-"""Benchmarks of issue #4: forward solve against SciPy, gradients, vmapped sweeps, scaling.
+"""Benchmarks: forward solve against SciPy, gradients, vmapped sweeps, scaling.
 
 Usage:
     python -m experiments.bench.bench [--quick] [--only SECTION ...]
@@ -612,7 +612,7 @@ def _machine():
 
 
 def targets(r: dict) -> list[tuple[str, str, float | None, bool | None]]:
-    """(target, measured ratio or value, met) for each target of issue #4 present."""
+    """(target, measured ratio or value, met) for each performance target present."""
     rows = []
 
     def add(name, value, ok, fmt):

@@ -1,4 +1,4 @@
-"""Benchmark of the linear fast path (issue #4): `simulate_linear` vs `jaxhex.simulate`.
+"""Benchmark of the linear fast path : `simulate_linear` vs `jaxhex.simulate`.
 
 Setting: the prototype (6 rods × 4 modes), a 10 µm, 0.5 ms half-sine pulse in rod 1,
 1 s simulated, output every 0.5 ms (2001 times). Measured: compile time (first call

@@ -1,7 +1,7 @@
 """The prototype's vector field in plain NumPy, as a user would write it for SciPy.
 
 An independent transcription of jaxhex's default model (consistent modal rods, linear
-small-angle kinematics, linear rod stiffness; DESIGN.md §1–3) on a flat state vector,
+small-angle kinematics, linear rod stiffness; docs/model.md) on a flat state vector,
 the baseline of experiments/bench/bench.py. It shares no code with jaxhex: only the
 numbers (joints, masses, stiffnesses) are read from a `Hexapod`.
 
