@@ -120,7 +120,6 @@ def sweep_command(args) -> int:
 
 def identify_command(args) -> int:
     import jax
-    import numpy as np
 
     import jaxhex
 
@@ -176,23 +175,7 @@ def identify_command(args) -> int:
         jaxhex.write_identification_json(
             args.out, result, truth=truth, extra={"records": [str(r.path) for r in records]}
         )
-    print(
-        f"\n  {'parameter':<12} {'estimate':>13} {'95 % interval':>29} {'truth':>13} {'error':>8}"
-    )
-    for j, lab in enumerate(result.labels):
-        lo, hi = result.interval[j]
-        t = jaxhex.truth_value(truth, lab) if truth else None
-        err = f"{100 * (result.estimate[j] - t) / t:+.2f} %" if t else ""
-        ts_ = f"{t:.6g}" if t is not None else "—"
-        print(
-            f"  {lab:<12} {result.estimate[j]:>13.6g} [{lo:>12.6g}, {hi:>12.6g}] {ts_:>13} {err:>8}"
-        )
-    print(
-        f"\n  cost {result.cost:.6g}, residual RMS/σ {np.round(result.residual_rms, 3).tolist()}, "
-        f"{result.steps} LM steps, {result.wall_time:.1f} s; status {result.status}"
-    )
-    for w in result.warnings:
-        print(f"  warning: {w}")
+    print("\n" + result.summary(truth))
     print(f"  wrote {args.out}", file=sys.stderr)
     if args.plot and main:
         fitted = jaxhex.predict_records(records, free, result.estimate, model=model)[0]

@@ -30,7 +30,7 @@ from ._fuzzy import MembershipFit, fit_membership
 from ._identify import start_point
 from ._least_squares import lm_run, uncertainty
 from ._model import Hexapod
-from ._parameters import truth_value
+from ._parameters import parameter_unit, truth_value
 from ._problem import FreeParameter, Problem, record_data
 from ._records import Record
 
@@ -59,6 +59,24 @@ class EnsembleIdentification(eqx.Module):
     def relative_standard_error(self) -> np.ndarray:
         """`standard_error / |estimate|`, `(m, p)`."""
         return self.standard_error / np.maximum(np.abs(self.estimate), 1e-300)
+
+    def summary(self) -> str:
+        """One row per record: each parameter's estimate ± standard error (with units),
+        the cost ½χ² and whether the fit converged."""
+        units = [parameter_unit(lab) for lab in self.labels]
+        head = "".join(f" {f'{lab} ({u})' if u else lab:>24}" for lab, u in zip(self.labels, units))
+        rows = [f"  {'record':<14}{head} {'cost':>10} converged"]
+        for i, name in enumerate(self.names):
+            cells = "".join(
+                f" {f'{self.estimate[i, j]:.5g} ± {self.standard_error[i, j]:.2g}':>24}"
+                for j in range(len(self.labels))
+            )
+            rows.append(f"  {name:<14}{cells} {self.cost[i]:>10.4g} {bool(self.converged[i])}")
+        rows.append(f"  {len(self.names)} records in {self.wall_time:.1f} s")
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        return f"EnsembleIdentification(\n{self.summary()}\n)"
 
     def to_dict(self, truths: Sequence[dict] | None = None) -> dict:
         """JSON-ready rows; with `truths` (one `[truth]` table per record) each entry

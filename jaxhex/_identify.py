@@ -44,7 +44,7 @@ from ._least_squares import (
     uncertainty,
 )
 from ._model import Hexapod
-from ._parameters import PARAMETERS, truth_value
+from ._parameters import PARAMETERS, parameter_unit, truth_value
 from ._problem import FreeParameter, Problem, record_data
 from ._records import Record
 from ._simulate import simulate
@@ -72,6 +72,35 @@ class Identification(eqx.Module):
     warnings: tuple[str, ...]
     wall_time: float
     jacobian_singular_values: np.ndarray
+
+    def summary(self, truth: dict | None = None) -> str:
+        """A table of the estimates with standard errors, 95 % intervals and units (and,
+        with `truth`, a record's `[truth]` table, the true values and relative errors),
+        then the fit's cost, residuals, steps, status and warnings."""
+        head = f"  {'parameter':<12} {'estimate':>13} {'± std. error':>12} {'95 % interval':>29}"
+        head += f" {'unit':<6}" + (f" {'truth':>13} {'error':>8}" if truth else "")
+        rows = [head]
+        for j, lab in enumerate(self.labels):
+            lo, hi = self.interval[j]
+            row = (
+                f"  {lab:<12} {self.estimate[j]:>13.6g} {self.standard_error[j]:>12.3g} "
+                f"[{lo:>12.6g}, {hi:>12.6g}] {parameter_unit(lab):<6}"
+            )
+            t = truth_value(truth, lab) if truth else None
+            if truth:
+                err = f"{100 * (self.estimate[j] - t) / t:+.2f} %" if t else ""
+                row += f" {t:>13.6g} {err:>8}" if t is not None else f" {'—':>13}"
+            rows.append(row)
+        rows.append(
+            f"  cost ½χ² {self.cost:.6g} ({self.n_residuals} residuals), residual RMS/σ per "
+            f"channel {np.round(self.residual_rms, 3).tolist()}, {self.steps} LM steps, "
+            f"{self.wall_time:.1f} s; status {self.status}"
+        )
+        rows += [f"  warning: {w}" for w in self.warnings]
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        return f"Identification(\n{self.summary()}\n)"
 
     def to_dict(self, truth: dict | None = None) -> dict:
         out = {

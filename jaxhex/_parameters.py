@@ -124,6 +124,14 @@ PARAMETER_NAMES = tuple(PARAMETERS)
 NUISANCE = {"offset": ("m or rad", 1e-6), "delay": ("s", 1e-4)}  # name → (unit, scale)
 
 
+def parameter_unit(label: str) -> str:
+    """Unit of a parameter label (`C`, `c_h@1/2`, `offset:s1`, `delay`), "" if unknown."""
+    name = label.split("@", 1)[0].split(":", 1)[0].split("#", 1)[0]
+    if name in PARAMETERS:
+        return PARAMETERS[name].unit
+    return NUISANCE[name][0] if name in NUISANCE else ""
+
+
 def parameter_info(name: str) -> ParameterInfo:
     """The table entry of `name`; `ValueError` listing the names for an unknown one."""
     if name not in PARAMETERS:

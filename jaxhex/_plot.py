@@ -11,18 +11,10 @@ import os
 import numpy as np
 
 from ._io import save_figure
-from ._parameters import NUISANCE, PARAMETERS
+from ._parameters import parameter_unit
 
 _ROTATIONS = ("psi", "theta", "phi")
 _SYMBOLS = {"psi": "ψ", "theta": "θ", "phi": "φ"}
-
-
-def parameter_unit(label: str) -> str:
-    """Unit of a parameter label (`C`, `c_h@1/2`, `offset:s1`, `delay`)."""
-    name = label.split("@", 1)[0].split(":", 1)[0].split("#", 1)[0]
-    if name in PARAMETERS:
-        return PARAMETERS[name].unit
-    return NUISANCE[name][0] if name in NUISANCE else ""
 
 
 def _pyplot():

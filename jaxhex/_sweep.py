@@ -127,6 +127,30 @@ class SweepResult(eqx.Module):
     n_evaluated: int
     wall_time: float
 
+    def summary(self) -> str:
+        """What was swept and, per α-level, the widest envelope of each channel (µm,
+        µrad) and each parameter's influence share (%)."""
+        t = np.asarray(self.ts)
+        rows = [
+            f"  fuzzy sweep of {', '.join(self.labels)}: {len(self.alphas)} α-levels, "
+            f"{t.size} times over {t[-1] - t[0]:.4g} s, {self.members.shape[0]} members "
+            f"({self.n_evaluated} computed now) in {self.wall_time:.1f} s",
+            f"  {'α':>5}  {'channel':<7} {'max width':>12}  influence (%)",
+        ]
+        width = np.max(np.asarray(self.upper) - np.asarray(self.lower), axis=1)  # (L, k)
+        for j, a in enumerate(np.asarray(self.alphas)):
+            for k, ch in enumerate(self.channels):
+                unit = "µrad" if ch in ("psi", "theta", "phi") else "µm"
+                shares = ", ".join(
+                    f"{lab} {100 * self.influence[j, m, k]:.0f}"
+                    for m, lab in enumerate(self.labels)
+                )
+                rows.append(f"  {a:>5g}  {ch:<7} {1e6 * width[j, k]:>7.4g} {unit:<4}  {shares}")
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        return f"SweepResult(\n{self.summary()}\n)"
+
     def save(self, path) -> Path:
         """Write the result to `.npz` (deterministic bytes; no pickle)."""
         return save_npz(
