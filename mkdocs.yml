@@ -49,6 +49,7 @@ nav:
   - Files: files.md
   - Records: records.md
   - Beyond one machine: cluster.md
+  - Architecture: architecture.md
   - API reference:
       - Model: api/model.md
       - Excitations: api/excitation.md

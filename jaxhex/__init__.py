@@ -102,6 +102,7 @@ from ._parameters import truth_value as truth_value
 from ._platform import PlatformState as PlatformState
 from ._platform import RigidPlatform as RigidPlatform
 from ._plot import plot_fit as plot_fit
+from ._plot import plot_modes as plot_modes
 from ._plot import plot_sweep as plot_sweep
 from ._plot import plot_trajectory as plot_trajectory
 from ._printed import PrintedRodModel as PrintedRodModel

@@ -63,12 +63,14 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
     assert record.is_relative_to(venv) and record.with_suffix(".toml").is_file()
     assert probe[3] == "consistent"
 
+    version = _run([jaxhex_cmd, "--version"], cwd=work, env=env).stdout.strip()
+    assert version == f"jaxhex {probe[1]}"
     t1 = time.perf_counter()
     job = _run(
         [
             jaxhex_cmd,
             "identify",
-            record,
+            "jaxhex:impulse_linear",
             "--free",
             "C,c_h",
             "--start",
@@ -77,6 +79,8 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
             "out/identify.json",
             "--plot",
             "out/identify.png",
+            "--save-config",
+            "out/fitted.toml",
         ],
         cwd=work,
         env=env,
@@ -92,4 +96,6 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
     assert all(abs(e) < 0.01 for e in errors.values())
     assert all(v["truth_in_interval"] for v in report["parameters"].values())
     assert (work / "out" / "identify.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "C" in job.stdout
+    assert "N/m" in job.stdout and "± std. error" in job.stdout
+    modes = _run([jaxhex_cmd, "modes", "out/fitted.toml", "--max", "6"], cwd=work, env=env)
+    assert len(modes.stdout.splitlines()) == 7 and "f_n (Hz)" in modes.stdout
