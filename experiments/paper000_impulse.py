@@ -164,9 +164,9 @@ def _plot_rods(path, runs, axes):
         )
         ax.tick_params(labelsize=7)
     fig.suptitle(
-        "pole trajectory in the x–y plane (µm) after an impulse in each rod; red: minimum-area "
-        "enclosing ellipse, dashed: soft stiffness axis; ratio = ellipse axis ratio, v ratio = "
-        "velocity along the stiff over the soft axis",
+        "pole trajectory in the x–y plane (µm) after an impulse in each rod\n"
+        "red: minimum-area enclosing ellipse; dashed: soft stiffness axis; ratio: its axis "
+        "ratio; v ratio: velocity along the stiff / the soft axis",
         fontsize=9,
     )
     pc.save_figure(fig, path, dpi=90)
