@@ -12,7 +12,8 @@ of six; see `data/prototype.toml` for a commented example):
                 kind = "octahedron": edge
     [platform]  mass, inertia (3×3, about the pole, platform axes)
     [rods]      density, area, joint_mass, hinge_stiffness, hinge_damping,
-                drive_damping, modal_damping (scalar or list of n_modes, in [0, 1))
+                drive_damping, modal_damping (scalar, list of n_modes, or 6 such
+                lists, one per rod; each in [0, 1))
     [rods.stiffness]  kind = "linear": C
                       kind = "fuzzy": C_m, C_a, dC_m, dC_a, A_1, A_2, [smooth]
 """
@@ -245,10 +246,18 @@ def _rods(r: _Reader, data: Mapping, n_modes: int) -> Rods:
         k: r.per_rod("rods", k, d[k], nonneg=True) for k in ("hinge_damping", "drive_damping")
     }
     xi_raw = d["modal_damping"]
-    xi_list = xi_raw if isinstance(xi_raw, list) else [xi_raw] * n_modes
-    if len(xi_list) != n_modes:
-        raise r.fail("rods", "modal_damping", xi_raw, f"needs 1 or n_modes = {n_modes} values")
-    xi = np.array([r.number("rods", "modal_damping", x) for x in xi_list])
+    if isinstance(xi_raw, list) and xi_raw and all(isinstance(row, list) for row in xi_raw):
+        # One row of n_modes values per rod (as save_config writes rod-specific damping).
+        if len(xi_raw) != 6 or any(len(row) != n_modes for row in xi_raw):
+            raise r.fail(
+                "rods", "modal_damping", xi_raw, f"per-rod form needs 6 rows of {n_modes} values"
+            )
+        xi = np.array([[r.number("rods", "modal_damping", x) for x in row] for row in xi_raw])
+    else:
+        xi_list = xi_raw if isinstance(xi_raw, list) else [xi_raw] * n_modes
+        if len(xi_list) != n_modes:
+            raise r.fail("rods", "modal_damping", xi_raw, f"needs 1 or n_modes = {n_modes} values")
+        xi = np.array([r.number("rods", "modal_damping", x) for x in xi_list])
     if np.any((xi < 0) | (xi >= 1)):
         raise r.fail("rods", "modal_damping", xi_raw, "each ξ_i must lie in [0, 1)")
     return Rods(

@@ -59,8 +59,7 @@ def config_to_dict(model: Hexapod) -> dict[str, Any]:
     `jaxhex.config_from_dict(config_to_dict(model))` equals `model` exactly. Raises
     `TypeError` for a model that is not a `Hexapod` (e.g. a `DampedHexapod`: its
     dampers have no configuration schema) and `ValueError` for values the schema
-    cannot hold: modal damping that differs between rods, a fuzzy stiffness shifted
-    inside its α-cut.
+    cannot hold: a fuzzy stiffness shifted inside its α-cut.
     """
     if not isinstance(model, Hexapod):
         raise TypeError(
@@ -70,12 +69,11 @@ def config_to_dict(model: Hexapod) -> dict[str, Any]:
     rods, g = model.rods, model.geometry
     xi = np.asarray(rods.modal_damping, dtype=float)
     if not np.all(xi == xi[:1]):
-        raise ValueError(
-            "save_config: the modal damping differs between rods "
-            f"({xi.tolist()}); the configuration schema holds one list ξ_1 … ξ_N for "
-            "all rods"
-        )
-    xi_row = xi[0]
+        modal_damping = xi.tolist()  # one row per rod
+    elif np.all(xi[0] == xi[0, 0]):
+        modal_damping = float(xi[0, 0])
+    else:
+        modal_damping = xi[0].tolist()
     return {
         "model": {
             "n_modes": int(model.n_modes),
@@ -99,7 +97,7 @@ def config_to_dict(model: Hexapod) -> dict[str, Any]:
             "hinge_stiffness": _per_rod(rods.hinge_stiffness),
             "hinge_damping": _per_rod(rods.hinge_damping),
             "drive_damping": _per_rod(rods.drive_damping),
-            "modal_damping": float(xi_row[0]) if np.all(xi_row == xi_row[0]) else xi_row.tolist(),
+            "modal_damping": modal_damping,
             "stiffness": _stiffness(rods.stiffness),
         },
     }

@@ -100,6 +100,21 @@ def test_round_trip_per_rod_values_and_modal_damping(tmp_path):
     assert plain["rods"]["density"] == 7850.0 and plain["rods"]["stiffness"]["C"] == 1.0e6
 
 
+def test_rod_specific_modal_damping_round_trips(tmp_path):
+    """As an identification with `xi@3` leaves it: rod 3's ξ differs from the others'."""
+    model = jaxhex.load_prototype()
+    xi = model.rods.modal_damping.at[2].set(0.0123)
+    fitted = eqx.tree_at(lambda m: m.rods.modal_damping, model, xi)
+    path = jaxhex.save_config(fitted, tmp_path / "xi.toml")
+    rows = tomllib.loads(path.read_text())["rods"]["modal_damping"]
+    assert len(rows) == 6 and rows[2] == [0.0123] * 4 and rows[0] == [0.005] * 4
+    _assert_identical(fitted, jaxhex.load_config(path))
+    bad = path.read_text().replace("[0.0123, 0.0123, 0.0123, 0.0123]", "[0.0123]")
+    path.write_text(bad)
+    with pytest.raises(jaxhex.ConfigError, match="per-rod form needs 6 rows of 4 values"):
+        jaxhex.load_config(path)
+
+
 def test_smooth_fuzzy_and_dict_round_trip():
     fuzzy = jaxhex.load_config(DATA / "records" / "prototype_fuzzy.toml")
     smooth = eqx.tree_at(
@@ -121,9 +136,6 @@ def test_smooth_fuzzy_and_dict_round_trip():
 def test_refusals_write_nothing(tmp_path):
     model = jaxhex.load_prototype()
     out = tmp_path / "x.toml"
-    xi = model.rods.modal_damping.at[2, 0].set(0.02)
-    with pytest.raises(ValueError, match="modal damping differs between rods"):
-        jaxhex.save_config(eqx.tree_at(lambda m: m.rods.modal_damping, model, xi), out)
     fuzzy = jaxhex.load_config(DATA / "records" / "prototype_fuzzy.toml")
     shifted = eqx.tree_at(lambda m: m.rods.stiffness.shift, fuzzy, jnp.full(6, 0.5))
     with pytest.raises(ValueError, match="shifted"):
