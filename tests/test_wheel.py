@@ -53,7 +53,7 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
             "-c",
             "import jaxhex; print(jaxhex.__file__); print(jaxhex.__version__); "
             "print(jaxhex.example_record('impulse_linear')); "
-            "print(jaxhex.load_config(jaxhex.example_config('octahedron')).variant)",
+            "print(jaxhex.load_config(jaxhex.example_config('octahedron')).variant.name)",
         ],
         cwd=work,
         env=env,
