@@ -125,8 +125,8 @@ NUISANCE = {"offset": ("m or rad", 1e-6), "delay": ("s", 1e-4)}  # name → (uni
 
 
 def parameter_unit(label: str) -> str:
-    """Unit of a parameter label (`C`, `c_h@1/2`, `offset:s1`, `delay`), "" if unknown."""
-    name = label.split("@", 1)[0].split(":", 1)[0].split("#", 1)[0]
+    """The unit of a parameter label (`NAME[@rods]`, `offset:CH`, `delay`)."""
+    name = label.partition("@")[0].partition(":")[0].partition("#")[0]
     if name in PARAMETERS:
         return PARAMETERS[name].unit
     return NUISANCE[name][0] if name in NUISANCE else ""

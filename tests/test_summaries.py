@@ -1,39 +1,9 @@
-"""Results print as tables with units, not as arrays (`summary()` and `repr`)."""
+"""Results print as tables with units, not as arrays (`summary()` and `repr`); the
+identification's own summary is tested with it (tests/test_identify.py)."""
 
 import numpy as np
 
 import jaxhex
-
-
-def test_identification_summary_has_units_uncertainty_and_truth():
-    res = jaxhex.Identification(
-        labels=("C", "c_h", "xi", "offset:s1"),
-        estimate=np.array([1.0003e6, 3.01e6, 0.0049, 1e-8]),
-        start=np.array([1.3e6, 2.2e6, 0.005, 0.0]),
-        standard_error=np.array([1.2e3, 4e4, 1e-4, 2e-9]),
-        interval=np.array([[0.998e6, 1.003e6], [2.93e6, 3.09e6], [0.0047, 0.0051], [6e-9, 1.4e-8]]),
-        correlation=np.eye(4),
-        cost=1234.5,
-        cost_history=(2e5, 1234.5),
-        residual_rms=np.ones(6),
-        n_residuals=3606,
-        status="successful",
-        steps=9,
-        starts=1,
-        starts_converged=1,
-        starts_at_best=1,
-        strategy=("spectrum",),
-        warnings=("xi is poorly determined",),
-        wall_time=42.0,
-        jacobian_singular_values=np.ones(4),
-    )
-    text = res.summary({"C": 1.0e6, "hinge_stiffness": 3.0e6})
-    lines = text.splitlines()
-    assert "± std. error" in lines[0] and "unit" in lines[0] and "truth" in lines[0]
-    assert lines[1].split()[:3] == ["C", "1.0003e+06", "1.2e+03"] and "N/m" in lines[1]
-    assert "+0.03 %" in lines[1] and "+0.33 %" in lines[2]
-    assert "m or rad" in lines[4] and "warning: xi is poorly determined" in text
-    assert repr(res).startswith("Identification(\n") and "f64[" not in repr(res)
 
 
 def test_ensemble_and_sweep_and_modes_summaries():
@@ -45,8 +15,10 @@ def test_ensemble_and_sweep_and_modes_summaries():
         interval=np.zeros((2, 2, 2)),
         correlation=np.tile(np.eye(2), (2, 1, 1)),
         cost=np.array([1800.0, 1790.0]),
-        converged=np.array([True, False]),
+        outcomes=(jaxhex.Outcome.CONVERGED, jaxhex.Outcome.STALLED),
+        messages=("", ""),
         steps=np.array([7, 60]),
+        path="exact",
         wall_time=12.0,
     )
     text = repr(ens)

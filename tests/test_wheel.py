@@ -96,6 +96,6 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
     assert all(abs(e) < 0.01 for e in errors.values())
     assert all(v["truth_in_interval"] for v in report["parameters"].values())
     assert (work / "out" / "identify.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "N/m" in job.stdout and "± std. error" in job.stdout
+    assert "N/m" in job.stdout and "95 % interval" in job.stdout
     modes = _run([jaxhex_cmd, "modes", "out/fitted.toml", "--max", "6"], cwd=work, env=env)
     assert len(modes.stdout.splitlines()) == 7 and "f_n (Hz)" in modes.stdout
