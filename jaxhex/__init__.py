@@ -31,6 +31,10 @@ from ._ensemble import identify_ensemble as identify_ensemble
 from ._errors import ConfigError as ConfigError
 from ._errors import FitError as FitError
 from ._errors import RecordError as RecordError
+from ._examples import data_dir as data_dir
+from ._examples import example_config as example_config
+from ._examples import example_names as example_names
+from ._examples import example_record as example_record
 from ._excitation import AbstractSignal as AbstractSignal
 from ._excitation import Delayed as Delayed
 from ._excitation import Excitation as Excitation
@@ -77,6 +81,11 @@ from ._io import write_json as write_json
 from ._io import write_trajectory_csv as write_trajectory_csv
 from ._linear import LinearSystem as LinearSystem
 from ._linear import assemble_linear as assemble_linear
+from ._modal import FrequencyResponse as FrequencyResponse
+from ._modal import Modes as Modes
+from ._modal import coordinate_labels as coordinate_labels
+from ._modal import frf as frf
+from ._modal import modes as modes
 from ._model import AbstractHexapod as AbstractHexapod
 from ._model import Hexapod as Hexapod
 from ._model import State as State
@@ -97,6 +106,7 @@ from ._parameters import truth_value as truth_value
 from ._platform import PlatformState as PlatformState
 from ._platform import RigidPlatform as RigidPlatform
 from ._plot import plot_fit as plot_fit
+from ._plot import plot_modes as plot_modes
 from ._plot import plot_sweep as plot_sweep
 from ._plot import plot_trajectory as plot_trajectory
 from ._printed import PrintedRodModel as PrintedRodModel
@@ -124,6 +134,8 @@ from ._rotation import quaternion_to_matrix as quaternion_to_matrix
 from ._rotation import quaternion_to_vector as quaternion_to_vector
 from ._rotation import rotation_matrix_from_vector as rotation_matrix_from_vector
 from ._rotation import vector_to_quaternion as vector_to_quaternion
+from ._save_config import config_to_dict as config_to_dict
+from ._save_config import save_config as save_config
 from ._simulate import SimulationError as SimulationError
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
@@ -153,4 +165,15 @@ from ._sweep import evaluate_members as evaluate_members
 from ._sweep import fuzzy_sweep as fuzzy_sweep
 from ._toml import toml_dumps as toml_dumps
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("jaxhex")
+    except PackageNotFoundError:  # imported from a source tree that was never installed
+        return "0+unknown"
+
+
+__version__ = _version()
+"""The installed version, from the package metadata (set in `pyproject.toml`)."""

@@ -128,6 +128,30 @@ class SweepResult(eqx.Module):
     n_evaluated: int
     wall_time: float
 
+    def summary(self) -> str:
+        """What was swept and, per α-level, the widest envelope of each channel (µm,
+        µrad) and each parameter's influence share (%)."""
+        t = np.asarray(self.ts)
+        rows = [
+            f"  fuzzy sweep of {', '.join(self.labels)}: {len(self.alphas)} α-levels, "
+            f"{t.size} times over {t[-1] - t[0]:.4g} s, {self.members.shape[0]} members "
+            f"({self.n_evaluated} computed now) in {self.wall_time:.1f} s",
+            f"  {'α':>5}  {'channel':<7} {'max width':>12}  influence (%)",
+        ]
+        width = np.max(np.asarray(self.upper) - np.asarray(self.lower), axis=1)  # (L, k)
+        for j, a in enumerate(np.asarray(self.alphas)):
+            for k, ch in enumerate(self.channels):
+                unit = "µrad" if ch in ("psi", "theta", "phi") else "µm"
+                shares = ", ".join(
+                    f"{lab} {100 * self.influence[j, m, k]:.0f}"
+                    for m, lab in enumerate(self.labels)
+                )
+                rows.append(f"  {a:>5g}  {ch:<7} {1e6 * width[j, k]:>7.4g} {unit:<4}  {shares}")
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        return f"SweepResult(\n{self.summary()}\n)"
+
     def save(self, path) -> Path:
         """Write the result to `.npz` (deterministic bytes; no pickle)."""
         return save_npz(
@@ -159,13 +183,23 @@ def _spec_hash(model, excitation, ts, params, members, chunk, rtol, atol, output
     return h.hexdigest()
 
 
-def _progress(i, n, members, seconds, stream):
+def _progress(i, n, members, seconds, remaining, times, stream):
+    """One line per finished chunk: the chunk's members, time and rate, and the time
+    left for the `remaining` chunks still to compute, estimated from the chunks after
+    the first (which includes the compilation) once there are any."""
     width = 24
     done = int(width * (i + 1) / n)
     bar = "#" * done + "-" * (width - done)
     rate = members / seconds if seconds > 0 else float("inf")
+    if not remaining:
+        eta = "done"
+    elif len(times) > 1:
+        eta = f"ETA {remaining * float(np.mean(times[1:])):.0f} s"
+    else:
+        eta = f"ETA ≤ {remaining * times[0]:.0f} s (this chunk included compiling)"
     print(
-        f"  chunk {i + 1}/{n} [{bar}] {members} members in {seconds:.2f} s ({rate:.1f}/s)",
+        f"  chunk {i + 1}/{n} [{bar}] {members} members in {seconds:.2f} s "
+        f"({rate:.1f} members/s); {eta}",
         file=stream,
         flush=True,
     )
@@ -302,7 +336,8 @@ def evaluate_members(
     if directory is not None:
         saved = np.array([(directory / f"chunk_{i:05d}.npz").exists() for i in range(n_chunks)])
         saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
-    results, computed = [], 0
+    results, computed, times = [], 0, []
+    to_compute = int((~saved).sum())
     for i in range(n_chunks):
         rows = members[i * chunk : (i + 1) * chunk]
         path = None if directory is None else directory / f"chunk_{i:05d}.npz"
@@ -315,6 +350,12 @@ def evaluate_members(
                 )
             results.append(load_npz(path)["outputs"])
             continue
+        if progress and not times:
+            print(
+                f"  compiling the vmapped simulation of {chunk} members (first chunk)…",
+                file=stream,
+                flush=True,
+            )
         start = time.perf_counter()
         padded = np.concatenate([rows, np.repeat(rows[-1:], chunk - rows.shape[0], axis=0)])
         out, ok = batched(jnp.asarray(padded))
@@ -331,8 +372,10 @@ def evaluate_members(
             save_npz(path, outputs=out)
         results.append(out)
         computed += rows.shape[0]
+        times.append(time.perf_counter() - start)
         if progress:
-            _progress(i, n_chunks, rows.shape[0], time.perf_counter() - start, stream)
+            left = to_compute - len(times)
+            _progress(i, n_chunks, rows.shape[0], times[-1], left, times, stream)
     return np.concatenate(results, axis=0), computed
 
 
