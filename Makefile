@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
 
-.PHONY: demo simulate test test-slow lint docs lock papers ensemble coverage bench
+.PHONY: demo simulate test test-slow lint docs lock papers ensemble coverage bench robustness bench-main
 
 # The locked versions (every package pinned, the ones CI tests), then jaxhex itself.
 $(BIN)/.installed: pyproject.toml $(LOCK)
@@ -52,6 +52,12 @@ coverage: $(BIN)/.installed  ## 95 % interval coverage over 50 noise realisation
 
 bench: $(BIN)/.installed  ## the performance benchmarks: table + experiments/bench/results.json
 	$(BIN)/python -m experiments.bench.bench
+
+bench-main: $(BIN)/.installed  ## the main job's timings (identify, multi-start, coverage, sweeps) → experiments/bench/main_job.json
+	$(BIN)/python -m experiments.bench.main_job
+
+robustness: $(BIN)/.installed  ## identification benchmark on FE records of other robots → out/robustness.{json,md}
+	$(BIN)/python -m experiments.robustness --out out/robustness.json --markdown out/robustness.md
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
 	$(BIN)/python -m pytest -m "not slow"

@@ -231,8 +231,7 @@ def _save_fitted(path, model, free, result, records) -> None:
     out."""
     import jaxhex
 
-    values = dict(zip(result.labels, result.estimate))
-    values.update({lab: h["value"] for lab, h in getattr(result, "held", {}).items()})
+    values = result.values()  # fitted and held
     fitted = model
     for p in free:
         if not p.is_nuisance and p.label in values:

@@ -313,16 +313,21 @@ def _check_config(degree, substeps, levels):
         raise ValueError(f"levels must be log2(substeps)+1…30, got {levels}")
 
 
-def _discretise(model, dt, degree, substeps, levels):
+_SERIES_MESSAGE = (
+    "discretise: ‖Ã‖₁·2^-levels > 0.5, the finest-level series is not accurate; "
+    "raise levels or use a shorter dt"
+)
+
+
+def _discretise(model, dt, degree, substeps, levels, throw=True):
     s = int(np.log2(substeps))
     a, b, to_bal, from_bal = _balanced_system(model, dt)
     norm = jnp.max(jnp.sum(jnp.abs(a), axis=0))
-    a_checked = eqx.error_if(
-        a,
-        norm * 2.0**-levels > 0.5,
-        "discretise: ‖Ã‖₁·2^-levels > 0.5, the finest-level series is not accurate; "
-        "raise levels or use a shorter dt",
-    )
+    inaccurate = norm * 2.0**-levels > 0.5
+    if throw:
+        a_checked = eqx.error_if(a, inaccurate, _SERIES_MESSAGE)
+    else:  # a failed member: non-finite, so `Trajectory.ok` is False
+        a_checked = jnp.where(inaccurate, jnp.nan, a)
     phi, psi = _finest_rule(a_checked, b, 2.0**-levels, degree)
 
     def double(carry, _):
@@ -477,11 +482,11 @@ def _kink_corrections(disc, excitation, t0, n_samples):
 
 
 @eqx.filter_jit
-def _run(model, disc, excitation, ts, y0, config, outputs):
+def _run(model, disc, excitation, ts, y0, config, outputs, throw):
     n_samples = ts.shape[0] - 1
     t0, dt = ts[0], (ts[-1] - ts[0]) / n_samples
     if disc is None:
-        disc = _discretise(model, dt, *config)
+        disc = _discretise(model, dt, *config, throw=throw)
     starts = t0 + dt * jnp.arange(n_samples)
     w = _inputs(excitation, starts[:, None] + disc.nodes[None, :] * dt, dt)
     drive = jnp.einsum("nqj,qij->ni", w, disc.gamma)
@@ -530,6 +535,7 @@ def simulate_linear(
     degree: int = 5,
     substeps: int = 1,
     levels: int = 12,
+    throw: bool = True,
 ) -> Trajectory:
     """Simulate a linear hexapod model by its exact discretisation at the output rate.
 
@@ -552,6 +558,9 @@ def simulate_linear(
     - `discretisation`: a precomputed `discretise(model, dt)` to reuse (its `dt` must
       be the spacing of `ts`); default computed here.
     - `degree`, `substeps`, `levels`: see `discretise` (static).
+    - `throw`: a model too stiff for `levels` raises (at run time under `jit`); with
+      `throw=False` the trajectory is non-finite and `Trajectory.ok` is False (as
+      `simulate` reports a failed solve), e.g. for one member of a batch.
 
     **Returns:** a `Trajectory` (`num_steps` = number of samples, `num_rejected` = 0).
     """
@@ -572,7 +581,7 @@ def simulate_linear(
                 f"ts is spaced by {h:.6g} s"
             )
     config = (int(degree), int(substeps), int(levels))
-    return _run(model, discretisation, excitation, ts, y0, config, tuple(outputs))
+    return _run(model, discretisation, excitation, ts, y0, config, tuple(outputs), bool(throw))
 
 
 def _trajectory(model, excitation, ts, xs, outputs) -> Trajectory:

@@ -148,7 +148,8 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         gain, s2, chi2 = gain_and_scale(r, jac, n_data, bool(options.get("noise_known", False)))
         started = jnp.invert(state.first_step) & (state.num_accepted_steps > 0)
         finite = jnp.isfinite(chi2)
-        converged = started & finite & (gain <= self.gain_tol * s2)
+        # gain_tol = inf is a probe: done once the start is evaluated, finite or not.
+        converged = started & (jnp.isinf(self.gain_tol) | (finite & (gain <= self.gain_tol * s2)))
         stalled = started & (state.num_steps_since_acceptance >= self.patience)
         failed = started & jnp.invert(finite)
         jax.debug.callback(  # always compiled in: `progress` is data, not structure

@@ -239,7 +239,7 @@ class Problem(eqx.Module):
         if any(p.name == "delay" and p.record == k for p in self.free):
             exc = Excitation(Delayed(exc.drive, delay), Delayed(exc.base, delay))
         if self.path == "exact":
-            traj = simulate_linear(model, exc, d.ts)
+            traj = simulate_linear(model, exc, d.ts, throw=False)
         else:
             traj = simulate(
                 model,

@@ -220,7 +220,7 @@ def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, m
     def one(v):
         member = apply_parameters(model, params, v)
         if path == "exact":  # the linear model's exact sample-rate discretisation
-            traj = simulate_linear(member, excitation, ts)
+            traj = simulate_linear(member, excitation, ts, throw=False)
         else:
             traj = simulate(
                 member, excitation, ts, rtol=rtol, atol=atol, max_steps=max_steps, throw=False

@@ -122,3 +122,35 @@ def test_profile_interval_matches_the_gaussian_one_where_the_cost_is_quadratic(s
     assert abs((hi - lo) / (ghi - glo) - 1) < 0.1
     assert lo < res.estimate[0] < hi
     assert np.min(pr.delta_chi2) == 0.0 and pr.delta_chi2[0] > pr.threshold
+
+
+FUZZY = {
+    "rods.stiffness": {
+        "kind": "fuzzy",
+        "C_m": 6e5,
+        "C_a": 1.5e6,
+        "dC_m": 1e5,
+        "dC_a": 2e5,
+        "A_1": 5e-6,
+        "A_2": 3.5e-5,
+    }
+}
+LONG_PULSE = [{"kind": "impulse", "rod": 1, "amplitude": 4e-4, "duration": 2e-3, "start": 2e-3}]
+
+
+@pytest.mark.slow
+def test_fuzzy_fit_reaches_the_truth_from_far_starts(tmp_path):
+    # A decay through both amplitude regimes; starts 25–50 % off. Before: after the first
+    # step the cost never moved (trial after trial rejected), and a flat-cost rule called
+    # that convergence with C_m +77 %, A_1 +575 %. Now the breakpoints start on a grid
+    # over the rods' amplitudes and a stall is never called converged.
+    record = make_record(tmp_path / "f.csv", prototype_config(**FUZZY), LONG_PULSE, exact=False)
+    model = jaxhex.record_model(record)
+    free = jaxhex.parse_free("C_m,C_a,A_1,A_2")
+    start = {"C_m": 9e5, "C_a": 1.1e6, "A_1": 7.5e-6, "A_2": 2e-5}
+    res = jaxhex.identify([record], free, model=model, start=start, progress=False)
+    print(res.summary(record.truth))
+    assert res.outcome is Outcome.CONVERGED, res.message
+    tol = {"C_m": 0.05, "C_a": 0.05, "A_1": 0.25, "A_2": 0.25}
+    for lab, (rel, in_se) in _errors(res, record).items():
+        assert abs(rel) < tol[lab] and abs(in_se) < 3, (lab, rel, in_se)
