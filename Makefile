@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo simulate test test-slow lint papers ensemble coverage bench
+.PHONY: demo simulate test test-slow lint papers ensemble coverage bench robustness-records
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,9 @@ coverage: $(BIN)/.installed  ## 95 % interval coverage over 50 noise realisation
 
 bench: $(BIN)/.installed  ## issue #4 benchmarks: table + experiments/bench/results.json
 	$(BIN)/python -m experiments.bench.bench
+
+robustness-records: $(BIN)/.installed  ## regenerate the robustness benchmark's records (data/records/robustness)
+	$(BIN)/python -m experiments.make_records --robustness
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
 	$(BIN)/python -m pytest -m "not slow"

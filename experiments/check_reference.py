@@ -2,6 +2,7 @@
 
 Usage: python -m experiments.check_reference [--skip-convergence] [--skip-jaxhex]
        [--skip-short-pulse]        (all of it: ≈ 2 min)
+       python -m experiments.check_reference --robustness [r02,r21]   (part 5 only)
 
 1. The FE chain alone: fixed–fixed frequencies against the continuum `iπ √(C/m_r)`, and
    the modal damping leaves the quasi-static stretch (interior on the end-node line)
@@ -20,6 +21,13 @@ Usage: python -m experiments.check_reference [--skip-convergence] [--skip-jaxhex
 4. Why the fuzzy records use 2 ms pulses: `decay_fuzzy` with a 0.5 ms pulse (400 µm)
    is not converged in the discretisation, neither the FE reference in `n_e` nor
    jaxhex in N (see `FUZZY_PULSE` in make_records.py).
+5. `--robustness`: the robustness benchmark's discretisation (`robustness_records.py`:
+   24 elements per rod, the RK4 step from `h·ω_max ≤ 1`) on records of its own robots:
+   elements 24 → 48 (each with its own step by the same rule) and the step halved, on
+   the noise-free readings; the amplitude pilot (6 elements) against the record; and,
+   as in 3., jaxhex on the record's own robot TOML (N = 8 finite; as stated, N = 4
+   finite; N = 4 linear), which also checks that both read the harmonic and step tables
+   alike.
 """
 
 from __future__ import annotations
@@ -69,16 +77,15 @@ def throw(robot: mr.Robot, samples: int = 101) -> list[np.ndarray]:
         jnp.array([1.0, 0.0, 0.0, 0.0]),
         jnp.array([16.0, -12.0, 24.0]),
     )
-    par = {k: jnp.asarray(v) for k, v in ref.params.items()}
-    par |= {"amplitude": jnp.zeros(6), "start": jnp.zeros(6), "duration": jnp.ones(6)}
+    rest = mr.Drive.zero()
+    windows = {k: jnp.asarray(v) for k, v in rest.step_windows(ref.step_size()).items()}
     ys = mr._integrate(
-        par,
+        ref.drive_params(rest),
         y0,
-        jnp.full(6, -1),
-        jnp.full(6, -1),
+        windows,
         jnp.float64(ref.step_size()),
+        jnp.asarray(mr.SUBSTEPS),
         n_samples=samples,
-        substeps=mr.SUBSTEPS,
     )
     return [np.asarray(a) for a in ys]
 
@@ -209,12 +216,70 @@ def check_short_fuzzy_pulse(robot: mr.Robot, spec) -> None:
         )
 
 
+def check_robustness(names: list[str]) -> None:
+    import tempfile
+    from pathlib import Path
+
+    import jaxhex
+    from experiments import robustness_records as rr
+
+    print("5. robustness benchmark: convergence of its discretisation (noise-free readings)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in rr.select_many(names):
+            spec, robot, _ = rr.build(i, Path(tmp))
+            n_e = rr.N_ELEMENTS
+            sub = rr.substeps_for(robot, spec.law, n_e)
+            base, res = clean_readings(spec, robot, n_e, sub)
+            law = ", ".join(
+                f"{k} = {v:.3g}"
+                for k, v in mr.truth_table(robot, spec.law).items()
+                if k in ("C", "C_m", "C_a", "hinge_stiffness")
+            )
+            print(
+                f"   {spec.name} ({law}): {res['wall']:.1f} s at n_e = {n_e}, {sub} steps per "
+                f"sample, RMS reading {np.sqrt(np.mean(base**2)) * 1e6:.2f} µm"
+            )
+            runs = (
+                (f"n_e {n_e} → {2 * n_e}", 2 * n_e, rr.substeps_for(robot, spec.law, 2 * n_e)),
+                (f"steps {sub} → {2 * sub}", n_e, 2 * sub),
+                (f"pilot n_e {rr.PILOT_ELEMENTS}", rr.PILOT_ELEMENTS, None),
+            )
+            for label, n, steps in runs:
+                steps = steps or rr.substeps_for(robot, spec.law, n)
+                other, _ = clean_readings(spec, robot, n, steps)
+                diff = np.max(np.abs(other - base))
+                print(
+                    f"     {label:<17} max |Δs| = {diff * 1e9:9.4f} nm "
+                    f"({diff / mr.RESOLUTION:.1e} resolution), RMS rel per sensor: "
+                    f"{fmt(rms_rel(base, other))}"
+                )
+            model = jaxhex.load_config(spec.config)
+            for label, m in (
+                ("jaxhex N=8 finite", model.with_options(n_modes=8, kinematics="finite")),
+                ("jaxhex as stated", model),
+                ("jaxhex N=4 linear", model.with_options(n_modes=4, kinematics="linear")),
+            ):
+                s, wall = jaxhex_readings(m, spec, res["sensors"], res["ts"])
+                print(
+                    f"     {label:<17} RMS rel per sensor: {fmt(rms_rel(s, base))}  ({wall:.1f} s)"
+                )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument(
+        "--robustness",
+        nargs="?",
+        const="r02,r21",
+        help="only part 5, on these benchmark records (default r02,r21)",
+    )
     parser.add_argument("--skip-convergence", action="store_true")
     parser.add_argument("--skip-jaxhex", action="store_true")
     parser.add_argument("--skip-short-pulse", action="store_true")
     args = parser.parse_args()
+    if args.robustness:
+        check_robustness(args.robustness.split(","))
+        return
     robot = mr.load_robot()
     specs = {s.name: s for s in mr.record_specs(mr.load_linear_c())}
     check_chain(robot)

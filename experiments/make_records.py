@@ -1,10 +1,19 @@
 """Synthetic measurement records from an independent high-fidelity reference model.
 
 Usage: python -m experiments.make_records [--out data/records] [--only NAME] [--list]
+       python -m experiments.make_records --robustness [...]   (experiments/robustness_records.py)
 
 Writes the records of `docs/records.md` (CSV + TOML sidecar) with their truth in the
 sidecar. `--only` takes a record name (`impulse_linear`, `ensemble/e07`) or a group
 (`ensemble`). The output is deterministic: a rerun writes the same bytes.
+
+Any robot: a `RecordSpec` names the robot's TOML (`config`, read through
+`jaxhex.load_config` for its values; default the prototype), its sensor layout and its
+`[[excitation]]` tables, which may be of kind `impulse`, `packet`, `harmonic` (from rest,
+`phase = 0`) or `step` (raised-cosine ramp, `rise_time > 0`), as `jaxhex.signal_from_dict`
+reads them (`Drive`). `commented_toml` writes a robot TOML with a comment on every value.
+`--robustness` hands over to `experiments/robustness_records.py`, the robustness
+benchmark's 24 records, each on a robot of its own.
 
 "Data that no one can tune to": jaxhex identifies its parameters from these records, so
 they must not come from jaxhex's own model (an inverse crime). The generator shares
@@ -44,8 +53,10 @@ the model, the integrator, the kinematics and the rotation code are its own:
   static equilibrium, which is the nominal pose.
 - **Integrator.** Its own: classical fourth-order Runge–Kutta with a fixed step of
   5 µs (100 steps per sample; the highest FE chain mode sits at h·ω ≈ 1.1, inside
-  RK4's stability bound 2.8), every pulse start and end on a step boundary, the drive
-  of a step decided at its start so no step straddles a kink; JAX float64, `lax.scan`.
+  RK4's stability bound 2.8), every pulse start and end (and step-ramp start and end)
+  on a step boundary, the piece of the drive decided at the step's start so no step
+  straddles a kink; JAX float64, `lax.scan`. Other robots set their own element count
+  and step (`Reference(robot, law, n_e, substeps)`).
   Convergence in `n_e` and in the step is measured by `experiments/check_reference.py`.
   jaxhex uses diffrax's adaptive Tsit5 on its modal ODE.
 - **Sensors.** Laser triangulation: `s = e · (Δp + (R − I) b)` for a platform point `b`
@@ -191,7 +202,11 @@ def load_robot(path: Path = PROTOTYPE) -> Robot:
     (used for the values only: the six_six layout gives the joints)."""
     import jaxhex  # values only: nothing of jaxhex's model is used
 
-    m = jaxhex.load_config(path)
+    return robot_values(jaxhex.load_config(path))
+
+
+def robot_values(m) -> Robot:
+    """The values of a loaded configuration (`jaxhex.load_config`'s result)."""
     g, r, p = m.geometry, m.rods, m.platform
     xi = np.asarray(r.modal_damping)
     if not np.all(xi == xi[:1]):
@@ -336,59 +351,159 @@ def rotvec_matrix(v: np.ndarray) -> np.ndarray:
     return np.eye(3) + math.sin(angle) / angle * k + (1 - math.cos(angle)) / angle**2 * k @ k
 
 
-# --- drive pulses --------------------------------------------------------------------
+# --- drives --------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Pulses:
-    """Half-sine drive length changes `A_k sin(π (t − t_k)/τ_k)` on `[t_k, t_k + τ_k]`
-    (rods with `A_k = 0` get none)."""
+class Drive:
+    """The drive length changes `d_k(t)` (m) of the `[[excitation]]` tables, per rod a sum
+    of at most one of each:
 
-    amplitude: np.ndarray
+    - half-sine pulse `A sin(π (t − t_0)/τ)` on `[t_0, t_0 + τ]` (kinds `impulse`,
+      `packet`);
+    - harmonic `A sin(ω t + ψ)` from t = 0 (kind `harmonic`, `ω = 2π frequency`);
+    - raised-cosine step `A (1 − cos(π (t − t_0)/τ_r))/2` on `[t_0, t_0 + τ_r]`, then
+      `A` (kind `step`, `τ_r = rise_time`).
+
+    Per-rod arrays `(6,)`; a rod without a term has amplitude 0 in it.
+    """
+
+    amplitude: np.ndarray  # half-sine pulses
     start: np.ndarray
     duration: np.ndarray
+    harmonic_amplitude: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    harmonic_omega: np.ndarray = field(default_factory=lambda: np.zeros(6))  # rad/s
+    harmonic_phase: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    step_amplitude: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    step_start: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    step_rise: np.ndarray = field(default_factory=lambda: np.ones(6))
+
+    @classmethod
+    def zero(cls) -> Drive:
+        return cls(np.zeros(6), np.zeros(6), np.ones(6))
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         """`d(t)` (m), shape `t.shape + (6,)`."""
         t = np.asarray(t, dtype=float)[..., None]
         phase = (t - self.start) / self.duration
         inside = (phase >= 0.0) & (phase <= 1.0)
-        return np.where(inside, self.amplitude * np.sin(np.pi * phase), 0.0)
+        pulse = np.where(inside, self.amplitude * np.sin(np.pi * phase), 0.0)
+        harmonic = self.harmonic_amplitude * np.sin(self.harmonic_omega * t + self.harmonic_phase)
+        ramp = np.clip((t - self.step_start) / self.step_rise, 0.0, 1.0)
+        step = self.step_amplitude * 0.5 * (1.0 - np.cos(np.pi * ramp))
+        return pulse + harmonic + step
 
-    def breakpoints_end(self) -> float:
-        """End of the last pulse (s)."""
-        on = self.amplitude != 0.0
-        return float(np.max((self.start + self.duration)[on]))
+    @property
+    def harmonic(self) -> bool:
+        return bool(np.any(self.harmonic_amplitude != 0.0))
 
-    def step_window(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """First and one-past-last integration step of each pulse, for steps of `h`.
-        The pulse ends must fall on step boundaries (no kink inside a step)."""
-        on, off = np.full(6, -1), np.full(6, -1)
-        for k in np.flatnonzero(self.amplitude):
-            for name, t in (("start", self.start[k]), ("end", self.start[k] + self.duration[k])):
-                n = round(t / h)
-                if abs(n * h - t) > 1e-9 * h:
-                    raise ValueError(f"pulse {name} {t} s of rod {k + 1} is off the {h} s grid")
-            on[k] = round(self.start[k] / h)
-            off[k] = round((self.start[k] + self.duration[k]) / h)
-        return on, off
+    def end(self) -> float | None:
+        """End (s) of the last pulse or step ramp; None for a drive with a harmonic (it
+        never ends) or without any term."""
+        ends = [(self.start + self.duration)[self.amplitude != 0.0]]
+        ends.append((self.step_start + self.step_rise)[self.step_amplitude != 0.0])
+        ends = np.concatenate(ends)
+        if self.harmonic or ends.size == 0:
+            return None
+        return float(np.max(ends))
+
+    def step_windows(self, h: float) -> dict[str, np.ndarray]:
+        """First and one-past-last integration step of each rod's pulse (`pulse_on`,
+        `pulse_off`) and step ramp (`ramp_on`, `ramp_off`), for steps of `h`; −1 for a
+        rod without one. Each kink must fall on a step boundary, so no step straddles one
+        and the piece of each term is decided at the step's start."""
+
+        def window(amp, t0, length, what):
+            on, off = np.full(6, -1), np.full(6, -1)
+            for k in np.flatnonzero(amp):
+                for name, t in (("start", t0[k]), ("end", t0[k] + length[k])):
+                    n = round(t / h)
+                    if abs(n * h - t) > 1e-9 * h:
+                        raise ValueError(
+                            f"{what} {name} {t} s of rod {k + 1} is off the {h} s grid"
+                        )
+                on[k], off[k] = round(t0[k] / h), round((t0[k] + length[k]) / h)
+            return on, off
+
+        pulse = window(self.amplitude, self.start, self.duration, "pulse")
+        ramp = window(self.step_amplitude, self.step_start, self.step_rise, "step ramp")
+        return {
+            "pulse_on": pulse[0],
+            "pulse_off": pulse[1],
+            "ramp_on": ramp[0],
+            "ramp_off": ramp[1],
+        }
+
+    def params(self) -> dict:
+        """The drive's arrays for the vector field."""
+        return {
+            "amplitude": self.amplitude,
+            "start": self.start,
+            "duration": self.duration,
+            "harmonic_amplitude": self.harmonic_amplitude,
+            "harmonic_omega": self.harmonic_omega,
+            "harmonic_phase": self.harmonic_phase,
+            "step_amplitude": self.step_amplitude,
+            "step_start": self.step_start,
+            "step_rise": self.step_rise,
+        }
 
 
-def pulses_from_tables(tables: Sequence[Mapping]) -> Pulses:
-    """The drive of `[[excitation]]` tables of kind `impulse` or `packet`."""
-    amp, start, dur = np.zeros(6), np.zeros(6), np.ones(6)
+_EXCITATION_KEYS = {
+    "impulse": {"kind", "rod", "amplitude", "duration", "start"},
+    "packet": {"kind", "amplitude", "duration", "spacing", "start", "rods"},
+    "harmonic": {"kind", "rod", "amplitude", "frequency", "phase"},
+    "step": {"kind", "rod", "amplitude", "start", "rise_time"},
+}
+
+
+def drive_from_tables(tables: Sequence[Mapping]) -> Drive:
+    """The drive of `[[excitation]]` tables (docs/records.md; every key given, drive
+    target only). A rod gets at most one term of each kind; a harmonic must start at
+    rest (`phase = 0`: the reference starts from rest with `d(0) = 0`) and a step needs a
+    ramp (`rise_time > 0`: an ideal step would ring in every FE mode, which no element
+    count resolves)."""
+    arr = {k: v.copy() for k, v in Drive.zero().params().items()}
+    used = {"pulse": set(), "harmonic": set(), "step": set()}
+
+    def claim(term, rod):
+        if not (isinstance(rod, int) and 1 <= rod <= 6):
+            raise ValueError(f"rod {rod!r} must be an integer 1…6")
+        if rod in used[term]:
+            raise ValueError(f"rod {rod} gets two {term} terms")
+        used[term].add(rod)
+        return rod - 1
+
     for tab in tables:
-        if tab["kind"] == "impulse":
-            rods = [(tab["rod"], tab["start"])]
-        elif tab["kind"] == "packet":
-            rods = [(r, tab["start"] + j * tab["spacing"]) for j, r in enumerate(tab["rods"])]
+        kind = tab.get("kind")
+        if kind not in _EXCITATION_KEYS:
+            raise ValueError(f"unsupported excitation kind {kind!r}")
+        if set(tab) != _EXCITATION_KEYS[kind]:
+            raise ValueError(f"excitation {kind!r} needs exactly {sorted(_EXCITATION_KEYS[kind])}")
+        if kind in ("impulse", "packet"):
+            rods = (
+                [(tab["rod"], tab["start"])]
+                if kind == "impulse"
+                else [(r, tab["start"] + j * tab["spacing"]) for j, r in enumerate(tab["rods"])]
+            )
+            for rod, t0 in rods:
+                k = claim("pulse", rod)
+                arr["amplitude"][k], arr["start"][k] = tab["amplitude"], t0
+                arr["duration"][k] = tab["duration"]
+        elif kind == "harmonic":
+            if tab["phase"] != 0.0:
+                raise ValueError("a harmonic drive must start from rest: phase = 0")
+            for rod in range(1, 7) if tab["rod"] == 0 else [tab["rod"]]:
+                k = claim("harmonic", rod)
+                arr["harmonic_amplitude"][k] = tab["amplitude"]
+                arr["harmonic_omega"][k] = 2.0 * np.pi * tab["frequency"]
         else:
-            raise ValueError(f"unsupported excitation kind {tab['kind']!r}")
-        for rod, t0 in rods:
-            if amp[rod - 1] != 0.0:
-                raise ValueError(f"rod {rod} gets two pulses")
-            amp[rod - 1], start[rod - 1], dur[rod - 1] = tab["amplitude"], t0, tab["duration"]
-    return Pulses(amp, start, dur)
+            if not tab["rise_time"] > 0.0:
+                raise ValueError("a step drive needs a ramp: rise_time > 0")
+            k = claim("step", tab["rod"])
+            arr["step_amplitude"][k], arr["step_start"][k] = tab["amplitude"], tab["start"]
+            arr["step_rise"][k] = tab["rise_time"]
+    return Drive(**arr)
 
 
 # --- the reference model -------------------------------------------------------------
@@ -408,13 +523,23 @@ class State(NamedTuple):
     omega: Any
 
 
-def _vector_field(t, s: State, on, par) -> State:
-    """`ds/dt` at time `t`; `on` (6,) marks the rods whose pulse covers this step."""
+def _vector_field(t, s: State, pieces, par) -> State:
+    """`ds/dt` at time `t`; `pieces` are three (6,) masks decided at the step's start:
+    the rod's half-sine pulse covers this step, its step ramp covers it, the ramp is over."""
+    on, ramp, after = pieces
     phase = (t - par["start"]) / par["duration"]
     d = jnp.where(on, par["amplitude"] * jnp.sin(jnp.pi * phase), 0.0)
     d_rate = jnp.where(
         on, par["amplitude"] * jnp.pi / par["duration"] * jnp.cos(jnp.pi * phase), 0.0
     )
+    # The harmonic and step terms add exact zeros for a rod without them.
+    wave = par["harmonic_omega"] * t + par["harmonic_phase"]
+    d = d + par["harmonic_amplitude"] * jnp.sin(wave)
+    d_rate = d_rate + par["harmonic_amplitude"] * par["harmonic_omega"] * jnp.cos(wave)
+    a, rise = par["step_amplitude"], par["step_rise"]
+    rs = jnp.pi * (t - par["step_start"]) / rise
+    d = d + jnp.where(ramp, 0.5 * a * (1.0 - jnp.cos(rs)), jnp.where(after, a, 0.0))
+    d_rate = d_rate + jnp.where(ramp, 0.5 * a * jnp.pi / rise * jnp.sin(rs), 0.0)
     u_top, v_top = s.u[:, -1], s.v[:, -1]
     w = jnp.clip((par["A_2"] - jnp.abs(u_top - d)) / (par["A_2"] - par["A_1"]), 0.0, 1.0)
     c = par["C_a"] + w * (par["C_m"] - par["C_a"])  # exactly C when C_m = C_a
@@ -442,21 +567,25 @@ def _vector_field(t, s: State, on, par) -> State:
     return State(s.v, acc, s.vel, force / par["mass"], quat_rate, omega_rate)
 
 
-@partial(jax.jit, static_argnames=("n_samples", "substeps"))
-def _integrate(par, y0: State, on_step, off_step, h, *, n_samples: int, substeps: int):
+@partial(jax.jit, static_argnames=("n_samples",))
+def _integrate(par, y0: State, windows, h, substeps, *, n_samples: int):
     """Classical RK4 with fixed step `h`, `substeps` steps per sample; returns the state
-    at each of the `n_samples` samples (the first is `y0`)."""
+    at each of the `n_samples` samples (the first is `y0`). `windows`: the drive's step
+    windows (`Drive.step_windows`). `h` and `substeps` are traced: one compilation per
+    state shape and record length."""
 
     def axpy(a, x, y):
         return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
 
     def step(n, s):
         t = n * h
-        on = (n >= on_step) & (n < off_step)
-        k1 = _vector_field(t, s, on, par)
-        k2 = _vector_field(t + 0.5 * h, axpy(0.5 * h, k1, s), on, par)
-        k3 = _vector_field(t + 0.5 * h, axpy(0.5 * h, k2, s), on, par)
-        k4 = _vector_field(t + h, axpy(h, k3, s), on, par)
+        on = (n >= windows["pulse_on"]) & (n < windows["pulse_off"])
+        ramp = (n >= windows["ramp_on"]) & (n < windows["ramp_off"])
+        pieces = (on, ramp, n >= windows["ramp_off"])
+        k1 = _vector_field(t, s, pieces, par)
+        k2 = _vector_field(t + 0.5 * h, axpy(0.5 * h, k1, s), pieces, par)
+        k3 = _vector_field(t + 0.5 * h, axpy(0.5 * h, k2, s), pieces, par)
+        k4 = _vector_field(t + h, axpy(h, k3, s), pieces, par)
         incr = jax.tree_util.tree_map(
             lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4
         )
@@ -505,20 +634,21 @@ class Reference:
     def step_size(self) -> float:
         return SAMPLE / self.substeps
 
-    def simulate(self, drive: Pulses, n_samples: int) -> dict:
-        """Integrate from rest over `n_samples` samples (0.5 ms apart, from t = 0).
+    def drive_params(self, drive: Drive) -> dict:
+        """The vector field's parameters (JAX arrays) for this robot under `drive`; a
+        caller may change entries (e.g. `c_h`) before passing them to `simulate`."""
+        return {k: jnp.asarray(v) for k, v in {**self.params, **drive.params()}.items()}
+
+    def simulate(self, drive: Drive, n_samples: int, par: dict | None = None) -> dict:
+        """Integrate from rest over `n_samples` samples (0.5 ms apart, from t = 0); `par`
+        defaults to `drive_params(drive)`.
 
         Returns NumPy arrays at the samples: `ts`, `pos` (n, 3), `quat` (n, 4), `top`
         (n, 6) top-node displacements, `elongation` δ (n, 6), and the wall time (s).
         """
         h = self.step_size()
-        on, off = drive.step_window(h)
-        par = {
-            **{k: jnp.asarray(v) for k, v in self.params.items()},
-            "amplitude": jnp.asarray(drive.amplitude),
-            "start": jnp.asarray(drive.start),
-            "duration": jnp.asarray(drive.duration),
-        }
+        windows = {k: jnp.asarray(v) for k, v in drive.step_windows(h).items()}
+        par = self.drive_params(drive) if par is None else par
         y0 = State(
             jnp.zeros((6, self.n_e)),
             jnp.zeros((6, self.n_e)),
@@ -531,11 +661,10 @@ class Reference:
         ys = _integrate(
             par,
             y0,
-            jnp.asarray(on),
-            jnp.asarray(off),
+            windows,
             jnp.float64(h),
+            jnp.asarray(self.substeps),
             n_samples=n_samples,
-            substeps=self.substeps,
         )
         ys = jax.tree_util.tree_map(np.asarray, ys)
         wall = time.perf_counter() - start
@@ -594,9 +723,12 @@ class RecordSpec:
     duration: float  # s
     excitation: list[dict]
     law: LinearLaw | FuzzyLaw
-    fuzzy: bool  # references prototype_fuzzy.toml
+    fuzzy: bool  # references prototype_fuzzy.toml (unless `config` is given)
     seed: list[int]  # noise: default_rng(seed)
     meta: dict = field(default_factory=dict)
+    config: Path | None = None  # the robot's TOML (default: the prototype's)
+    sensors: Sequence = SENSORS  # (name, point in platform axes, beam direction)
+    sensor_scale: float = 0.15  # m: rotations as displacements in the observability check
 
 
 def sensor_matrix(sensors) -> np.ndarray:
@@ -604,10 +736,19 @@ def sensor_matrix(sensors) -> np.ndarray:
     return np.array([[*s["direction"], *np.cross(s["point"], s["direction"])] for s in sensors])
 
 
-def sensor_tables() -> list[dict]:
-    """The `[[sensor]]` tables; checks that they observe all six coordinates."""
+def sensor_condition(sensors, scale: float) -> float:
+    """Condition number of the linearised readings with the rotations as displacements
+    at `scale` m (rim displacements): small means all six coordinates are observed."""
+    return float(np.linalg.cond(sensor_matrix(sensors) @ np.diag([1, 1, 1, scale, scale, scale])))
+
+
+def sensor_tables(
+    layout: Sequence = SENSORS, scale: float = 0.15, max_condition: float = 1e3
+) -> list[dict]:
+    """The `[[sensor]]` tables of a layout `(name, point, direction)`; checks that they
+    observe all six coordinates (`sensor_condition` at `scale` m below `max_condition`)."""
     out = []
-    for name, point, direction in SENSORS:
+    for name, point, direction in layout:
         e = np.asarray(direction, dtype=float)
         out.append(
             {
@@ -619,8 +760,7 @@ def sensor_tables() -> list[dict]:
                 "resolution": RESOLUTION,
             }
         )
-    scale = np.diag([1.0, 1.0, 1.0, 0.15, 0.15, 0.15])  # rotations as rim displacements
-    if np.linalg.cond(sensor_matrix(out) @ scale) > 1e3:
+    if not sensor_condition(out, scale) <= max_condition:
         raise AssertionError("the sensors do not observe all six platform coordinates")
     return out
 
@@ -825,6 +965,49 @@ def _plain(v):
     return v
 
 
+def _short_number(v) -> str:
+    """The shortest decimal that reads back as `v` (`1.37e+07`, `0.000222`, `7850.0`)."""
+    if isinstance(v, bool) or not isinstance(v, float):
+        return _toml_value(v)
+    text = next(t for p in range(1, 18) if float(t := f"{v:.{p}g}") == v)
+    return text if ("." in text or "e" in text) else text + ".0"
+
+
+def _commented_value(value) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_commented_value(x) for x in value) + "]"
+    return _short_number(value)
+
+
+def commented_toml(sections: Sequence[tuple[str, Sequence[tuple]]], header: str = "") -> str:
+    """A TOML file whose every value carries a comment: `sections` are `(table, rows)`,
+    a row `(key, value, comment)` or `(None, None, comment)` for a comment line; table
+    "" is the top level. A matrix (list of lists) is written one row a line. Checked by
+    a round trip through `tomllib`."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    expected: dict = {}
+    for name, rows in sections:
+        table = expected
+        if name:
+            lines += ["", f"[{name}]"]
+            for part in name.split("."):
+                table = table.setdefault(part, {})
+        for key, value, comment in rows:
+            if key is None:
+                lines.append(f"# {comment}")
+                continue
+            table[key] = value
+            matrix = isinstance(value, list) and value and isinstance(value[0], list)
+            entry = f"{_toml_key(key)} = " + ("[" if matrix else _commented_value(value))
+            lines.append(f"{entry:<24} # {comment}" if comment else entry)
+            if matrix:
+                lines += [f"    {_commented_value(row)}," for row in value] + ["]"]
+    text = "\n".join(lines).lstrip("\n") + "\n"
+    if tomllib.loads(text) != _plain(expected):
+        raise AssertionError("TOML writer: the round trip through tomllib differs")
+    return text
+
+
 # --- output --------------------------------------------------------------------------
 
 
@@ -908,8 +1091,8 @@ def fuzzy_config_text(prototype: Path = PROTOTYPE) -> str:
 
 def run_record(spec: RecordSpec, robot: Robot, n_e: int, substeps: int) -> dict:
     """Simulate and measure one record (nothing written)."""
-    sensors = sensor_tables()
-    drive = pulses_from_tables(spec.excitation)
+    sensors = sensor_tables(spec.sensors, spec.sensor_scale)
+    drive = drive_from_tables(spec.excitation)
     n_samples = int(round(spec.duration / SAMPLE)) + 1
     sim = Reference(robot, spec.law, n_e, substeps).simulate(drive, n_samples)
     clean = sensor_readings(sensors, sim["pos"], rotations(sim["quat"]))
@@ -923,9 +1106,11 @@ def write_record(spec: RecordSpec, robot: Robot, out: Path, n_e: int, substeps: 
     sensors, ts, delta = res["sensors"], res["ts"], res["elongation"]
     names = [s["name"] for s in sensors]
     csv_path, toml_path = out / f"{spec.name}.csv", out / f"{spec.name}.toml"
-    config_file = (out / FUZZY_CONFIG) if spec.fuzzy else PROTOTYPE
+    config_file = spec.config or ((out / FUZZY_CONFIG) if spec.fuzzy else PROTOTYPE)
     config = Path(os.path.relpath(config_file, toml_path.parent)).as_posix()
-    free = ts >= res["drive"].breakpoints_end()
+    end = res["drive"].end()
+    free = ts >= (end if end is not None else np.inf)
+    kinks = "pulse and ramp kinks" if np.any(res["drive"].step_amplitude) else "pulse kinks"
     meta = {
         "generator": "experiments/make_records.py",
         "reference_model": (
@@ -938,7 +1123,7 @@ def write_record(spec: RecordSpec, robot: Robot, out: Path, n_e: int, substeps: 
         "n_elements": n_e,
         "solver": (
             f"classical fourth-order Runge-Kutta, fixed step, {substeps} steps per sample, "
-            "pulse kinks on step boundaries (JAX, float64)"
+            f"{kinks} on step boundaries (JAX, float64)"
         ),
         "step": SAMPLE / substeps,
         "sampling": SAMPLE,
@@ -951,9 +1136,15 @@ def write_record(spec: RecordSpec, robot: Robot, out: Path, n_e: int, substeps: 
         "numpy": np.__version__,
         "jax": jax.__version__,
         "peak_clean_reading": [float(f"{x:.6g}") for x in np.max(np.abs(res["clean"]), 0)],
-        "max_abs_elongation_after_drive": [
-            float(f"{x:.6g}") for x in np.max(np.abs(delta[free]), axis=0)
-        ],
+        **(
+            {
+                "max_abs_elongation_after_drive": [
+                    float(f"{x:.6g}") for x in np.max(np.abs(delta[free]), axis=0)
+                ]
+            }
+            if np.any(free)
+            else {}
+        ),
         "elongation_envelope_window": ENVELOPE_WINDOW,
         "elongation_envelope": [float(f"{x:.4g}") for x in elongation_envelope(ts, delta)],
         "elongation_envelope_note": (
@@ -979,6 +1170,18 @@ def write_record(spec: RecordSpec, robot: Robot, out: Path, n_e: int, substeps: 
     return {**res, "bytes": size, "free": free}
 
 
+def load_law(path: Path) -> LinearLaw | FuzzyLaw:
+    """The rod law a configuration states, at its crisp (α = 1) stiffness."""
+    import jaxhex  # values only
+
+    s = jaxhex.load_config(path).rods.stiffness
+    if isinstance(s, jaxhex.LinearStiffness):
+        return LinearLaw(np.array(s.C, dtype=float))
+    if s.smooth:
+        raise ValueError(f"{path}: the generator has only the clipped linear ramp (smooth = false)")
+    return FuzzyLaw(*(np.array(x, dtype=float) for x in (s.C_m, s.C_a, s.A_1, s.A_2)))
+
+
 def load_linear_c(path: Path = PROTOTYPE) -> np.ndarray:
     """The configured linear rod stiffness `C` (N/m)."""
     import jaxhex
@@ -987,8 +1190,20 @@ def load_linear_c(path: Path = PROTOTYPE) -> np.ndarray:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--robustness" in argv:
+        from experiments import robustness_records  # the benchmark's design, on this model
+
+        argv.remove("--robustness")
+        return robustness_records.main(argv)
     parser = argparse.ArgumentParser(
         description="Synthetic records from the FE reference model (see the module docstring)."
+    )
+    parser.add_argument(
+        "--robustness",
+        action="store_true",
+        help="the robustness benchmark's records instead (experiments/robustness_records.py; "
+        "takes its own --out, --only, --list)",
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
     parser.add_argument("--only", help="a record (decay_fuzzy, ensemble/e03) or a group (ensemble)")
