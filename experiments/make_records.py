@@ -970,7 +970,8 @@ def _short_number(v) -> str:
     if isinstance(v, bool) or not isinstance(v, float):
         return _toml_value(v)
     text = next(t for p in range(1, 18) if float(t := f"{v:.{p}g}") == v)
-    return text if ("." in text or "e" in text) else text + ".0"
+    text = text if ("." in text or "e" in text) else text + ".0"
+    return min(repr(v), text, key=len)  # 7850.0 rather than 7.85e+03
 
 
 def _commented_value(value) -> str:

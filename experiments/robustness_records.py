@@ -163,6 +163,12 @@ def log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
 
 
+def span(x: np.ndarray, fmt: str = ".0f") -> str:
+    """`min–max` of `x`, or one value if all are equal at this precision."""
+    lo, hi = f"{np.min(x):{fmt}}", f"{np.max(x):{fmt}}"
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
 def first_mode(c, rod_mass) -> np.ndarray:
     """Continuum fixed–fixed first mode `√(C/m_r)/2` (Hz) per rod."""
     return 0.5 * np.sqrt(np.asarray(c) / np.asarray(rod_mass))
@@ -324,7 +330,7 @@ def draw_rods(design: Design, rng, lengths: np.ndarray, tag: str) -> tuple[list,
                 "C",
                 c,
                 f"N/m: log-uniform in [{lo:.3g}, {hi:.3g}] ({where[design.side]}: "
-                f"{f1.min():.0f}–{f1.max():.0f} Hz, Nyquist {NYQUIST:.0f} Hz), {tag}",
+                f"{span(f1)} Hz, Nyquist {NYQUIST:.0f} Hz), {tag}",
             ),
         ]
         return rods, stiffness
@@ -332,10 +338,7 @@ def draw_rods(design: Design, rng, lengths: np.ndarray, tag: str) -> tuple[list,
     f_m, f_a = first_mode(c, m_r), first_mode(c_a, m_r)
     a_1 = round(rng.uniform(4e-6, 6e-6), 7)
     a_2 = round(rng.uniform(30e-6, 40e-6), 7)
-    modes = (
-        f"first modes {f_m.min():.0f}–{f_m.max():.0f} Hz at C_m, "
-        f"{f_a.min():.0f}–{f_a.max():.0f} Hz at C_a"
-    )
+    modes = f"first modes {span(f_m)} Hz at C_m, {span(f_a)} Hz at C_a"
     stiffness = [
         ("kind", "fuzzy", "crisp rule of the records: the clipped linear ramp, α = 1"),
         (
@@ -588,14 +591,21 @@ def sensitivities(ref, drive, n, sensors, clean, names) -> dict[str, np.ndarray]
 
 def relative_se(columns: dict[str, np.ndarray], names: Sequence[str], sigma: float) -> dict:
     """Predicted relative standard errors of `names` fitted together (Fisher information
-    of the readings, noise σ); a parameter without any effect on them gets None."""
+    of the readings, noise σ); a parameter without any effect on them gets None.
+
+    The columns are scaled to unit norm first and the information's eigenvalues are
+    floored at 1e-15 of the largest, so a direction the record cannot see gets a huge
+    variance (never the zero variance a pseudo-inverse would give it)."""
     scale = max(float(np.linalg.norm(columns[k])) for k in names)
     live = [k for k in names if np.linalg.norm(columns[k]) > 1e-12 * scale]
     out = {k: None for k in names}
     if live:
         jac = np.stack([columns[k] for k in live], axis=1) / sigma
-        cov = np.linalg.pinv(jac.T @ jac, rcond=1e-15)
-        out.update({k: float(np.sqrt(max(cov[j, j], 0.0))) for j, k in enumerate(live)})
+        norm = np.linalg.norm(jac, axis=0)
+        lam, vec = np.linalg.eigh((jac / norm).T @ (jac / norm))
+        lam = np.maximum(lam, 1e-15 * lam.max())
+        cov = (vec / lam) @ vec.T / np.outer(norm, norm)
+        out.update({k: float(np.sqrt(cov[j, j])) for j, k in enumerate(live)})
     return out
 
 
