@@ -261,7 +261,8 @@ def check_robustness(names: list[str]) -> None:
             ):
                 s, wall = jaxhex_readings(m, spec, res["sensors"], res["ts"])
                 print(
-                    f"     {label:<17} RMS rel per sensor: {fmt(rms_rel(s, base))}  ({wall:.1f} s)"
+                    f"     {label:<17} max |Δs| = {np.max(np.abs(s - base)) * 1e9:9.4f} nm, "
+                    f"RMS rel per sensor: {fmt(rms_rel(s, base))}  ({wall:.1f} s)"
                 )
 
 
