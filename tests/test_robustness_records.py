@@ -157,7 +157,9 @@ def test_manifest_starts_within_half_of_the_truth(loaded):
         sets = e["free"]
         assert len(sets) == 2
         first = sets[0]["parameters"]
-        assert first == (["C", "c_h", "xi"] if e["rods"] == "linear" else ["C_m", "C_a", "A_1", "A_2"])
+        assert first == (
+            ["C", "c_h", "xi"] if e["rods"] == "linear" else ["C_m", "C_a", "A_1", "A_2"]
+        )
         for s in sets:
             assert list(s["start"]) == s["parameters"] == list(s["truth"])
             assert set(s["determined"]) <= set(s["parameters"])
