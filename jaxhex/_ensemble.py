@@ -25,13 +25,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._assessment import assess
+from ._discrete import choose_path
 from ._fuzzy import MembershipFit, fit_membership
 from ._identification import FitOptions
 from ._least_squares import LevenbergMarquardt, solve_members
 from ._model import Hexapod
 from ._outcome import Outcome
-from ._parameters import truth_value
-from ._problem import FreeParameter, Problem, choose_path, make_problem
+from ._parameters import parameter_unit, truth_value
+from ._problem import FreeParameter, Problem, make_problem
 from ._records import Record
 from ._starts import start_point
 
@@ -68,6 +69,24 @@ class EnsembleIdentification(eqx.Module):
     def relative_standard_error(self) -> np.ndarray:
         """`standard_error / |estimate|`, `(m, p)`."""
         return self.standard_error / np.maximum(np.abs(self.estimate), 1e-300)
+
+    def summary(self) -> str:
+        """One row per record: each parameter's estimate ± standard error (with units),
+        the cost ½χ² and whether the fit converged."""
+        units = [parameter_unit(lab) for lab in self.labels]
+        head = "".join(f" {f'{lab} ({u})' if u else lab:>24}" for lab, u in zip(self.labels, units))
+        rows = [f"  {'record':<14}{head} {'cost':>10} converged"]
+        for i, name in enumerate(self.names):
+            cells = "".join(
+                f" {f'{self.estimate[i, j]:.5g} ± {self.standard_error[i, j]:.2g}':>24}"
+                for j in range(len(self.labels))
+            )
+            rows.append(f"  {name:<14}{cells} {self.cost[i]:>10.4g} {bool(self.converged[i])}")
+        rows.append(f"  {len(self.names)} records in {self.wall_time:.1f} s")
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        return f"EnsembleIdentification(\n{self.summary()}\n)"
 
     def to_dict(self, truths: Sequence[dict] | None = None) -> dict:
         """JSON-ready rows; with `truths` (one `[truth]` table per record) each entry
