@@ -226,7 +226,7 @@ def check_robustness(names: list[str]) -> None:
     print("5. robustness benchmark: convergence of its discretisation (noise-free readings)")
     with tempfile.TemporaryDirectory() as tmp:
         for i in rr.select_many(names):
-            spec, robot, _ = rr.build(i, Path(tmp))
+            spec, robot = rr.build(i, Path(tmp))
             n_e = rr.N_ELEMENTS
             sub = rr.substeps_for(robot, spec.law, n_e)
             base, res = clean_readings(spec, robot, n_e, sub)

@@ -636,7 +636,7 @@ def draw_start(i: int, j: int, truth: dict) -> tuple[dict, list[int], int]:
 # --- one record ----------------------------------------------------------------------
 
 
-def build(i: int, out: Path) -> tuple[mr.RecordSpec, mr.Robot, dict]:
+def build(i: int, out: Path) -> tuple[mr.RecordSpec, mr.Robot]:
     """Draw record i's robot (writes its TOML), sensors and excitation."""
     design = DESIGN[i - 1]
     text, disc = draw_robot(i)
@@ -676,7 +676,7 @@ def build(i: int, out: Path) -> tuple[mr.RecordSpec, mr.Robot, dict]:
         sensors=layout,
         sensor_scale=scale,
     )
-    return spec, robot, {"robot_path": robot_path}
+    return spec, robot
 
 
 def free_sets(design: Design) -> list[tuple[str, list[str]]]:
@@ -691,9 +691,9 @@ def free_sets(design: Design) -> list[tuple[str, list[str]]]:
 def generate(i: int, out: Path) -> dict:
     """Write record i (robot, CSV, sidecar); its manifest entry."""
     design = DESIGN[i - 1]
-    spec, robot, info = build(i, out)
-    substeps = substeps_for(robot, spec.law, N_ELEMENTS)
     t0 = time.perf_counter()
+    spec, robot = build(i, out)
+    substeps = substeps_for(robot, spec.law, N_ELEMENTS)
     res = mr.write_record(spec, robot, out, N_ELEMENTS, substeps)
     truth_all = mr.truth_table(robot, spec.law)
     names = sorted({p for _, ps in free_sets(design) for p in ps})
