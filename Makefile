@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
 
-.PHONY: demo simulate test test-slow lint docs lock papers ensemble coverage bench robustness bench-main
+.PHONY: demo simulate test test-slow lint docs lock papers ensemble coverage bench robustness bench-main robustness-records
 
 # The locked versions (every package pinned, the ones CI tests), then jaxhex itself.
 $(BIN)/.installed: pyproject.toml $(LOCK)
@@ -58,6 +58,9 @@ bench-main: $(BIN)/.installed  ## the main job's timings (identify, multi-start,
 
 robustness: $(BIN)/.installed  ## identification benchmark on FE records of other robots → out/robustness.{json,md}
 	$(BIN)/python -m experiments.robustness --out out/robustness.json --markdown out/robustness.md
+
+robustness-records: $(BIN)/.installed  ## regenerate the robustness benchmark's records (data/records/robustness)
+	$(BIN)/python -m experiments.make_records --robustness
 
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
 	$(BIN)/python -m pytest -m "not slow"
