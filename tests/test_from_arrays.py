@@ -41,7 +41,8 @@ def test_in_memory_record_fits_like_the_file(loaded):
     memory = _from(loaded, config=model, truth=loaded.truth)
     assert jaxhex.record_model(memory) == model
     free = jaxhex.parse_free("C")
-    kw = dict(model=model, start={"C": 1.1e6}, strategy=(), max_steps=3, progress=False)
+    opts = jaxhex.FitOptions(max_steps=3)
+    kw = dict(model=model, start={"C": 1.1e6}, strategy=(), options=opts, progress=False)
     a = jaxhex.identify([loaded], free, **kw)
     b = jaxhex.identify([memory], free, **kw)
     print(f"\nC from the file {a.estimate[0]!r}, from arrays {b.estimate[0]!r}")
