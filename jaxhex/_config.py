@@ -19,7 +19,6 @@ of six; see `data/prototype.toml` for a commented example):
 
 from __future__ import annotations
 
-import math
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -28,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ConfigError, RecordError
+from . import _validation as check
+from ._errors import ConfigError, InputError, RecordError
 from ._geometry import Geometry, jacobian_condition, octahedron, six_six_layout
 from ._model import VARIANTS, Hexapod
 from ._platform import KINEMATICS, RigidPlatform
@@ -86,7 +86,7 @@ class _Reader:
 
     def fail(self, table: str, key: str, value: Any, problem: str) -> ConfigError:
         where = f"[{table}] {key}" if table else key
-        return ConfigError(f"{self.source}: {where} = {value!r}: {problem}")
+        return ConfigError(f"{self.source}: {where} = {check.shorten(value)}: {problem}")
 
     def table(self, data: Mapping, name: str, schema: str) -> Mapping:
         parent, _, key = name.rpartition(".")
@@ -103,20 +103,19 @@ class _Reader:
             raise ConfigError(f"{self.source}: [{name}] missing key(s) {missing}")
         return data
 
-    def number(self, table, key, value, *, positive=False, nonneg=False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(table, key, value, "must be a number")
+    def where(self, table: str, key: str) -> str:
+        return f"{self.source}: [{table}] {key}" if table else f"{self.source}: {key}"
+
+    def check(self, fn, *args, **kwargs):
+        """Run a `_validation` check, its `InputError` raised as a `ConfigError`."""
         try:
-            x = float(value)
-        except OverflowError:
-            raise self.fail(table, key, value, "is out of the float range") from None
-        if not math.isfinite(x):
-            raise self.fail(table, key, value, "must be finite")
-        if positive and not x > 0:
-            raise self.fail(table, key, value, "must be > 0")
-        if nonneg and not x >= 0:
-            raise self.fail(table, key, value, "must be >= 0")
-        return x
+            return fn(*args, **kwargs)
+        except InputError as e:
+            raise ConfigError(str(e)) from None
+
+    def number(self, table, key, value, *, positive=False, nonneg=False) -> float:
+        domain = "positive" if positive else "nonnegative" if nonneg else "any"
+        return self.check(check.real, value, self.where(table, key), domain)
 
     def per_rod(self, table, key, value, **checks) -> np.ndarray:
         if isinstance(value, list):
@@ -126,17 +125,13 @@ class _Reader:
         return np.full(6, self.number(table, key, value, **checks))
 
     def matrix(self, table, key, value, shape) -> np.ndarray:
-        try:
-            arr = np.array(value, dtype=float)
-        except (TypeError, ValueError, OverflowError):
-            raise self.fail(
-                table, key, value, f"must be a numeric array of shape {shape}"
-            ) from None
-        if arr.shape != shape:
-            raise self.fail(table, key, value, f"must have shape {shape}, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise self.fail(table, key, value, "must be finite")
-        return arr
+        rows = value if isinstance(value, list) else None
+        ok = rows is not None and len(shape) in (1, 2) and len(rows) == shape[0]
+        if ok and len(shape) == 2:
+            ok = all(isinstance(r, list) and len(r) == shape[1] for r in rows)
+        if not ok:
+            raise self.fail(table, key, value, f"must be a numeric array of shape {shape}")
+        return self.check(check.array, value, self.where(table, key))
 
 
 def _geometry(r: _Reader, data: Mapping) -> Geometry:
@@ -149,14 +144,11 @@ def _geometry(r: _Reader, data: Mapping) -> Geometry:
     if kind == "six_six":
         vals = {
             k: r.number("geometry", k, g[k], positive=True)
-            for k in (
-                "base_radius",
-                "platform_radius",
-                "height",
-                "base_gap_deg",
-                "platform_gap_deg",
-            )
+            for k in ("base_radius", "platform_radius", "height")
         }
+        for k in ("base_gap_deg", "platform_gap_deg"):
+            # the two joints of a pair lie within its 120° sector
+            vals[k] = r.check(check.angle, g[k], r.where("geometry", k), 0.0, 120.0)
         stretch = g.get("base_stretch", [1.0, 1.0])
         if not (isinstance(stretch, list) and len(stretch) == 2):
             raise r.fail("geometry", "base_stretch", stretch, "must be a list [sx, sy]")
@@ -193,18 +185,8 @@ def _geometry(r: _Reader, data: Mapping) -> Geometry:
 def _platform(r: _Reader, data: Mapping) -> RigidPlatform:
     p = r.table(data, "platform", "platform")
     mass = r.number("platform", "mass", p["mass"], positive=True)
-    inertia = r.matrix("platform", "inertia", p["inertia"], (3, 3))
-    scale = np.max(np.abs(inertia))
-    if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12 * max(scale, 1e-300)):
-        raise r.fail("platform", "inertia", p["inertia"], "must be symmetric")
-    eig = np.linalg.eigvalsh(inertia)
-    if not eig[0] > 0:
-        raise r.fail(
-            "platform",
-            "inertia",
-            p["inertia"],
-            f"must be positive definite (eigenvalues {eig.tolist()})",
-        )
+    r.matrix("platform", "inertia", p["inertia"], (3, 3))
+    inertia = r.check(check.inertia, p["inertia"], r.where("platform", "inertia"))
     return RigidPlatform(mass, inertia)
 
 
@@ -268,9 +250,7 @@ def config_from_dict(data: Mapping, source: str = "<config>") -> Hexapod:
     r = _Reader(source)
     top = r.table(data, "", "")
     m = r.table(top["model"], "model", "model")
-    n_modes = m["n_modes"]
-    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
-        raise r.fail("model", "n_modes", n_modes, "must be an integer >= 1")
+    n_modes = r.check(check.n_modes, m["n_modes"], r.where("model", "n_modes"))
     kinematics = m.get("kinematics", "linear")
     if kinematics not in KINEMATICS:
         raise r.fail("model", "kinematics", kinematics, f"must be one of {list(KINEMATICS)}")
@@ -293,15 +273,34 @@ def load_config(path: str | Path) -> Hexapod:
     and `FileNotFoundError` if the file does not exist.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FileNotFoundError(f"robot configuration not found: {path}") from None
+    text = read_toml_text(path, "robot configuration")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML: {e}") from None
     return config_from_dict(data, source=str(path))
+
+
+def read_toml_text(path: Path, what: str) -> str:
+    """The text of a TOML file (a leading UTF-8 byte-order mark dropped); a missing
+    file is `FileNotFoundError`, a directory, an unreadable or a binary file a
+    `ConfigError` naming the file."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory; give the {what}'s TOML file") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read the {what}: {e.strerror}") from None
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw[: e.start].count(b"\n") + 1
+        raise ConfigError(
+            f"{path}: line {line}: not a UTF-8 text file (byte 0x{raw[e.start]:02x} at offset "
+            f"{e.start}); give the {what}'s TOML file"
+        ) from None
 
 
 def prototype_path() -> Path:

@@ -15,3 +15,13 @@ class RecordError(ValueError):
 class FitError(ValueError):
     """The data cannot support the requested fit (too few distinct values, an empty
     amplitude class, a flat histogram, …)."""
+
+
+class InputError(ValueError):
+    """A value given by the user (a flag, an argument, a table entry) is invalid; the
+    message names it, shows the value and says what a valid one looks like."""
+
+
+class OutputError(ValueError):
+    """An output cannot be written where asked (it is an input, a directory, or its
+    place is not writable); raised before any computation."""

@@ -11,6 +11,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._rotation import quaternion_rate, quaternion_to_matrix, quaternion_to_vector
+from ._validation import check_platform
 
 KINEMATICS = ("linear", "finite")
 
@@ -36,6 +37,7 @@ class RigidPlatform(eqx.Module):
     def __check_init__(self):
         if self.inertia.shape != (3, 3):
             raise ValueError(f"RigidPlatform: inertia must be (3, 3), got {self.inertia.shape}")
+        check_platform(self.mass, self.inertia)
 
 
 class PlatformState(eqx.Module):

@@ -19,6 +19,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._stiffness import AbstractStiffness, LinearStiffness
+from ._validation import check_rods
 
 
 class Rods(eqx.Module):
@@ -73,6 +74,9 @@ class Rods(eqx.Module):
         if not isinstance(stiffness, AbstractStiffness):
             stiffness = LinearStiffness(stiffness)
         self.stiffness = stiffness
+
+    def __check_init__(self):
+        check_rods(self)
 
     @property
     def n_modes(self) -> int:

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._fuzzy import small_amplitude_weight
+from ._validation import check_stiffness
 
 
 class AbstractStiffness(eqx.Module):
@@ -35,6 +36,9 @@ class LinearStiffness(AbstractStiffness):
 
     def __init__(self, C: ArrayLike):
         self.C = jnp.broadcast_to(jnp.asarray(C, dtype=float), (6,))
+
+    def __check_init__(self):
+        check_stiffness(self, "LinearStiffness")
 
     def secant(self, amplitude):
         return self.C + 0.0 * amplitude
@@ -75,6 +79,9 @@ class FuzzyStiffness(AbstractStiffness):
         self.A_1, self.A_2 = vec(A_1), vec(A_2)
         self.shift = vec(shift)
         self.smooth = bool(smooth)
+
+    def __check_init__(self):
+        check_stiffness(self, "FuzzyStiffness")
 
     def weights(self, amplitude: Float[Array, "6"]) -> Float[Array, "6"]:
         """`w_m(A)`, the weight of the small-amplitude stiffness."""
