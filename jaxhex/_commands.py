@@ -6,7 +6,18 @@ import sys
 import time
 from pathlib import Path
 
-from ._specs import parse_excitation, parse_fuzzy, parse_start, solver
+from . import _validation as check
+from ._errors import InputError
+from ._io import check_outputs
+from ._specs import (
+    parse_alphas,
+    parse_excitation,
+    parse_free_spec,
+    parse_fuzzy,
+    parse_start,
+    parse_strategy,
+    solver,
+)
 
 
 def join_processes(args) -> bool:
@@ -21,32 +32,41 @@ def join_processes(args) -> bool:
     return _distributed.is_main_process()
 
 
+def _spec_files(specs) -> list[str]:
+    return [s for s in specs or [] if s.endswith(".toml")]
+
+
 def sweep_command(args) -> int:
     import jax
 
     import jaxhex
 
+    from ._io import figure_format
     from ._plot import plot_sweep
 
+    check.tolerances(args.rtol, args.atol)
+    check.integer(args.chunk, "--chunk", 1, 1_000_000, "members per chunk, e.g. 64")
+    inputs = [args.config or jaxhex.prototype_path(), *_spec_files(args.excitation)]
+    inputs += _spec_files(args.fuzzy)
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs, workdir=args.workdir)
+    if args.plot:
+        figure_format(args.plot)
     model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
     specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
     if not specs:
         if isinstance(model.rods.stiffness, jaxhex.FuzzyStiffness):
             specs = parse_fuzzy("spread")
         else:
-            raise ValueError("give --fuzzy (the configuration's rod stiffness is not fuzzy)")
+            raise InputError("give --fuzzy (the configuration's rod stiffness is not fuzzy)")
     params = []
     for t in specs:
-        unknown = set(t) - {"name", "left", "peak", "right", "rods"}
-        if unknown:
-            raise ValueError(f"fuzzy table {t}: unknown key(s) {sorted(unknown)}")
-        params.append(
-            jaxhex.FuzzyParameter(t["name"], t["left"], t["peak"], t["right"], t.get("rods"))
-        )
-    try:
-        alphas = [float(a) for a in args.alpha.split(",")]
-    except ValueError:
-        raise ValueError(f"--alpha must be comma-separated numbers, got {args.alpha!r}") from None
+        try:
+            params.append(
+                jaxhex.FuzzyParameter(t["name"], t["left"], t["peak"], t["right"], t.get("rods"))
+            )
+        except ValueError as e:
+            raise InputError(f"--fuzzy {t['name']}: {e}") from None
+    alphas = parse_alphas(args.alpha)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
     print(
@@ -88,6 +108,37 @@ def sweep_command(args) -> int:
     return 0
 
 
+def _check_identify_args(args) -> None:
+    """Everything `identify` is given, checked before any record is fitted: the flags,
+    and that no output is one of the inputs (records, their sidecars, configurations)
+    and every output can be written."""
+    import tomllib
+
+    parse_free_spec(args.free)
+    parse_start(args.start)
+    parse_strategy(args.strategy)
+    check.integer(args.starts, "--starts", 1, 100_000, "the number of starts, e.g. 8")
+    check.step_limit(args.max_steps)
+    inputs = [Path(r) for r in args.records]
+    if args.config:
+        inputs.append(Path(args.config))
+    for record in list(inputs[: len(args.records)]):
+        sidecar = record.with_suffix(".toml")
+        if sidecar.is_file():
+            inputs.append(sidecar)
+            try:  # the robot a sidecar names is an input too (errors: the loader's job)
+                config = tomllib.loads(sidecar.read_bytes().decode("utf-8-sig")).get("config")
+            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+                config = None
+            if isinstance(config, str):
+                inputs.append(sidecar.parent / config)
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    if args.plot:
+        from ._io import figure_format
+
+        figure_format(args.plot)
+
+
 def identify_command(args) -> int:
     import jax
     import numpy as np
@@ -96,6 +147,7 @@ def identify_command(args) -> int:
 
     from ._plot import plot_fit
 
+    _check_identify_args(args)
     records = [jaxhex.load_record(path) for path in args.records]
     for r in records:
         for w in r.warnings:
@@ -179,13 +231,9 @@ def identify_command(args) -> int:
 def _identify_each(args, records, models, free, start, strategy) -> int:
     """`identify --each`: every record fitted on its own, all solves vmapped; with
     `C_m` and `C_a` free, their fuzzy numbers from the ensemble."""
-    import json
-
     import jax
 
     import jaxhex
-
-    from ._io import atomic_path
 
     if len(records) < 2:
         raise ValueError("--each needs at least two records")
@@ -222,27 +270,93 @@ def _identify_each(args, records, models, free, start, strategy) -> int:
         )
     print(f"  {result.wall_time:.1f} s")
     if jax.process_index() == 0:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(out) as tmp:
-            tmp.write_text(json.dumps(report, indent=1))
+        jaxhex.write_json(args.out, report)  # strict JSON: a non-finite number is null
         print(f"  wrote {args.out}", file=sys.stderr)
     return 0
 
 
-def _excitation_and_times(args):
+def _excitation_and_times(args, members: int = 1):
     """The `--excitation` tables, their `Excitation`, and the output times of
-    `--duration`/`--dt` (shared by simulate and sweep)."""
+    `--duration`/`--dt` (shared by simulate and sweep), all checked."""
     import jax.numpy as jnp
 
     import jaxhex
 
+    n = check.output_times(args.duration, args.dt, members=members)
     specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
     excitation = jaxhex.excitation_from_dicts(specs)
-    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
-        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
-    n = int(round(args.duration / args.dt)) + 1
-    return specs, excitation, jnp.linspace(0.0, (n - 1) * args.dt, n)
+    ts = jnp.linspace(0.0, (n - 1) * args.dt, n)
+    return specs, excitation, ts
+
+
+# A long simulation is solved in segments of at most this many output samples and
+# this much simulated time, each from the state the previous one ended in: between two
+# segments Python runs, so Ctrl-C takes effect within one segment's solve (≈ 0.5 s
+# for the prototype) rather than at the end. Equal segments share one compilation.
+SEGMENT_SAMPLES = 2001
+SEGMENT_SECONDS = 1.0
+
+
+def solve_in_segments(model, excitation, ts, *, max_steps, progress_meter=None, **kwargs):
+    """`jaxhex.simulate` over the output times `ts`, in segments (see
+    `SEGMENT_SAMPLES`) when there are many; returns `(X (n, 6), accepted steps,
+    rejected steps)`. `max_steps` bounds the steps of the whole solve. Raises
+    `SimulationError` as `simulate` does."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxhex
+
+    from ._simulate import SimulationError
+
+    ts = np.asarray(ts, dtype=float)
+    n = ts.shape[0]
+    dt = (ts[-1] - ts[0]) / (n - 1)
+    per = max(2, min(SEGMENT_SAMPLES, int(SEGMENT_SECONDS / dt) + 1))
+    if n <= per:
+        traj = jaxhex.simulate(
+            model, excitation, ts, max_steps=max_steps, progress_meter=progress_meter, **kwargs
+        )
+        return np.asarray(traj.X), int(traj.num_steps), int(traj.num_rejected)
+    # Equal segments (one compile); the last one runs on past ts[-1] by < 1 segment.
+    k = -(-(n - 1) // (per - 1))
+    xs, y0, accepted, rejected = [], None, 0, 0
+    for j in range(k):
+        t0 = ts[0] + j * (per - 1) * dt
+        seg = t0 + dt * np.arange(per)
+        traj = jaxhex.simulate(
+            model,
+            excitation,
+            jnp.asarray(seg),
+            y0=y0,
+            outputs=("state",),
+            max_steps=max_steps,
+            throw=False,
+            progress_meter=progress_meter,
+            **kwargs,
+        )
+        keep = min(per, n - j * (per - 1))  # samples of this segment inside ts
+        x = np.asarray(traj.X)
+        accepted += int(traj.num_steps)
+        rejected += int(traj.num_rejected)
+        if accepted > max_steps:
+            raise SimulationError(
+                f"jaxhex.simulate failed: the solver reached max_steps={max_steps} "
+                f"({accepted} accepted) by t = {seg[-1]:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] "
+                "s. Fix: raise --max-steps, loosen --rtol/--atol, or shorten --duration."
+            )
+        if not np.all(np.isfinite(x[:keep])) or (keep == per and not bool(traj.ok)):
+            bad = np.flatnonzero(~np.all(np.isfinite(x[:keep]), axis=1))
+            reached = seg[bad[0]] if bad.size else seg[-1]
+            raise SimulationError(
+                f"jaxhex.simulate failed: the solve stopped or the state became non-finite "
+                f"near t = {reached:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] s. Fix: check the "
+                "parameters, raise --max-steps or loosen --rtol/--atol."
+            )
+        xs.append(x[: keep - 1] if j < k - 1 else x[:keep])
+        y0 = jax.tree_util.tree_map(lambda leaf: leaf[-1], traj.state)
+    return np.concatenate(xs, axis=0), accepted, rejected
 
 
 def simulate_command(args) -> int:
@@ -251,37 +365,41 @@ def simulate_command(args) -> int:
 
     import jaxhex
 
-    from ._io import write_trajectory_csv
+    from ._io import figure_format, write_trajectory_csv
     from ._plot import plot_trajectory
 
-    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    rtol, atol = check.tolerances(args.rtol, args.atol)
+    max_steps = check.step_limit(args.max_steps)
     source = args.config or str(jaxhex.prototype_path())
+    check_outputs({"--out": args.out, "--plot": args.plot}, [source, *_spec_files(args.excitation)])
+    if args.plot:
+        figure_format(args.plot)
+    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
     print(
         f"jaxhex simulate: {source} ({model.n_modes} modes/rod, {model.kinematics} kinematics, "
-        f"{model.variant} rods); {len(specs)} excitation(s); {n} outputs over "
+        f"{model.variant.name} rods); {len(specs)} excitation(s); {n} outputs over "
         f"{float(ts[-1]):g} s",
         file=sys.stderr,
     )
     start = time.perf_counter()
-    traj = jaxhex.simulate(
+    X, steps, rejected = solve_in_segments(
         model,
         excitation,
         ts,
         solver=solver(args.solver),
-        rtol=args.rtol,
-        atol=args.atol,
-        max_steps=args.max_steps,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
         progress_meter=diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None,
     )
-    traj.X.block_until_ready()
     wall = time.perf_counter() - start
-    write_trajectory_csv(args.out, traj.ts, traj.X)
-    peak = np.max(np.abs(np.asarray(traj.X)), axis=0)
+    write_trajectory_csv(args.out, ts, X)
+    peak = np.max(np.abs(X), axis=0)
     print(
-        f"  solved in {wall:.2f} s (compile included): {int(traj.num_steps)} steps, "
-        f"{int(traj.num_rejected)} rejected\n"
+        f"  solved in {wall:.2f} s (compile included): {steps} steps, "
+        f"{rejected} rejected\n"
         f"  peak |x|,|y|,|z| = {peak[0] * 1e6:.3f}, {peak[1] * 1e6:.3f}, {peak[2] * 1e6:.3f} µm; "
         f"|ψ|,|θ|,|φ| = {peak[3] * 1e6:.3f}, {peak[4] * 1e6:.3f}, {peak[5] * 1e6:.3f} µrad\n"
         f"  wrote {args.out}",
@@ -291,8 +409,8 @@ def simulate_command(args) -> int:
         _, axes = jaxhex.principal_stiffness_axes(model.geometry, model.series_stiffness())
         plot_trajectory(
             args.plot,
-            traj.ts,
-            traj.X,
+            ts,
+            X,
             axes=np.asarray(axes),
             title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
         )

@@ -323,6 +323,11 @@ def signal_from_dict(spec: Mapping) -> tuple[str, AbstractSignal]:
     for key in ("duration", "spacing", "frequency"):
         if key in p and not num(key) > 0:
             raise ValueError(f"excitation '{kind}': {key} = {p[key]!r}: must be > 0")
+    if "start" in p and not num("start") >= 0:
+        raise ValueError(
+            f"excitation '{kind}': start = {p['start']!r}: must be >= 0 (s): the model starts "
+            "at rest at t = 0, so an input before it is never seen"
+        )
     if "rise_time" in p and not num("rise_time") >= 0:
         raise ValueError(f"excitation '{kind}': rise_time = {p['rise_time']!r}: must be >= 0")
     if kind == "impulse":

@@ -11,7 +11,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,86 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _probe(directory: Path) -> str | None:
+    """Why a file cannot be created in `directory` (None if it can): creates and
+    removes a temporary file there, which is the only test that also holds for root, a
+    read-only filesystem and an immutable directory."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".jaxhex-probe.", dir=directory)
+    except OSError as e:
+        return e.strerror or str(e)
+    os.close(fd)
+    os.unlink(tmp)
+    return None
+
+
+def check_outputs(
+    outputs: Mapping[str, str | os.PathLike | None],
+    inputs: Sequence[str | os.PathLike] = (),
+    *,
+    workdir: str | os.PathLike | None = None,
+) -> None:
+    """Check, before any computation, that every output (`{flag: path}`; None for an
+    output not asked for) can be written: it resolves (symbolic links followed) to none
+    of the `inputs` and to no other output, is not a directory or a special file, and a
+    file can be created in its directory (or in its nearest existing ancestor, which
+    must be a directory). `workdir`, a directory a computation saves into, must be a
+    directory or not exist, and be writable. Raises `OutputError` naming the flag, the
+    path and the fix."""
+    from ._errors import OutputError
+
+    resolved = {}
+    for p in inputs:
+        if p is not None:
+            resolved.setdefault(os.path.realpath(p), os.fspath(p))
+    seen: dict[str, str] = {}
+    for flag, path in outputs.items():
+        if path is None:
+            continue
+        real = os.path.realpath(path)
+        if real in resolved:
+            raise OutputError(
+                f"{flag} {path}: is the input {resolved[real]}; writing it would destroy the "
+                "input. Give another output path"
+            )
+        if real in seen:
+            raise OutputError(f"{flag} {path}: is also the {seen[real]} output; give two paths")
+        seen[real] = flag
+        target = Path(real)
+        if target.is_dir():
+            raise OutputError(
+                f"{flag} {path}: is a directory; give a file name such as "
+                f"{Path(path) / ('out' + (Path(path).suffix or '.out'))}"
+            )
+        if target.exists() and not target.is_file():
+            raise OutputError(f"{flag} {path}: is not a regular file (a device or a pipe)")
+        _check_directory(flag, path, target.parent)
+    if workdir is not None:
+        w = Path(os.path.realpath(workdir))
+        if w.exists() and not w.is_dir():
+            raise OutputError(
+                f"--workdir {workdir}: is a file, not a directory; give a directory (it is "
+                "created if missing)"
+            )
+        if os.fspath(w) in resolved:
+            raise OutputError(f"--workdir {workdir}: is the input {resolved[os.fspath(w)]}")
+        _check_directory("--workdir", workdir, w if w.exists() else w.parent)
+
+
+def _check_directory(flag, path, directory: Path) -> None:
+    from ._errors import OutputError
+
+    while not directory.exists() and directory != directory.parent:
+        directory = directory.parent
+    if not directory.is_dir():
+        raise OutputError(f"{flag} {path}: {directory} is not a directory")
+    problem = _probe(directory)
+    if problem:
+        raise OutputError(
+            f"{flag} {path}: cannot write in {directory} ({problem}); give a writable place"
+        )
 
 
 def write_trajectory_csv(path: str | os.PathLike, ts, X) -> Path:

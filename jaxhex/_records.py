@@ -40,11 +40,14 @@ from ._sidecar import (
     read_sensors,
 )
 from ._toml import toml_dumps
+from ._validation import shorten
 
 # Uniform sampling: every step within this fraction of the median step (docs/records.md).
 TIME_TOLERANCE = 1e-6
 
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# Unambiguous, so matching is linear in the cell's length (`[0-9]+\.?[0-9]*` was not:
+# without the '.' both runs compete for the digits, quadratic on a long failing cell).
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NON_FINITE = {"nan", "inf", "infinity"}
 _ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, d1…d6, u01…u06"
 
@@ -112,7 +115,8 @@ class Record(eqx.Module):
 def _fail(source, line, column, problem) -> RecordError:
     where = f"line {line}" if line is not None else ""
     if column is not None:
-        where += f", column {column!r}" if where else f"column {column!r}"
+        column = shorten(column, 60)
+        where += f", column {column}" if where else f"column {column}"
     return RecordError(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
 
 
@@ -179,11 +183,11 @@ def _parse_cell(source, line, column, cell) -> float:
     if _NUMBER.fullmatch(s):
         value = float(s)
         if not math.isfinite(value):
-            raise _fail(source, line, column, f"{s!r} overflows to inf")
+            raise _fail(source, line, column, f"{shorten(s)} overflows to inf")
         return value
     if s.lower().lstrip("+-") in _NON_FINITE:
-        raise _fail(source, line, column, f"{s!r}: NaN and inf are not allowed")
-    raise _fail(source, line, column, f"{s!r} is not a number")
+        raise _fail(source, line, column, f"{shorten(s)}: NaN and inf are not allowed")
+    raise _fail(source, line, column, f"{shorten(s)} is not a number")
 
 
 def _read_rows(source, text: str) -> list[tuple[int, list[str]]]:
@@ -241,7 +245,7 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
             source,
             int(lines[i + 1]),
             "t",
-            f"time must increase strictly: t = {t[i + 1]!r} after t = {t[i]!r} "
+            f"time must increase strictly: t = {float(t[i + 1])!r} after t = {float(t[i])!r} "
             f"(line {int(lines[i])})",
         )
     median = float(np.median(dts))
@@ -253,7 +257,8 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
             source,
             int(lines[i + 1]),
             "t",
-            f"non-uniform sampling: step Δt = {dts[i]!r} s from line {int(lines[i])} differs "
+            f"non-uniform sampling: step Δt = {float(dts[i])!r} s from line {int(lines[i])} "
+            "differs "
             f"from the median step {median!r} s by {abs(dts[i] - median):.3g} s "
             f"> {TIME_TOLERANCE:g}·median",
         )
@@ -272,7 +277,7 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
         for key, kind in (("description", str), ("meta", dict), ("truth", dict)):
             if key in side.data and not isinstance(side.data[key], kind):
                 what = "a string" if kind is str else f"a table ([{key}])"
-                raise side.fail(f"{key} = {side.data[key]!r}: must be {what}", key=key)
+                raise side.fail(f"{key} = {shorten(side.data[key])}: must be {what}", key=key)
     _check_time(source, data[:, 0], lines)
 
     sensors = {} if side is None else read_sensors(side)
@@ -301,8 +306,8 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
                 source,
                 int(lines[row]),
                 name,
-                f"reading {data[row, idx[col]]!r} m is outside the sensor's range "
-                f"±{half[col]!r} m (range = {2 * half[col]!r} m in {sidecar_path})",
+                f"reading {float(data[row, idx[col]])!r} m is outside the sensor's range "
+                f"±{float(half[col])!r} m (range = {float(2 * half[col])!r} m in {sidecar_path})",
             )
 
     warnings: list[str] = []
@@ -353,10 +358,20 @@ def load_record(csv_path: str | Path) -> Record:
         raw = csv_path.read_bytes()
     except FileNotFoundError:
         raise FileNotFoundError(f"record not found: {csv_path}") from None
+    except IsADirectoryError:
+        raise RecordError(f"{csv_path}: is a directory; give the record's CSV file") from None
+    except OSError as e:
+        raise RecordError(f"{csv_path}: cannot read the record: {e.strerror}") from None
     text = _decode(raw, csv_path)
     sidecar_text = None
-    if sidecar_path.is_file():
-        sidecar_text = _decode(sidecar_path.read_bytes(), sidecar_path)
+    if sidecar_path.exists():
+        try:
+            sidecar_raw = sidecar_path.read_bytes()
+        except OSError as e:
+            raise RecordError(
+                f"{sidecar_path}: cannot read the record's sidecar: {e.strerror}"
+            ) from None
+        sidecar_text = _decode(sidecar_raw, sidecar_path)
     return _read_record(csv_path, text, sidecar_path, sidecar_text)
 
 

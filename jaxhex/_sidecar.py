@@ -16,6 +16,7 @@ from ._errors import RecordError
 from ._excitation import AbstractSignal, Excitation, Sampled, Sum, Zero, signal_from_dict
 from ._observation import SENSOR_DEFAULTS, Sensor
 from ._toml import TomlLines
+from ._validation import shorten
 
 DRIVE_CHANNELS = tuple(f"d{k}" for k in range(1, 7))
 BASE_CHANNELS = tuple(f"u0{k}" for k in range(1, 7))
@@ -58,14 +59,14 @@ class Sidecar:
 
 def number(side: Sidecar, table, label, key, value, *, positive=False, nonneg=False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise side.fail(f"{label} {key} = {value!r}: must be a number", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be a number", table, key)
     x = float(value)
     if not math.isfinite(x):
-        raise side.fail(f"{label} {key} = {value!r}: must be finite", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be finite", table, key)
     if positive and not x > 0:
-        raise side.fail(f"{label} {key} = {value!r}: must be > 0", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be > 0", table, key)
     if nonneg and not x >= 0:
-        raise side.fail(f"{label} {key} = {value!r}: must be >= 0", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be >= 0", table, key)
     return x
 
 
@@ -95,7 +96,9 @@ def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
             raise side.fail(f"{label}: missing key(s) {missing}", table)
         name = spec["name"]
         if not isinstance(name, str) or not SENSOR_NAME.fullmatch(name):
-            raise side.fail(f"{label}: name = {name!r}: must be 's1', 's2', …", table, "name")
+            raise side.fail(
+                f"{label}: name = {shorten(name)}: must be 's1', 's2', …", table, "name"
+            )
         if name in sensors:
             raise side.fail(f"{label}: a second table for sensor {name!r}", table, "name")
         vectors = {}
@@ -103,11 +106,17 @@ def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
             value = spec[key]
             if not isinstance(value, list) or len(value) != 3:
                 raise side.fail(
-                    f"{label} {key} = {value!r}: must be a list of 3 numbers", table, key
+                    f"{label} {key} = {shorten(value)}: must be a list of 3 numbers", table, key
                 )
             vectors[key] = [number(side, table, label, key, v) for v in value]
-        if not np.linalg.norm(vectors["direction"]) > 0:
-            raise side.fail(f"{label} direction = {spec['direction']!r}: must be non-zero", table)
+        # scaled first: the norm of [1e300, 1e300, 0] overflows, its direction does not
+        direction = np.asarray(vectors["direction"])
+        scale = float(np.max(np.abs(direction)))
+        if not scale > 0:
+            raise side.fail(
+                f"{label} direction = {shorten(spec['direction'])}: must be non-zero", table
+            )
+        vectors["direction"] = (direction / scale).tolist()
         scalars = {k: spec.get(k, SENSOR_DEFAULTS[k]) for k in SENSOR_DEFAULTS}
         rng = number(side, table, label, "range", scalars["range"], positive=True)
         noise = number(side, table, label, "noise", scalars["noise"], nonneg=True)
@@ -214,11 +223,11 @@ def config_reference(side: Sidecar | None, warnings) -> tuple[Path | dict | None
             path = side.path.parent / path
         if not path.is_file():
             raise side.fail(
-                f"config = {config!r}: robot configuration not found ({path})", key="config"
+                f"config = {shorten(config)}: robot configuration not found ({path})", key="config"
             )
         return path, side.where("config = " + repr(config), key="config")
     if isinstance(config, dict):
         return config, side.where("[config]", ("config", None))
     raise side.fail(
-        f"config = {config!r}: must be a path (string) or a [config] table", key="config"
+        f"config = {shorten(config)}: must be a path (string) or a [config] table", key="config"
     )

@@ -37,12 +37,14 @@ import optax
 from jaxtyping import Array
 
 from . import _distributed
+from . import _validation as check
+from ._errors import InputError
 from ._excitation import Excitation
 from ._fuzzy import TriangularFuzzyNumber
 from ._io import atomic_path, load_npz, save_npz
 from ._model import Hexapod
 from ._parameters import PARAMETER_NAMES, PARAMETERS, apply_parameters
-from ._simulate import simulate
+from ._simulate import SimulationError, simulate
 
 
 class FuzzyParameter(eqx.Module):
@@ -64,8 +66,13 @@ class FuzzyParameter(eqx.Module):
     def __init__(self, name, left, peak, right, rods=None):
         if name not in PARAMETERS:
             raise ValueError(f"unknown fuzzy parameter {name!r}; choose from {PARAMETER_NAMES}")
+        for key, value in (("left", left), ("peak", peak), ("right", right)):
+            check.real(value, f"fuzzy parameter {name}: {key}")
         if not float(left) < float(right):
             raise ValueError(f"fuzzy parameter {name}: need left < right, got ({left}, {right})")
+        # the whole support lies in the parameter's domain (C > 0, ξ in [0, 1), …)
+        check.parameter(name, left, f"fuzzy parameter {name}: left")
+        check.parameter(name, right, f"fuzzy parameter {name}: right")
         if rods is not None:
             rods = tuple(int(r) for r in rods)
             if not rods or any(not 1 <= r <= 6 for r in rods) or len(set(rods)) != len(rods):
@@ -195,6 +202,41 @@ def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, m
 _members_batched = _distributed.batch_map(_member_outputs)
 
 
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _read_manifest(path: Path) -> dict:
+    """A workdir's manifest: `spec` (the sweep's hash) and `sha256` (chunk file →
+    checksum of its bytes). A file that is not such JSON is an `InputError`."""
+    fix = f"delete {path.parent} (or give another --workdir) to start the sweep afresh"
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        reason = getattr(e, "strerror", None) or str(e)[:200]
+        raise InputError(f"{path}: corrupt sweep manifest ({reason}); {fix}") from None
+    sums = data.get("sha256", {}) if isinstance(data, dict) else None
+    if (
+        not isinstance(data, dict)
+        or not isinstance(data.get("spec"), str)
+        or not isinstance(sums, dict)
+        or not all(isinstance(k, str) and isinstance(v, str) for k, v in sums.items())
+    ):
+        raise InputError(
+            f"{path}: corrupt sweep manifest (not an object with 'spec' and 'sha256'); {fix}"
+        )
+    return data
+
+
+def _write_manifest(path: Path, info: dict, sums: dict) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps({**info, "sha256": dict(sorted(sums.items()))}, indent=1))
+
+
 def evaluate_members(
     model: Hexapod,
     excitation: Excitation,
@@ -249,9 +291,14 @@ def evaluate_members(
     main = _distributed.is_main_process()  # only process 0 writes files and prints
     progress = progress and main
 
-    directory = None
+    directory, sums = None, {}
     if workdir is not None:
         directory = Path(workdir)
+        if directory.exists() and not directory.is_dir():
+            raise InputError(
+                f"workdir {directory}: is a file, not a directory; give a directory (it is "
+                "created if missing)"
+            )
         directory.mkdir(parents=True, exist_ok=True)
         digest = _spec_hash(
             model,
@@ -266,26 +313,36 @@ def evaluate_members(
         )
         manifest = directory / "manifest.json"
         if manifest.exists():
-            old = json.loads(manifest.read_text())
+            old = _read_manifest(manifest)
             if old.get("spec") != digest:
                 raise ValueError(
                     f"{directory} holds chunks of a different sweep (spec hash "
-                    f"{old.get('spec', '?')[:12]} ≠ {digest[:12]}); use another --workdir"
+                    f"{str(old.get('spec', '?'))[:12]} ≠ {digest[:12]}); use another --workdir"
                 )
-        elif main:
-            with atomic_path(manifest) as tmp:
-                tmp.write_text(
-                    json.dumps(
-                        {"spec": digest, "members": n_members, "chunk": chunk, "chunks": n_chunks},
-                        indent=1,
-                    )
-                )
+            sums = dict(old.get("sha256", {}))
+        info = {"spec": digest, "members": n_members, "chunk": chunk, "chunks": n_chunks}
+        if main and not manifest.exists():
+            _write_manifest(manifest, info, sums)
 
     # Process 0 decides which chunks are done, so every process takes the same branches
-    # (a workdir on several hosts must be a shared filesystem).
+    # (a workdir on several hosts must be a shared filesystem). A chunk counts only if
+    # its bytes have the checksum the manifest recorded when it was written.
     saved = np.zeros(n_chunks, dtype=bool)
     if directory is not None:
-        saved = np.array([(directory / f"chunk_{i:05d}.npz").exists() for i in range(n_chunks)])
+        for i in range(n_chunks):
+            path = directory / f"chunk_{i:05d}.npz"
+            if not path.exists():
+                continue
+            recorded = sums.get(path.name)
+            saved[i] = recorded is not None and _file_sha256(path) == recorded
+            if not saved[i] and main:
+                why = (
+                    "is not recorded in the manifest (the run stopped before recording it)"
+                    if recorded is None
+                    else "does not match its checksum in the manifest (truncated, corrupt "
+                    "or copied from another chunk)"
+                )
+                print(f"  {path}: {why}; recomputing it", file=stream, flush=True)
         saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
     results, computed = [], 0
     for i in range(n_chunks):
@@ -308,17 +365,37 @@ def evaluate_members(
         if not ok.all():
             bad = int(np.argmin(ok))
             labels = [p.label for p in params]
-            raise RuntimeError(
+            raise SimulationError(
                 f"sweep member {i * chunk + bad} failed to solve (max_steps or non-finite): "
-                f"{dict(zip(labels, rows[bad].tolist()))}"
+                f"{dict(zip(labels, rows[bad].tolist()))}; check that range, or loosen "
+                "rtol/atol"
             )
         if path is not None and main:
             save_npz(path, outputs=out)
+            sums[path.name] = _file_sha256(path)
+            _write_manifest(directory / "manifest.json", info, sums)
         results.append(out)
         computed += rows.shape[0]
         if progress:
             _progress(i, n_chunks, rows.shape[0], time.perf_counter() - start, stream)
     return np.concatenate(results, axis=0), computed
+
+
+def check_members(model: Hexapod, params: Sequence[FuzzyParameter], corners) -> None:
+    """Every corner of the parameter box (rows of `corners`) gives a physically valid
+    model (`_validation.check_model`: ΔC < C, A_1 < A_2, a positive stiffness, …);
+    the constraints are linear in each parameter, so the corners stand for the box.
+    Raises `InputError` naming the corner and the broken rule."""
+    labels = [p.label for p in params]
+    for row in np.asarray(corners, dtype=float):
+        try:
+            check.check_model(apply_parameters(model, params, jnp.asarray(row)), "model")
+        except InputError as e:
+            values = ", ".join(f"{lab} = {v:.6g}" for lab, v in zip(labels, row))
+            raise InputError(
+                f"the sweep's parameter ranges reach an invalid model at ({values}): {e}; "
+                "narrow the ranges"
+            ) from None
 
 
 def fuzzy_sweep(
@@ -351,7 +428,10 @@ def fuzzy_sweep(
     start = time.perf_counter()
     per_level = _cut_points(params, alphas, method)
     corners = _cut_points(params, alphas, "vertex")
+    check_members(model, params, corners[0])
     members, inverse = np.unique(np.concatenate(per_level + corners), axis=0, return_inverse=True)
+    n_out = np.asarray(ts).shape[0] * len(channels)
+    check.check_memory(3 * 8 * members.shape[0] * n_out, f"{members.shape[0]} sweep members")
     outputs, computed = evaluate_members(
         model, excitation, ts, params, members, output=output, **kwargs
     )

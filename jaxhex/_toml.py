@@ -16,7 +16,6 @@ class TomlLines:
     """Best-effort line numbers of a TOML document's table headers and keys, for the
     messages of errors found after parsing (tomllib keeps no positions)."""
 
-    _HEADER = re.compile(r"\s*(\[\[?)\s*([^\[\]#=,]+?)\s*(\]\]?)\s*(?:#.*)?$")
     _KEY = re.compile(r"\s*([A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')\s*[.=]")
 
     def __init__(self, text: str):
@@ -33,10 +32,10 @@ class TomlLines:
                     continue
                 pos, multiline = end + 3, None
             elif depth == 0:
-                m = self._HEADER.match(line)
-                if m and (m.group(1) == "[[") == (m.group(3) == "]]"):
-                    name = re.sub(r"\s*\.\s*", ".", m.group(2))
-                    if m.group(1) == "[[":
+                header = _header(line)
+                if header is not None:
+                    double, name = header
+                    if double:
                         table = (name, counts.get(name, 0))
                         counts[name] = table[1] + 1
                     else:
@@ -84,6 +83,35 @@ class TomlLines:
         if table[1] is not None and (("", None), name) in self.keys:
             return self.keys[(("", None), name)]  # an inline array of tables
         return None
+
+
+def _header(line: str) -> tuple[bool, str] | None:
+    """`(is an array-of-tables header, dotted name)` if `line` is a table header
+    (`[a.b]`, `[[a]]`, an optional comment after it), else None. Plain string scanning,
+    linear in the line's length (a regular expression here backtracked quadratically
+    on long lines of spaces)."""
+    s = line.strip()
+    double = s.startswith("[[")
+    if not s.startswith("["):
+        return None
+    opening = 2 if double else 1
+    close = s.find("]", opening)
+    if close < 0:
+        return None
+    name = s[opening:close]
+    if any(c in name for c in "[#=,"):
+        return None
+    rest = s[close:]
+    closing = 2 if rest.startswith("]]") else 1
+    if (closing == 2) != double:
+        return None
+    tail = rest[closing:].strip()
+    if tail and not tail.startswith("#"):
+        return None
+    parts = [p.strip() for p in name.split(".")]
+    if not all(parts):
+        return None
+    return double, ".".join(parts)
 
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")

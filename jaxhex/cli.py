@@ -1,8 +1,10 @@
 """The `jaxhex` command line: `jaxhex simulate`, `jaxhex sweep`, `jaxhex identify`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
-error in the user's input (a configuration, record, specification or flag; the message
-names the file, field and value), 130 when interrupted.
+error in the user's input (a configuration, record, specification, flag or output
+path; the message names the file, field and value and how to fix it, and no output
+file is written), 130 when interrupted (no output file written), 1 for an internal
+error (a bug). No Python traceback is printed unless `--debug` is given.
 """
 
 from __future__ import annotations
@@ -11,9 +13,15 @@ import argparse
 import contextlib
 import io
 import sys
+import traceback
 
 from ._commands import identify_command, join_processes, simulate_command, sweep_command
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
+
+_DEBUG = argparse.ArgumentParser(add_help=False)
+_DEBUG.add_argument(
+    "--debug", action="store_true", help="on an error, also print the Python traceback"
+)
 
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
 
@@ -45,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser(
         "simulate",
+        parents=[_DEBUG],
         help="simulate a robot configuration and write the platform trajectory",
         description="Simulate the hexapod and write t,x,y,z,psi,theta,phi (SI units) as CSV.",
     )
@@ -72,6 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser(
         "sweep",
+        parents=[_DEBUG],
         help="propagate fuzzy parameters through the simulation (α-level envelopes)",
         description="Vectorised fuzzy-parameter sweep; writes lower/upper envelopes per "
         "α-level (alphas, ts, channels, labels, lower, upper, influence, members) as NPZ.",
@@ -101,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ide = sub.add_parser(
         "identify",
+        parents=[_DEBUG],
         help="identify physical parameters from measured records",
         description="Levenberg–Marquardt identification (forward-mode Jacobians through the "
         "simulation) of the free parameters from one or several records (fitted jointly); "
@@ -141,11 +152,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    from ._errors import ConfigError
+def _user_error(e: BaseException) -> str | None:
+    """The message of an error the user's input or environment caused, else None."""
     from ._simulate import SimulationError
+    from ._validation import shorten
 
+    if isinstance(e, ValueError | SimulationError):  # ConfigError, RecordError, InputError…
+        return str(e)
+    if isinstance(e, OSError):  # a file that is missing, unreadable, a directory, a full disk
+        where = e.filename if e.filename is not None else ""
+        what = e.strerror or str(e)
+        return f"{where}: {what}" if where else what
+    if isinstance(e, RecursionError | MemoryError):
+        return (
+            f"{type(e).__name__}: the input is too large or too deeply nested ({shorten(str(e))})"
+        )
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns the exit status (0 success, 2 an error in the user's
+    input, 130 interrupted, 1 an internal error, which is a bug)."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
+        return e.code if isinstance(e.code, int) else 2
     try:
         if hasattr(args, "coordinator") and not join_processes(args):
             # The other processes of a multi-process run compute their share quietly.
@@ -156,9 +187,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
         return 130
-    except (ConfigError, ValueError, FileNotFoundError, SimulationError) as e:
-        print(f"jaxhex {args.command}: error: {e}", file=sys.stderr)
-        return 2
+    except Exception as e:
+        if args.debug:
+            traceback.print_exc()
+        message = _user_error(e)
+        if message is not None:
+            print(f"jaxhex {args.command}: error: {message}", file=sys.stderr)
+            return 2
+        print(
+            f"jaxhex {args.command}: internal error ({type(e).__name__}: {e}); no output "
+            "file was written. This is a bug in jaxhex: rerun with --debug for the traceback "
+            "and report it",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":
