@@ -297,11 +297,14 @@ SEGMENT_SAMPLES = 2001
 SEGMENT_SECONDS = 1.0
 
 
-def solve_in_segments(model, excitation, ts, *, max_steps, progress_meter=None, **kwargs):
+def solve_in_segments(
+    model, excitation, ts, *, max_steps, progress_meter=None, progress=False, **kwargs
+):
     """`jaxhex.simulate` over the output times `ts`, in segments (see
     `SEGMENT_SAMPLES`) when there are many; returns `(X (n, 6), accepted steps,
     rejected steps)`. `max_steps` bounds the steps of the whole solve. Raises
-    `SimulationError` as `simulate` does."""
+    `SimulationError` as `simulate` does. `progress_meter` is used by a single solve;
+    with segments, `progress` prints one line per segment instead."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -333,7 +336,6 @@ def solve_in_segments(model, excitation, ts, *, max_steps, progress_meter=None, 
             outputs=("state",),
             max_steps=max_steps,
             throw=False,
-            progress_meter=progress_meter,
             **kwargs,
         )
         keep = min(per, n - j * (per - 1))  # samples of this segment inside ts
@@ -355,6 +357,9 @@ def solve_in_segments(model, excitation, ts, *, max_steps, progress_meter=None, 
                 "parameters, raise --max-steps or loosen --rtol/--atol."
             )
         xs.append(x[: keep - 1] if j < k - 1 else x[:keep])
+        if progress:
+            t_done = min(seg[-1], ts[-1])
+            print(f"  segment {j + 1}/{k}: t = {t_done:.6g} of {ts[-1]:.6g} s", file=sys.stderr)
         y0 = jax.tree_util.tree_map(lambda leaf: leaf[-1], traj.state)
     return np.concatenate(xs, axis=0), accepted, rejected
 
@@ -393,6 +398,7 @@ def simulate_command(args) -> int:
         atol=atol,
         max_steps=max_steps,
         progress_meter=diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None,
+        progress=args.progress,
     )
     wall = time.perf_counter() - start
     write_trajectory_csv(args.out, ts, X)
