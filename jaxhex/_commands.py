@@ -305,6 +305,7 @@ def solve_in_segments(
     rejected steps)`. `max_steps` bounds the steps of the whole solve. Raises
     `SimulationError` as `simulate` does. `progress_meter` is used by a single solve;
     with segments, `progress` prints one line per segment instead."""
+    import diffrax
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -342,7 +343,8 @@ def solve_in_segments(
         x = np.asarray(traj.X)
         accepted += int(traj.num_steps)
         rejected += int(traj.num_rejected)
-        if accepted > max_steps:
+        hit_limit = bool(traj.result == diffrax.RESULTS.max_steps_reached)
+        if accepted > max_steps or (hit_limit and not np.all(np.isfinite(x[:keep]))):
             raise SimulationError(
                 f"jaxhex.simulate failed: the solver reached max_steps={max_steps} "
                 f"({accepted} accepted) by t = {seg[-1]:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] "

@@ -136,7 +136,14 @@ def array(value, what: str, domain: str = "any", fix: str | None = None) -> np.n
     concrete values; a traced value is returned as it is)."""
     if is_traced(value):
         return value
-    arr = np.asarray(value)
+    if isinstance(value, list | tuple):  # NumPy would turn True into 1 and "1" into 1.0
+        bad = next((v for v in _leaves(value) if not is_number(v)), None)
+        if bad is not None:
+            raise _fail(what, value, f"every element must be a number, got {shorten(bad)}", fix)
+    try:
+        arr = np.asarray(value)
+    except ValueError:  # ragged
+        raise _fail(what, value, "must be a regular array of numbers", fix) from None
     if arr.dtype.kind not in "iuf":
         if arr.dtype == object or arr.dtype.kind in "USb":
             flat = arr.reshape(-1)
@@ -151,6 +158,14 @@ def array(value, what: str, domain: str = "any", fix: str | None = None) -> np.n
                 problem = f"element {shorten(float(x))} {problem}"
             raise _fail(what, value, problem, fix)
     return arr
+
+
+def _leaves(value):
+    for v in value:
+        if isinstance(v, list | tuple):
+            yield from _leaves(v)
+        else:
+            yield v
 
 
 def tolerances(rtol, atol, prefix: str = "--") -> tuple[float, float]:
