@@ -30,6 +30,8 @@ from ._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
 from ._ensemble import identify_ensemble as identify_ensemble
 from ._errors import ConfigError as ConfigError
 from ._errors import FitError as FitError
+from ._errors import InputError as InputError
+from ._errors import OutputError as OutputError
 from ._errors import RecordError as RecordError
 from ._excitation import AbstractSignal as AbstractSignal
 from ._excitation import Excitation as Excitation

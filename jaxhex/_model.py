@@ -35,6 +35,7 @@ from ._printed import PrintedRodModel, PrintedRodState
 from ._rod import Rods, RodState, hinge_force, modal_frequencies, rod_mass
 from ._rod_models import AbstractRodModel, ConsistentRodModel
 from ._static_correction import StaticCorrectionRodModel
+from ._validation import n_modes as check_n_modes
 
 # The rod models by their configuration names (`[model] variant` in a robot TOML).
 ROD_MODELS: dict[str, type[AbstractRodModel]] = {
@@ -141,8 +142,7 @@ class Hexapod(AbstractHexapod):
         damping or extends it with each rod's last `ξ_i`."""
         model = self
         if n_modes is not None:
-            if int(n_modes) < 1:
-                raise ValueError(f"n_modes must be >= 1, got {n_modes}")
+            n_modes = check_n_modes(n_modes, "n_modes")
             xi = self.rods.modal_damping
             extra = max(int(n_modes) - xi.shape[-1], 0)
             xi = jnp.concatenate([xi, jnp.repeat(xi[:, -1:], extra, axis=1)], axis=1)

@@ -48,6 +48,9 @@ def shorten(value, limit: int = 120) -> str:
     """`repr(value)` cut to `limit` characters (NumPy scalars shown as plain numbers)."""
     if isinstance(value, np.generic):
         value = value.item()
+    elif hasattr(value, "__array__") and not is_traced(value):  # NumPy / JAX arrays
+        arr = np.asarray(value)
+        value = arr.item() if arr.ndim == 0 else arr.tolist()
     text = repr(value)
     if len(text) <= limit:
         return text

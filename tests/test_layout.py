@@ -20,6 +20,7 @@ OWN = {
     "test_sweep.py": {"_sweep"},
     "test_commands.py": {"_commands"},
     "test_validation.py": {"_validation"},
+    "test_toml.py": {"_toml"},
     # The multi-process worker of test_distributed.py: the batch split (_distributed) of
     # the batched Levenberg–Marquardt solve (_least_squares).
     "_distributed_worker.py": {"_distributed", "_least_squares"},
