@@ -93,14 +93,15 @@ class _Reader:
         if not isinstance(data, Mapping):
             raise self.fail(parent, key, data, "must be a table")
         allowed = _SCHEMA[schema]
+        where = f"[{name}]" if name else "top level:"
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ConfigError(
-                f"{self.source}: [{name}] unknown key(s) {unknown}; allowed: {sorted(allowed)}"
+                f"{self.source}: {where} unknown key(s) {unknown}; allowed: {sorted(allowed)}"
             )
         missing = sorted(allowed - set(data) - _OPTIONAL)
         if missing:
-            raise ConfigError(f"{self.source}: [{name}] missing key(s) {missing}")
+            raise ConfigError(f"{self.source}: {where} missing key(s) {missing}")
         return data
 
     def where(self, table: str, key: str) -> str:
