@@ -24,7 +24,6 @@ Writes `convergence_modes.json` and `convergence_modes.png` (error vs N, log sca
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
@@ -35,7 +34,7 @@ import numpy as np
 
 import jaxhex
 from experiments import fe_rod
-from jaxhex import atomic_path
+from jaxhex import atomic_path, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("consistent", "static_correction")
@@ -160,8 +159,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
         "variants": variants,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out_dir / "convergence_modes.json") as tmp:
-        tmp.write_text(json.dumps(result, indent=2), encoding="utf-8")
+    write_json(out_dir / "convergence_modes.json", result, indent=2)  # strict: NaN → null
     plot(result, out_dir / "convergence_modes.png")
     return result
 

@@ -18,7 +18,6 @@ errors.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -156,10 +155,9 @@ def main() -> None:
     result = starts_study(n) if args.study == "starts" else coverage_study(n, args.free)
     out = Path(args.out or f"out/{args.study}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
-    from jaxhex import atomic_path
+    from jaxhex import write_json
 
-    with atomic_path(out) as tmp:
-        tmp.write_text(json.dumps(result, indent=1))
+    write_json(out, result)  # strict JSON: a non-finite number is null
     print(f"wrote {out}")
 
 

@@ -46,7 +46,7 @@ import scipy.linalg as sl
 from scipy.optimize import minimize
 
 import jaxhex
-from jaxhex import atomic_path
+from jaxhex import atomic_path, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 MASS_RATIO = 0.05  # total damper mass / platform mass
@@ -283,8 +283,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     }
     print(json.dumps(result["gradient"] | {"history": "…"}, indent=1))
     out_dir.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out_dir / "paper001_dampers.json") as tmp:
-        tmp.write_text(json.dumps(result, indent=2), encoding="utf-8")
+    write_json(out_dir / "paper001_dampers.json", result, indent=2)  # strict: NaN → null
     plot(result, curves, out_dir / "paper001_dampers.png")
     return result
 

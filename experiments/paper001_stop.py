@@ -40,7 +40,6 @@ Transient measures (`transient_metrics`, per channel `x(t)` with final value `x_
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import tomllib
 from pathlib import Path
@@ -53,7 +52,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 import jaxhex
-from jaxhex import atomic_path
+from jaxhex import atomic_path, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 OCTAHEDRON = ROOT / "data" / "octahedron.toml"
@@ -490,8 +489,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     result["figures"] = _plots(
         out, drive_curves, kin, np.asarray(ts), X, final, hinge, hinge_final, drive
     )
-    with atomic_path(out / "paper001_stop.json") as tmp:
-        tmp.write_text(json.dumps(result, indent=2), encoding="utf-8")
+    write_json(out / "paper001_stop.json", result, indent=2)  # strict: NaN → null
     for name in CHANNELS:
         m = metrics[name]
         ov = "—" if m["overshoot_pct"] is None else f"{m['overshoot_pct']:.0f} %"

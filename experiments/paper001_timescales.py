@@ -37,7 +37,6 @@ largest deviation, overshoot, dominant period, settling time (definitions in
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -49,7 +48,7 @@ import numpy as np
 
 import jaxhex
 from experiments import paper001_stop
-from jaxhex import atomic_path
+from jaxhex import atomic_path, write_json
 
 HERE = Path(__file__).resolve().parent
 
@@ -357,8 +356,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
         "figure": "paper001_timescales.png",
     }
     _plot(out / "paper001_timescales.png", ts, runs)
-    with atomic_path(out / "paper001_timescales.json") as tmp:
-        tmp.write_text(json.dumps(result, indent=2), encoding="utf-8")
+    write_json(out / "paper001_timescales.json", result, indent=2)  # strict: NaN → null
     for name in runs:
         ts_ = result["time_scales"][name]
         _progress(
