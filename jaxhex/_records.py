@@ -138,6 +138,11 @@ def _kind(name: str) -> str | None:
     return None
 
 
+def _joined(header: list[str], limit: int = 120) -> str:
+    text = ",".join(header)
+    return text if len(text) <= limit else f"{text[: limit - 1]}… ({len(text)} characters)"
+
+
 def _parse_header(source, rows) -> list[str]:
     if not rows:
         raise _fail(source, 1, "t", f"the file is empty; expected a header row {_ALLOWED}")
@@ -146,7 +151,7 @@ def _parse_header(source, rows) -> list[str]:
     for j, name in enumerate(header):
         if not name:
             raise _fail(
-                source, line, f"#{j + 1}", f"empty column name in the header {','.join(header)}"
+                source, line, f"#{j + 1}", f"empty column name in the header {_joined(header)}"
             )
     seen = set()
     for name in header:
@@ -154,7 +159,7 @@ def _parse_header(source, rows) -> list[str]:
             raise _fail(source, line, name, "duplicate column name")
         seen.add(name)
     if "t" not in header:
-        raise _fail(source, line, "t", f"missing time column 't' (header: {','.join(header)})")
+        raise _fail(source, line, "t", f"missing time column 't' (header: {_joined(header)})")
     if header[0] != "t":
         raise _fail(
             source,
@@ -171,7 +176,7 @@ def _parse_header(source, rows) -> list[str]:
             line,
             header[-1],
             "no measured channel: need one of x, y, z, psi, theta, phi or s1…sK "
-            f"(header: {','.join(header)})",
+            f"(header: {_joined(header)})",
         )
     return header
 

@@ -482,11 +482,9 @@ def _flags(n):
     def run(argv):
         with scratch() as d:
             _small_record(d)
-            extra = ()
-            if "--workdir" in argv:
-                wd = argv[len(argv) - 1 - argv[::-1].index("--workdir") + 1]
-                extra = (wd,) if wd and not (d / wd).exists() else ()
-            run_case("flags", argv, d, extra)
+            # (a --workdir is not an output: it keeps finished chunks, on purpose also
+            # when a later member fails, so that a rerun resumes)
+            run_case("flags", argv, d)
 
     run()
 
