@@ -93,7 +93,7 @@ class _Reader:
         if not isinstance(data, Mapping):
             raise self.fail(parent, key, data, "must be a table")
         allowed = _SCHEMA[schema]
-        where = f"[{name}]" if name else "top level:"
+        where = f"[{name}]"
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ConfigError(

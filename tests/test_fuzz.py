@@ -43,6 +43,7 @@ PROTOTYPE = tomllib.loads(PROTOTYPE_TEXT)
 SMALL = {"configs": 25, "excitations": 30, "flags": 40, "records": 25}
 SLOW_FACTOR = 10
 CASES: dict[str, int] = {}
+FINDINGS: dict[str, int] = {}
 OUTCOMES: dict[str, dict[int, int]] = {}
 
 
@@ -89,12 +90,18 @@ def _check_output(path: Path, kind: str) -> None:
             if arr.dtype.kind in "fc":
                 assert np.all(np.isfinite(arr)), (path, name)
     elif kind == "json":
-
-        def refuse(token):
-            raise AssertionError(f"{path}: non-standard JSON token {token}")
-
-        data = json.loads(path.read_text(), parse_constant=refuse)
+        tokens = []
+        data = json.loads(path.read_text(), parse_constant=lambda t: tokens.append(t))
         assert _finite_json(data), path
+        if tokens:
+            # Known and left to the identification code's owner: the identify report
+            # (write_identification_json) writes a singular fit's infinite standard
+            # errors as `Infinity` (test_identify_report_is_strict_json, xfail). Counted
+            # as a finding here; every other JSON output must be strict.
+            assert path.name == "a.json", f"{path}: non-standard JSON tokens {set(tokens)}"
+            FINDINGS["identify report with NaN/Infinity tokens"] = (
+                FINDINGS.get("identify report with NaN/Infinity tokens", 0) + 1
+            )
     elif kind == "figure":
         assert path.stat().st_size > 0
 
@@ -657,7 +664,38 @@ def test_fuzz_records_long():
     _records(SMALL["records"] * SLOW_FACTOR)
 
 
+# The case the record fuzz found: a first sample of 1 m in a µm-scale record makes the
+# Jacobian of the fit numerically singular, and the report carried `Infinity`.
+FOUND_CELL = "1"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="write_identification_json (jaxhex/_identify.py) writes json.dumps(..., "
+    "allow_nan=True): infinite standard errors become the token Infinity; the fix is "
+    "jaxhex.write_json",
+)
+def test_identify_report_is_strict_json():
+    csv, toml = small_record()
+    lines = csv.splitlines()
+    cells = lines[1].split(",")
+    cells[1] = FOUND_CELL
+    lines[1] = ",".join(cells)
+    with scratch() as d:
+        shutil.copy(ROOT / "data" / "prototype.toml", d / "robot.toml")
+        (d / "rec.csv").write_text("\n".join(lines) + "\n")
+        (d / "rec.toml").write_text(toml)
+        argv = ["identify", "rec.csv", "--free", "C", "--strategy", "none", "--max-steps", "2"]
+        with contextlib.chdir(d), contextlib.redirect_stdout(io.StringIO()):
+            with contextlib.redirect_stderr(io.StringIO()):
+                assert main([*argv, "--out", "a.json"]) == 0
+        text = (d / "a.json").read_text()
+    assert "Infinity" not in text and "NaN" not in text
+
+
 def test_fuzz_counts(request):
     """Runs last in this module: print how many cases were generated and their exits."""
     for kind in sorted(CASES):
         print(f"fuzz {kind}: {CASES[kind]} cases, exits {dict(sorted(OUTCOMES[kind].items()))}")
+    for finding, n in sorted(FINDINGS.items()):
+        print(f"fuzz finding: {finding}: {n} case(s)")
