@@ -215,19 +215,19 @@ def parse_free_spec(spec: str):
         raise InputError(f"--free {shorten(spec)}: {e}") from None
 
 
-STRATEGIES = ("spectrum", "window")
-
-
 def parse_strategy(spec: str) -> tuple[str, ...]:
-    """`--strategy`: 'none' or a comma-separated subset of `STRATEGIES`."""
+    """`--strategy`: 'none' or a comma-separated subset of the identification's
+    strategies (`spectrum`, `window`, `smooth`, `restart`), each at most once."""
+    from ._identify import STRATEGIES
+
     if spec.strip() == "none":
         return ()
     items = tuple(s.strip() for s in spec.split(","))
     bad = [s for s in items if s not in STRATEGIES]
     if bad or not items or len(set(items)) != len(items):
         raise InputError(
-            f"--strategy = {shorten(spec)}: choose 'spectrum,window', 'spectrum', 'window' "
-            "or 'none'"
+            f"--strategy = {shorten(spec)}: give any of {', '.join(STRATEGIES)} "
+            "(comma-separated, each once) or 'none'"
         )
     return items
 
@@ -248,6 +248,29 @@ def parse_alphas(spec: str) -> list[float]:
                 f"--alpha = {shorten(spec)}: {shorten(text.strip())} must lie in [0, 1]"
             )
         out.append(a)
+    return out
+
+
+def parse_priors(specs) -> dict[str, tuple[float, float]]:
+    """`NAME=MEAN±SD` items (or `MEAN+-SD`), comma-separated or repeated, e.g.
+    `xi=0.005±0.003` → `{"xi": (0.005, 0.003)}` (physical units)."""
+    out: dict[str, tuple[float, float]] = {}
+    for spec in specs or []:
+        for item in filter(None, (s.strip() for s in spec.split(","))):
+            name, eq, rest = item.partition("=")
+            rest = rest.replace("+-", "±")
+            mean, pm, sd = rest.partition("±")
+            if not eq or not pm:
+                raise InputError(f"--prior expects NAME=MEAN±SD (or MEAN+-SD), got {shorten(item)}")
+            try:
+                out[name.strip()] = (float(mean), float(sd))
+            except ValueError:
+                raise InputError(
+                    f"--prior {shorten(name)}: {shorten(mean)}±{shorten(sd)} are not numbers"
+                ) from None
+            where = f"--prior {shorten(name.strip())}"
+            check.real(out[name.strip()][0], f"{where}: mean")
+            check.real(out[name.strip()][1], f"{where}: SD", "positive", "a prior's SD is > 0")
     return out
 
 

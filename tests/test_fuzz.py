@@ -43,7 +43,6 @@ PROTOTYPE = tomllib.loads(PROTOTYPE_TEXT)
 SMALL = {"configs": 25, "excitations": 30, "flags": 40, "records": 25}
 SLOW_FACTOR = 10
 CASES: dict[str, int] = {}
-FINDINGS: dict[str, int] = {}
 OUTCOMES: dict[str, dict[int, int]] = {}
 
 
@@ -90,23 +89,20 @@ def _check_output(path: Path, kind: str) -> None:
             if arr.dtype.kind in "fc":
                 assert np.all(np.isfinite(arr)), (path, name)
     elif kind == "json":
-        tokens = []
-        data = json.loads(path.read_text(), parse_constant=lambda t: tokens.append(t))
+
+        def refuse(token):
+            raise AssertionError(f"{path}: non-standard JSON token {token}")
+
+        data = json.loads(path.read_text(), parse_constant=refuse)
         assert _finite_json(data), path
-        if tokens:
-            # Known and left to the identification code's owner: the identify report
-            # (write_identification_json) writes a singular fit's infinite standard
-            # errors as `Infinity` (test_identify_report_is_strict_json, xfail). Counted
-            # as a finding here; every other JSON output must be strict.
-            assert path.name == "a.json", f"{path}: non-standard JSON tokens {set(tokens)}"
-            FINDINGS["identify report with NaN/Infinity tokens"] = (
-                FINDINGS.get("identify report with NaN/Infinity tokens", 0) + 1
-            )
     elif kind == "figure":
         assert path.stat().st_size > 0
 
 
 KINDS = {"simulate": "csv", "sweep": "npz", "identify": "json"}
+# identify's exit codes for a fit that ran (converged, misfit, at a bound, stalled, step
+# limit, failed simulation): the report and the plot are written
+FIT_OUTCOMES = (0, 3, 4, 5, 6, 7)
 
 
 def outputs_of(argv: list[str]) -> list[tuple[str, str]]:
@@ -136,7 +132,8 @@ def run_case(kind: str, argv: list[str], directory: Path, extra: tuple[str, ...]
     CASES[kind] = CASES.get(kind, 0) + 1
     OUTCOMES.setdefault(kind, {}).setdefault(code, 0)
     OUTCOMES[kind][code] += 1
-    assert code in (0, 2), f"exit {code} for {argv}:\n{text[-2000:]}"
+    allowed = (2, *FIT_OUTCOMES) if argv[0] == "identify" else (0, 2)
+    assert code in allowed, f"exit {code} for {argv}:\n{text[-2000:]}"
     assert "Traceback" not in text, text[-2000:]
     if code == 2:
         assert "error:" in err.getvalue(), text[-2000:]
@@ -384,7 +381,8 @@ FLAG_VALUES = {
     "--free": ["C", "C@x", "C[1:]", "C[2:1]", "bogus", "", ",", "C@1/1", "offset:", "xi[0:2]"],
     "--start": ["C=1.1e6", "C=-1", "C=nan", "C=x", "C", "=", "c_h=1", "C=1e400"],
     "--starts": ["1", "0", "-3", "x", "1e3"],
-    "--strategy": ["none", "bogus", "", "window,window", "spectrum,bogus"],
+    "--strategy": ["none", "bogus", "", "window,window", "spectrum,bogus", "restart,none"],
+    "--prior": ["C=1e6±1e5", "C=1e6±-1", "C=1e6", "C=x±1", "C=1e6+-0", "C=nan±1"],
     "--out": ["a.csv", "robot.toml", ".", "robot.toml/x", "/proc/x.csv", "a.png"],
     "--plot": ["a.png", "a.gif", "robot.toml", ".", "a.csv"],
     "--config": ["robot.toml", "missing.toml", "."],
@@ -436,7 +434,7 @@ PATHS = {"--out", "--plot", "--workdir", "--config"}
 # Flags whose other values change what is compiled: the fuzz keeps them at the base.
 KEEP = {
     "sweep": {"--duration", "--dt", "--chunk", "--method"},
-    "identify": {"--starts", "--max-steps"},
+    "identify": {"--starts", "--max-steps", "--prior"},
 }
 
 
@@ -664,17 +662,12 @@ def test_fuzz_records_long():
     _records(SMALL["records"] * SLOW_FACTOR)
 
 
-# The case the record fuzz found: a first sample of 1 m in a µm-scale record makes the
-# Jacobian of the fit numerically singular, and the report carried `Infinity`.
+# The case the record fuzz found (before the identification's report went through
+# jaxhex.write_json): a first sample of 1 m in a µm-scale record made the fit's
+# Jacobian numerically singular, and the report carried `Infinity` standard errors.
 FOUND_CELL = "1"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="write_identification_json (jaxhex/_identify.py) writes json.dumps(..., "
-    "allow_nan=True): infinite standard errors become the token Infinity; the fix is "
-    "jaxhex.write_json",
-)
 def test_identify_report_is_strict_json():
     csv, toml = small_record()
     lines = csv.splitlines()
@@ -688,7 +681,8 @@ def test_identify_report_is_strict_json():
         argv = ["identify", "rec.csv", "--free", "C", "--strategy", "none", "--max-steps", "2"]
         with contextlib.chdir(d), contextlib.redirect_stdout(io.StringIO()):
             with contextlib.redirect_stderr(io.StringIO()):
-                assert main([*argv, "--out", "a.json"]) == 0
+                code = main([*argv, "--out", "a.json"])
+        assert code in FIT_OUTCOMES
         text = (d / "a.json").read_text()
     assert "Infinity" not in text and "NaN" not in text
 
@@ -697,5 +691,3 @@ def test_fuzz_counts(request):
     """Runs last in this module: print how many cases were generated and their exits."""
     for kind in sorted(CASES):
         print(f"fuzz {kind}: {CASES[kind]} cases, exits {dict(sorted(OUTCOMES[kind].items()))}")
-    for finding, n in sorted(FINDINGS.items()):
-        print(f"fuzz finding: {finding}: {n} case(s)")
