@@ -266,9 +266,9 @@ def parse_priors(specs) -> dict[str, tuple[float, float]]:
                 out[name.strip()] = (float(mean), float(sd))
             except ValueError:
                 raise InputError(
-                    f"--prior {shorten(name)}: {shorten(mean)}±{shorten(sd)} are not numbers"
+                    f"--prior {name.strip()[:60]}: {shorten(mean)}±{shorten(sd)} are not numbers"
                 ) from None
-            where = f"--prior {shorten(name.strip())}"
+            where = f"--prior {name.strip()[:60]}"
             check.real(out[name.strip()][0], f"{where}: mean")
             check.real(out[name.strip()][1], f"{where}: SD", "positive", "a prior's SD is > 0")
     return out
