@@ -1,13 +1,16 @@
-"""The command line's commands: simulate, sweep, identify (parsing is in `cli.py`)."""
+"""The command line's commands: simulate, sweep, identify, modes (parsing is in
+`cli.py`). Progress and messages go to stderr; tables of results to stdout."""
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from pathlib import Path
 
 from . import _validation as check
 from ._errors import InputError
+from ._examples import PREFIX, example_config, example_record
 from ._io import check_outputs
 from ._specs import (
     parse_alphas,
@@ -19,6 +22,32 @@ from ._specs import (
     parse_strategy,
     solver,
 )
+
+
+def _load_model(config):
+    """The robot of a CONFIG argument (a path or `jaxhex:NAME`), or the prototype."""
+    import jaxhex
+
+    if not config:
+        return jaxhex.load_prototype(), str(jaxhex.prototype_path())
+    path = _config_path(config)
+    return jaxhex.load_config(path), str(path)
+
+
+def _config_path(config) -> Path:
+    return example_config(config) if str(config).startswith(PREFIX) else Path(config)
+
+
+def _record_path(record) -> Path:
+    return example_record(record) if str(record).startswith(PREFIX) else Path(record)
+
+
+def _check_figure(path) -> None:
+    """Refuse an unsupported figure extension before any computation."""
+    if path:
+        from ._io import figure_format
+
+        figure_format(path)
 
 
 def join_processes(args) -> bool:
@@ -42,17 +71,15 @@ def sweep_command(args) -> int:
 
     import jaxhex
 
-    from ._io import figure_format
     from ._plot import plot_sweep
 
     check.tolerances(args.rtol, args.atol)
     check.integer(args.chunk, "--chunk", 1, 1_000_000, "members per chunk, e.g. 64")
-    inputs = [args.config or jaxhex.prototype_path(), *_spec_files(args.excitation)]
-    inputs += _spec_files(args.fuzzy)
+    _check_figure(args.plot)
+    inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
+    inputs += [*_spec_files(args.excitation), *_spec_files(args.fuzzy)]
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs, workdir=args.workdir)
-    if args.plot:
-        figure_format(args.plot)
-    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    model, _ = _load_model(args.config)
     specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
     if not specs:
         if isinstance(model.rods.stiffness, jaxhex.FuzzyStiffness):
@@ -121,9 +148,9 @@ def _check_identify_args(args) -> None:
     parse_priors(args.prior)
     check.integer(args.starts, "--starts", 1, 100_000, "the number of starts, e.g. 8")
     check.step_limit(args.max_steps)
-    inputs = [Path(r) for r in args.records]
+    inputs = [_record_path(r) for r in args.records]
     if args.config:
-        inputs.append(Path(args.config))
+        inputs.append(_config_path(args.config))
     for record in list(inputs[: len(args.records)]):
         sidecar = record.with_suffix(".toml")
         if sidecar.is_file():
@@ -135,6 +162,7 @@ def _check_identify_args(args) -> None:
             if isinstance(config, str):
                 inputs.append(sidecar.parent / config)
     outputs = {"--out": args.out, "--plot": args.plot}
+    outputs["--save-config"] = getattr(args, "save_config", None)
     if args.plot:  # each --profile adds a figure beside the plot
         target = Path(args.plot)
         for name in args.profile or []:
@@ -156,7 +184,10 @@ def identify_command(args) -> int:
     from ._plot import plot_fit, plot_profile
 
     _check_identify_args(args)
-    records = [jaxhex.load_record(path) for path in args.records]
+    _check_figure(args.plot)
+    if args.save_config and args.each:
+        raise ValueError("--save-config writes one fitted robot; it does not go with --each")
+    records = [jaxhex.load_record(_record_path(path)) for path in args.records]
     for r in records:
         for w in r.warnings:
             if args.config is None or "config" not in w:
@@ -168,7 +199,7 @@ def identify_command(args) -> int:
         raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
     strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
     if args.config:
-        model = jaxhex.load_config(args.config)
+        model = jaxhex.load_config(_config_path(args.config))
         models = [model] * len(records)
     else:  # each record's own robot, resolved once here
         models = [jaxhex.record_model(r) for r in records]
@@ -190,7 +221,8 @@ def identify_command(args) -> int:
     print(
         f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
         f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "
-        f"{', '.join(strategy) or 'whole record'}",
+        f"{', '.join(strategy) or 'whole record'}\n"
+        "  compiling the simulation and its Jacobian (first solve)…",
         file=sys.stderr,
     )
     result = jaxhex.identify(
@@ -247,7 +279,32 @@ def identify_command(args) -> int:
             out = target.with_name(f"{target.stem}.profile_{tag}{target.suffix}")
             plot_profile(out, pr)
             print(f"  wrote {out}", file=sys.stderr)
+    if args.save_config and main:
+        _save_fitted(args.save_config, model, free, result, records)
     return result.outcome.exit_code
+
+
+def _save_fitted(path, model, free, result, records) -> None:
+    """Write the identified robot: `model` with the fitted robot parameters (and the
+    values of any held ones); offsets and delays belong to the records and are left
+    out."""
+    import jaxhex
+
+    values = result.values()  # fitted and held
+    fitted = model
+    for p in free:
+        if not p.is_nuisance and p.label in values:
+            fitted = p.apply(fitted, values[p.label])
+    lines = [f"identified by jaxhex identify from {', '.join(str(r.path) for r in records)}:"]
+    lines += [
+        f"  {lab} = {v!r} ± {se:.3g} (standard error)"
+        for lab, v, se in zip(result.labels, result.estimate, result.standard_error)
+    ]
+    lines.append(
+        f"outcome {result.outcome.value}; every other value as in the starting configuration"
+    )
+    jaxhex.save_config(fitted, path, comment="\n".join(lines))
+    print(f"  wrote {path} (the identified robot)", file=sys.stderr)
 
 
 def _identify_each(args, records, models, free, start, strategy, options) -> int:
@@ -395,36 +452,40 @@ def simulate_command(args) -> int:
 
     import jaxhex
 
-    from ._io import figure_format, write_trajectory_csv
+    from ._io import write_trajectory_csv
     from ._plot import plot_trajectory
 
     rtol, atol = check.tolerances(args.rtol, args.atol)
     max_steps = check.step_limit(args.max_steps)
-    source = args.config or str(jaxhex.prototype_path())
-    check_outputs({"--out": args.out, "--plot": args.plot}, [source, *_spec_files(args.excitation)])
-    if args.plot:
-        figure_format(args.plot)
-    model = jaxhex.load_config(args.config) if args.config else jaxhex.load_prototype()
+    _check_figure(args.plot)
+    inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
+    inputs += _spec_files(args.excitation)
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    model, source = _load_model(args.config)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
     print(
         f"jaxhex simulate: {source} ({model.n_modes} modes/rod, {model.kinematics} kinematics, "
         f"{model.variant.name} rods); {len(specs)} excitation(s); {n} outputs over "
-        f"{float(ts[-1]):g} s",
+        f"{float(ts[-1]):g} s\n  compiling and solving…",
         file=sys.stderr,
     )
     start = time.perf_counter()
-    X, steps, rejected = solve_in_segments(
-        model,
-        excitation,
-        ts,
-        solver=solver(args.solver),
-        rtol=rtol,
-        atol=atol,
-        max_steps=max_steps,
-        progress_meter=diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None,
-        progress=args.progress,
-    )
+    # diffrax's progress meter prints to stdout; all progress belongs on stderr.
+    with contextlib.redirect_stdout(sys.stderr):
+        X, steps, rejected = solve_in_segments(
+            model,
+            excitation,
+            ts,
+            solver=solver(args.solver),
+            rtol=rtol,
+            atol=atol,
+            max_steps=max_steps,
+            progress_meter=(
+                diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None
+            ),
+            progress=args.progress,
+        )
     wall = time.perf_counter() - start
     write_trajectory_csv(args.out, ts, X)
     peak = np.max(np.abs(X), axis=0)
@@ -445,5 +506,50 @@ def simulate_command(args) -> int:
             axes=np.asarray(axes),
             title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
         )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def modes_command(args) -> int:
+    """`jaxhex modes`: the damped modes of the linearised model, a table (stdout), and
+    optionally a JSON file and a figure."""
+    import numpy as np
+
+    import jaxhex
+
+    from ._plot import plot_modes
+
+    _check_figure(args.plot)
+    inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    model, source = _load_model(args.config)
+    print(
+        f"jaxhex modes: {source} ({model.n_modes} modes/rod, {model.variant.name} rods), "
+        "linearised about the nominal pose at rest (stiffness at zero amplitude)\n"
+        "  assembling M, D, K and solving the eigenproblem…",
+        file=sys.stderr,
+    )
+    modes = jaxhex.modes(model)
+    count = len(modes.frequency) if args.all else min(args.max, len(modes.frequency))
+    print(modes.summary(count))
+    if args.out:
+        shape = np.asarray(modes.platform_shape)
+        jaxhex.write_json(
+            args.out,
+            {
+                "config": source,
+                "units": {"frequency": "Hz", "damping_ratio": "1", "platform_share": "1"},
+                "frequency": np.asarray(modes.frequency),
+                "damped_frequency": np.asarray(modes.damped_frequency),
+                "damping_ratio": np.asarray(modes.damping_ratio),
+                "platform_share": np.asarray(modes.platform_share),
+                "coordinates": list(modes.labels),
+                "platform_shape_real": shape.real,
+                "platform_shape_imag": shape.imag,
+            },
+        )
+        print(f"  wrote {args.out}", file=sys.stderr)
+    if args.plot:
+        plot_modes(args.plot, modes, max_modes=count, title=f"{Path(source).name}: modes")
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0

@@ -45,7 +45,8 @@ def _private_imports(path: Path) -> set[str]:
                 if parts[0] == "jaxhex" and len(parts) > 1 and parts[1].startswith("_"):
                     found.add(parts[1])
         elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-            if node.value.id == "jaxhex" and node.attr.startswith("_"):
+            dunder = node.attr.startswith("__") and node.attr.endswith("__")  # __version__
+            if node.value.id == "jaxhex" and node.attr.startswith("_") and not dunder:
                 found.add(node.attr)
     return found
 
