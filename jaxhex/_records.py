@@ -40,11 +40,14 @@ from ._sidecar import (
     read_sensors,
 )
 from ._toml import toml_dumps
+from ._validation import shorten
 
 # Uniform sampling: every step within this fraction of the median step (docs/records.md).
 TIME_TOLERANCE = 1e-6
 
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# Unambiguous, so matching is linear in the cell's length (`[0-9]+\.?[0-9]*` was not:
+# without the '.' both runs compete for the digits, quadratic on a long failing cell).
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NON_FINITE = {"nan", "inf", "infinity"}
 _ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, d1…d6, u01…u06"
 
@@ -87,6 +90,101 @@ class Record(eqx.Module):
     description: str = eqx.field(static=True)
     warnings: tuple[str, ...] = eqx.field(static=True)
 
+    @classmethod
+    def from_arrays(
+        cls,
+        ts: Float[ArrayLike, " n"],
+        channels: Mapping[str, Float[ArrayLike, " n"]],
+        *,
+        excitation: Excitation | None = None,
+        sensors: Mapping[str, Sensor] | None = None,
+        config=None,
+        truth: Mapping | None = None,
+        description: str = "",
+        name: str = "<arrays>",
+    ) -> Record:
+        """A record from data already in memory, checked as `load_record` checks files.
+
+        **Arguments:**
+
+        - `ts`: sample times (s), strictly increasing and uniformly sampled.
+        - `channels`: measured channel name → samples `(n,)`: `x, y, z` (m),
+          `psi, theta, phi` (rad) or sensor readings `s1 …` (m); in the order given.
+        - `excitation`: the `Excitation` that drove the robot (default: none).
+        - `sensors`: sensor channel name → `Sensor` (its `name` must match), one per
+          `s`-channel; pose channels need none.
+        - `config`: the robot — a `Hexapod` (kept as its configuration tables), a path to
+          a robot TOML, a configuration table, or None; `jaxhex.record_model` builds it.
+        - `truth`: optional true values, as a sidecar's `[truth]` table.
+        - `description`, `name`: text for reports and messages (`path` is `Path(name)`).
+
+        Raises `RecordError` naming the channel or sample that is wrong.
+        """
+        from ._model import Hexapod
+
+        ts = np.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.shape[0] < 2:
+            raise RecordError(f"{name}: ts must be 1-D with at least 2 samples, got {ts.shape}")
+        if not np.all(np.isfinite(ts)):
+            raise RecordError(f"{name}: ts has non-finite values")
+        dts = np.diff(ts)
+        median = float(np.median(dts))
+        bad = np.flatnonzero(~(dts > 0) | (np.abs(dts - median) > TIME_TOLERANCE * median))
+        if bad.size:
+            i = int(bad[0])
+            raise RecordError(
+                f"{name}: ts must increase uniformly: step {dts[i]!r} s at sample {i + 1} "
+                f"(median step {median!r} s)"
+            )
+        names = [str(c) for c in channels]
+        if not names:
+            raise RecordError(f"{name}: needs at least one measured channel")
+        sensors = dict(sensors or {})
+        columns = []
+        for c in names:
+            if _kind(c) not in ("pose", "sensor"):
+                raise RecordError(
+                    f"{name}: channel {c!r} is not a measured channel (x, y, z, psi, theta, "
+                    "phi, s1…sK)"
+                )
+            col = np.asarray(channels[c], dtype=float)
+            if col.shape != ts.shape:
+                raise RecordError(f"{name}: channel {c!r} has shape {col.shape}, ts {ts.shape}")
+            if not np.all(np.isfinite(col)):
+                raise RecordError(f"{name}: channel {c!r} has non-finite values")
+            if _kind(c) == "sensor":
+                if c not in sensors or sensors[c].name != c:
+                    raise RecordError(f"{name}: channel {c!r} needs a Sensor named {c!r}")
+            columns.append(col)
+        extra = sorted(set(sensors) - set(names))
+        if extra:
+            raise RecordError(f"{name}: sensors {extra} have no channel")
+        if isinstance(config, Hexapod):
+            from ._save_config import config_to_dict
+
+            config = config_to_dict(config)
+        elif config is not None and not isinstance(config, dict):
+            config = Path(config)
+        warnings = [] if excitation is not None else ["no excitation given: zero inputs"]
+        return cls(
+            path=Path(name),
+            sidecar=None,
+            ts=jnp.asarray(ts),
+            dt=float((ts[-1] - ts[0]) / (ts.shape[0] - 1)),
+            channels=tuple(names),
+            values=jnp.asarray(np.column_stack(columns)),
+            inputs=(),
+            input_values=jnp.zeros((ts.shape[0], 0)),
+            sensors=tuple(sensors[c] for c in names if c in sensors),
+            excitation=Excitation() if excitation is None else excitation,
+            config=config,
+            config_origin=f"{name}: config",
+            truth=dict(truth or {}),
+            meta={},
+            description=description,
+            warnings=tuple(warnings),
+        )
+
     def observation(self) -> Observation:
         """The record's `Observation`: its channels, sensors and their noise σ."""
         return observation(self.channels, self.sensors)
@@ -112,7 +210,8 @@ class Record(eqx.Module):
 def _fail(source, line, column, problem) -> RecordError:
     where = f"line {line}" if line is not None else ""
     if column is not None:
-        where += f", column {column!r}" if where else f"column {column!r}"
+        column = shorten(column, 60)
+        where += f", column {column}" if where else f"column {column}"
     return RecordError(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
 
 
@@ -134,6 +233,11 @@ def _kind(name: str) -> str | None:
     return None
 
 
+def _joined(header: list[str], limit: int = 120) -> str:
+    text = ",".join(header)
+    return text if len(text) <= limit else f"{text[: limit - 1]}… ({len(text)} characters)"
+
+
 def _parse_header(source, rows) -> list[str]:
     if not rows:
         raise _fail(source, 1, "t", f"the file is empty; expected a header row {_ALLOWED}")
@@ -142,7 +246,7 @@ def _parse_header(source, rows) -> list[str]:
     for j, name in enumerate(header):
         if not name:
             raise _fail(
-                source, line, f"#{j + 1}", f"empty column name in the header {','.join(header)}"
+                source, line, f"#{j + 1}", f"empty column name in the header {_joined(header)}"
             )
     seen = set()
     for name in header:
@@ -150,7 +254,7 @@ def _parse_header(source, rows) -> list[str]:
             raise _fail(source, line, name, "duplicate column name")
         seen.add(name)
     if "t" not in header:
-        raise _fail(source, line, "t", f"missing time column 't' (header: {','.join(header)})")
+        raise _fail(source, line, "t", f"missing time column 't' (header: {_joined(header)})")
     if header[0] != "t":
         raise _fail(
             source,
@@ -167,7 +271,7 @@ def _parse_header(source, rows) -> list[str]:
             line,
             header[-1],
             "no measured channel: need one of x, y, z, psi, theta, phi or s1…sK "
-            f"(header: {','.join(header)})",
+            f"(header: {_joined(header)})",
         )
     return header
 
@@ -179,11 +283,11 @@ def _parse_cell(source, line, column, cell) -> float:
     if _NUMBER.fullmatch(s):
         value = float(s)
         if not math.isfinite(value):
-            raise _fail(source, line, column, f"{s!r} overflows to inf")
+            raise _fail(source, line, column, f"{shorten(s)} overflows to inf")
         return value
     if s.lower().lstrip("+-") in _NON_FINITE:
-        raise _fail(source, line, column, f"{s!r}: NaN and inf are not allowed")
-    raise _fail(source, line, column, f"{s!r} is not a number")
+        raise _fail(source, line, column, f"{shorten(s)}: NaN and inf are not allowed")
+    raise _fail(source, line, column, f"{shorten(s)} is not a number")
 
 
 def _read_rows(source, text: str) -> list[tuple[int, list[str]]]:
@@ -241,7 +345,7 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
             source,
             int(lines[i + 1]),
             "t",
-            f"time must increase strictly: t = {t[i + 1]!r} after t = {t[i]!r} "
+            f"time must increase strictly: t = {float(t[i + 1])!r} after t = {float(t[i])!r} "
             f"(line {int(lines[i])})",
         )
     median = float(np.median(dts))
@@ -253,7 +357,8 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
             source,
             int(lines[i + 1]),
             "t",
-            f"non-uniform sampling: step Δt = {dts[i]!r} s from line {int(lines[i])} differs "
+            f"non-uniform sampling: step Δt = {float(dts[i])!r} s from line {int(lines[i])} "
+            "differs "
             f"from the median step {median!r} s by {abs(dts[i] - median):.3g} s "
             f"> {TIME_TOLERANCE:g}·median",
         )
@@ -272,7 +377,7 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
         for key, kind in (("description", str), ("meta", dict), ("truth", dict)):
             if key in side.data and not isinstance(side.data[key], kind):
                 what = "a string" if kind is str else f"a table ([{key}])"
-                raise side.fail(f"{key} = {side.data[key]!r}: must be {what}", key=key)
+                raise side.fail(f"{key} = {shorten(side.data[key])}: must be {what}", key=key)
     _check_time(source, data[:, 0], lines)
 
     sensors = {} if side is None else read_sensors(side)
@@ -301,8 +406,8 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
                 source,
                 int(lines[row]),
                 name,
-                f"reading {data[row, idx[col]]!r} m is outside the sensor's range "
-                f"±{half[col]!r} m (range = {2 * half[col]!r} m in {sidecar_path})",
+                f"reading {float(data[row, idx[col]])!r} m is outside the sensor's range "
+                f"±{float(half[col])!r} m (range = {float(2 * half[col])!r} m in {sidecar_path})",
             )
 
     warnings: list[str] = []
@@ -353,10 +458,20 @@ def load_record(csv_path: str | Path) -> Record:
         raw = csv_path.read_bytes()
     except FileNotFoundError:
         raise FileNotFoundError(f"record not found: {csv_path}") from None
+    except IsADirectoryError:
+        raise RecordError(f"{csv_path}: is a directory; give the record's CSV file") from None
+    except OSError as e:
+        raise RecordError(f"{csv_path}: cannot read the record: {e.strerror}") from None
     text = _decode(raw, csv_path)
     sidecar_text = None
-    if sidecar_path.is_file():
-        sidecar_text = _decode(sidecar_path.read_bytes(), sidecar_path)
+    if sidecar_path.exists():
+        try:
+            sidecar_raw = sidecar_path.read_bytes()
+        except OSError as e:
+            raise RecordError(
+                f"{sidecar_path}: cannot read the record's sidecar: {e.strerror}"
+            ) from None
+        sidecar_text = _decode(sidecar_raw, sidecar_path)
     return _read_record(csv_path, text, sidecar_path, sidecar_text)
 
 

@@ -3,7 +3,7 @@
 When the master drive meets its stop at speed `V_0`, the drive's moving mass `m_1`
 and the mass `m_2` it strikes move together (`m_e = m_1 + m_2`) at the entry speed
 `V_e = V_0 m_1/(m_1 + m_2)`, pressed by the constant force `F_c = p_0 S` of the supply
-pressure on the piston (paper 001 eq. 3):
+pressure on the piston (paper 001 eq. 3; docs/model.md, "The drive on the stop"):
 
     m_e δ̈ + b_e δ̇ + c_e δ = F_c 1(t),    δ(0) = 0,    δ̇(0) = V_e,
 
@@ -48,7 +48,7 @@ def _is_concrete(*xs) -> bool:
 
 
 class StopDrive(eqx.Module):
-    """Parameters of a drive positioning on its stop (paper 001 eq. 3).
+    """Parameters of a drive positioning on its stop (paper 001 eq. 3; docs/model.md).
 
     **Arguments** (each converted to a float array; all are broadcast to one common
     shape, so a batch of drives is built by passing arrays, e.g. for `jax.vmap`):
@@ -224,8 +224,9 @@ def stop_response(drive: StopDrive, t: ArrayLike) -> Float[Array, "..."]:
     The exact solution of `m_e δ̈ + b_e δ̇ + c_e δ = F_c`, `δ(0) = 0`, `δ̇(0) = V_e`:
     for `0 ≤ ξ < 1`, `δ = K + R e^{−ξt/T} sin(ω_d t + φ)` with
     `φ = atan2(−K sqrt(1 − ξ²), T V_e − ξK)`; for `ξ = 1` and `ξ > 1` the critically
-    damped and overdamped forms of the module notes. The branch is chosen per element
-    with `jnp.where`, so a batch may mix them and gradients are finite in each.
+    damped and overdamped forms of the module notes (docs/model.md, The drive on the
+    stop). The branch is chosen per element with `jnp.where`, so a batch may mix them
+    and gradients are finite in each.
 
     **Arguments:**
 

@@ -1,8 +1,10 @@
-"""The `jaxhex` command line: `jaxhex simulate`, `jaxhex sweep`, `jaxhex identify`.
+"""The `jaxhex` command line: `jaxhex simulate`, `sweep`, `identify`, `modes`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
-error in the user's input (a configuration, record, specification or flag; the message
-names the file, field and value), 130 when interrupted.
+error in the user's input (a configuration, record, specification, flag or output
+path; the message names the file, field and value and how to fix it, and no output
+file is written), 130 when interrupted (no output file written), 1 for an internal
+error (a bug). No Python traceback is printed unless `--debug` is given.
 """
 
 from __future__ import annotations
@@ -11,9 +13,21 @@ import argparse
 import contextlib
 import io
 import sys
+import traceback
 
-from ._commands import identify_command, join_processes, simulate_command, sweep_command
+from ._commands import (
+    identify_command,
+    join_processes,
+    modes_command,
+    simulate_command,
+    sweep_command,
+)
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
+
+_DEBUG = argparse.ArgumentParser(add_help=False)
+_DEBUG.add_argument(
+    "--debug", action="store_true", help="on an error, also print the Python traceback"
+)
 
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
 
@@ -40,11 +54,19 @@ def _add_distributed_arguments(parser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="jaxhex", description="Hexapod on elastic rods: simulation and identification."
+        prog="jaxhex",
+        description="Hexapod on elastic rods: simulation, modes and identification. "
+        "CONFIG and RECORD arguments take a path or jaxhex:NAME for the shipped examples "
+        "(jaxhex:prototype, jaxhex:octahedron, jaxhex:prototype_fuzzy; jaxhex:impulse_linear, "
+        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12).",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"jaxhex {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser(
         "simulate",
+        parents=[_DEBUG],
         help="simulate a robot configuration and write the platform trajectory",
         description="Simulate the hexapod and write t,x,y,z,psi,theta,phi (SI units) as CSV.",
     )
@@ -67,11 +89,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--max-steps", type=int, default=200_000)
     sim.add_argument("--progress", action="store_true", help="print solver progress")
     sim.add_argument("--out", required=True, help="output CSV")
-    sim.add_argument("--plot", help="output PNG: x–y trajectory and time histories")
+    sim.add_argument(
+        "--plot", help="output figure (.png, .pdf or .svg): x–y trajectory and time histories"
+    )
     sim.set_defaults(func=simulate_command)
 
     sw = sub.add_parser(
         "sweep",
+        parents=[_DEBUG],
         help="propagate fuzzy parameters through the simulation (α-level envelopes)",
         description="Vectorised fuzzy-parameter sweep; writes lower/upper envelopes per "
         "α-level (alphas, ts, channels, labels, lower, upper, influence, members) as NPZ.",
@@ -95,12 +120,16 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--rtol", type=float, default=1e-8)
     sw.add_argument("--atol", type=float, default=1e-12)
     sw.add_argument("--out", required=True, help="output NPZ")
-    sw.add_argument("--plot", help="output PNG: nested envelopes and membership functions")
+    sw.add_argument(
+        "--plot",
+        help="output figure (.png, .pdf or .svg): nested envelopes and membership functions",
+    )
     _add_distributed_arguments(sw)
     sw.set_defaults(func=sweep_command)
 
     ide = sub.add_parser(
         "identify",
+        parents=[_DEBUG],
         help="identify physical parameters from measured records",
         description="Levenberg–Marquardt identification (forward-mode Jacobians through the "
         "simulation) of the free parameters from one or several records (fitted jointly); "
@@ -151,9 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ide.add_argument(
         "--strategy",
-        default="spectrum,window,smooth,restart",
-        help="any of spectrum, window, smooth, restart, comma-separated (default all), or "
-        "'none' (the whole record at once)",
+        default="spectrum,window,restart",
+        help="any of spectrum, window, smooth, restart, comma-separated (default "
+        "spectrum,window,restart), or 'none' (the whole record at once)",
     )
     ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
     ide.add_argument(
@@ -163,17 +192,62 @@ def build_parser() -> argparse.ArgumentParser:
         "with C_m and C_a free, also fit their fuzzy numbers to the ensemble",
     )
     ide.add_argument("--out", required=True, help="output JSON")
-    ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
+    ide.add_argument(
+        "--plot",
+        help="output figure (.png, .pdf or .svg): measured vs fitted, residuals, spectrum",
+    )
+    ide.add_argument(
+        "--save-config",
+        metavar="FITTED.toml",
+        help="write the identified robot as a robot configuration (the starting "
+        "configuration with the fitted values; read it with load_config or pass it as CONFIG)",
+    )
     _add_distributed_arguments(ide)
     ide.set_defaults(func=identify_command)
+
+    mo = sub.add_parser(
+        "modes",
+        help="natural frequencies, damping ratios and mode shapes of the linearised model",
+        description="Damped modes of the model linearised about its nominal pose at rest "
+        "(stiffness at zero amplitude): a table of f_n (Hz), ζ (%%), the platform's share "
+        "of each mode's kinetic energy and the coordinate that carries most of it.",
+    )
+    mo.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    mo.add_argument("--max", type=int, default=24, help="modes in the table, default 24")
+    mo.add_argument("--all", action="store_true", help="list every mode")
+    mo.add_argument("--out", help="output JSON: frequencies, damping, platform mode shapes")
+    mo.add_argument(
+        "--plot", help="output figure (.png, .pdf or .svg): f_n against ζ, platform modes"
+    )
+    mo.set_defaults(func=modes_command)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    from ._errors import ConfigError
+def _user_error(e: BaseException) -> str | None:
+    """The message of an error the user's input or environment caused, else None."""
     from ._simulate import SimulationError
+    from ._validation import shorten
 
+    if isinstance(e, ValueError | SimulationError):  # ConfigError, RecordError, InputError…
+        return str(e)
+    if isinstance(e, OSError):  # a file that is missing, unreadable, a directory, a full disk
+        where = e.filename if e.filename is not None else ""
+        what = e.strerror or str(e)
+        return f"{where}: {what}" if where else what
+    if isinstance(e, RecursionError | MemoryError):
+        return (
+            f"{type(e).__name__}: the input is too large or too deeply nested ({shorten(str(e))})"
+        )
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns the exit status (0 success, 2 an error in the user's
+    input, 130 interrupted, 1 an internal error, which is a bug)."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
+        return e.code if isinstance(e.code, int) else 2
     try:
         if hasattr(args, "coordinator") and not join_processes(args):
             # The other processes of a multi-process run compute their share quietly.
@@ -184,9 +258,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
         return 130
-    except (ConfigError, ValueError, FileNotFoundError, SimulationError) as e:
-        print(f"jaxhex {args.command}: error: {e}", file=sys.stderr)
-        return 2
+    except Exception as e:
+        if args.debug:
+            traceback.print_exc()
+        message = _user_error(e)
+        if message is not None:
+            print(f"jaxhex {args.command}: error: {message}", file=sys.stderr)
+            return 2
+        print(
+            f"jaxhex {args.command}: internal error ({type(e).__name__}: {e}); no output "
+            "file was written. This is a bug in jaxhex: rerun with --debug for the traceback "
+            "and report it",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -20,6 +20,9 @@ OWN = {
     "test_damper.py": {"_damper"},
     "test_stop.py": {"_stop"},
     "test_sweep.py": {"_sweep"},
+    "test_commands.py": {"_commands"},
+    "test_validation.py": {"_validation"},
+    "test_toml.py": {"_toml"},
     # The multi-process worker of test_distributed.py: the batch split (_distributed) of
     # the batched Levenberg–Marquardt solve (_least_squares).
     "_distributed_worker.py": {"_distributed", "_least_squares"},
@@ -42,7 +45,8 @@ def _private_imports(path: Path) -> set[str]:
                 if parts[0] == "jaxhex" and len(parts) > 1 and parts[1].startswith("_"):
                     found.add(parts[1])
         elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-            if node.value.id == "jaxhex" and node.attr.startswith("_"):
+            dunder = node.attr.startswith("__") and node.attr.endswith("__")  # __version__
+            if node.value.id == "jaxhex" and node.attr.startswith("_") and not dunder:
                 found.add(node.attr)
     return found
 
