@@ -272,6 +272,7 @@ def spacing_of(spacing_z):
 
 def spacing_z_of(spacing):
     u = (spacing - SPACING[0]) / (SPACING[1] - SPACING[0])
+    u = min(max(u, 1e-3), 1.0 - 1e-3)  # a scanned spacing may sit on a bound
     return jnp.asarray(math.log(u) - math.log1p(-u))
 
 
