@@ -83,6 +83,8 @@ from ._io import write_json as write_json
 from ._io import write_trajectory_csv as write_trajectory_csv
 from ._linear import LinearSystem as LinearSystem
 from ._linear import assemble_linear as assemble_linear
+from ._members import FuzzyParameter as FuzzyParameter
+from ._members import evaluate_members as evaluate_members
 from ._modal import FrequencyResponse as FrequencyResponse
 from ._modal import Modes as Modes
 from ._modal import coordinate_labels as coordinate_labels
@@ -160,10 +162,8 @@ from ._stop import stop_ode_rhs as stop_ode_rhs
 from ._stop import stop_response as stop_response
 from ._stop import stop_response_printed as stop_response_printed
 from ._stop import stop_settling_time as stop_settling_time
-from ._sweep import FuzzyParameter as FuzzyParameter
 from ._sweep import SweepResult as SweepResult
 from ._sweep import alpha_level_optimisation as alpha_level_optimisation
-from ._sweep import evaluate_members as evaluate_members
 from ._sweep import fuzzy_sweep as fuzzy_sweep
 from ._toml import toml_dumps as toml_dumps
 

@@ -75,10 +75,10 @@ def sweep_command(args) -> int:
 
     check.tolerances(args.rtol, args.atol)
     check.integer(args.chunk, "--chunk", 1, 1_000_000, "members per chunk, e.g. 64")
-    _check_figure(args.plot)
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     inputs += [*_spec_files(args.excitation), *_spec_files(args.fuzzy)]
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs, workdir=args.workdir)
+    _check_figure(args.plot)
     model, _ = _load_model(args.config)
     specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
     if not specs:
@@ -457,10 +457,10 @@ def simulate_command(args) -> int:
 
     rtol, atol = check.tolerances(args.rtol, args.atol)
     max_steps = check.step_limit(args.max_steps)
-    _check_figure(args.plot)
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     inputs += _spec_files(args.excitation)
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    _check_figure(args.plot)
     model, source = _load_model(args.config)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
@@ -519,9 +519,9 @@ def modes_command(args) -> int:
 
     from ._plot import plot_modes
 
-    _check_figure(args.plot)
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    _check_figure(args.plot)
     model, source = _load_model(args.config)
     print(
         f"jaxhex modes: {source} ({model.n_modes} modes/rod, {model.variant.name} rods), "

@@ -207,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     mo = sub.add_parser(
         "modes",
+        parents=[_DEBUG],
         help="natural frequencies, damping ratios and mode shapes of the linearised model",
         description="Damped modes of the model linearised about its nominal pose at rest "
         "(stiffness at zero amplitude): a table of f_n (Hz), ζ (%%), the platform's share "
@@ -259,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
         return 130
     except Exception as e:
-        if args.debug:
+        if getattr(args, "debug", False):
             traceback.print_exc()
         message = _user_error(e)
         if message is not None:

@@ -22,9 +22,7 @@ def _is_format(path, ext):
 
 
 def test_version(capsys):
-    with pytest.raises(SystemExit) as exit_:
-        main(["--version"])
-    assert exit_.value.code == 0
+    assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"jaxhex {jaxhex.__version__}"
 
 

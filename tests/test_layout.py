@@ -19,7 +19,7 @@ OWN = {
     "test_problem.py": {"_problem", "_least_squares"},  # the residuals' Jacobian
     "test_damper.py": {"_damper"},
     "test_stop.py": {"_stop"},
-    "test_sweep.py": {"_sweep"},
+    "test_sweep.py": {"_sweep", "_members"},
     "test_commands.py": {"_commands"},
     "test_validation.py": {"_validation"},
     "test_toml.py": {"_toml"},

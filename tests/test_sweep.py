@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import jaxhex
+import jaxhex._members as members_module
 import jaxhex._sweep as sweep_module
 from jaxhex import FuzzyParameter
 
@@ -84,14 +85,14 @@ def test_second_sweep_call_does_not_recompile(prototype, sweeps):
     # The fixture's sweeps traced the batched solve for chunks of 8 members of one
     # parameter. Another sweep of that shape — other triangle, other α-levels, other
     # tolerances — reuses the compiled function: the trace count does not move.
-    traced = eqx.debug.get_num_traces(sweep_module._member_outputs)
+    traced = eqx.debug.get_num_traces(members_module._member_outputs)
     assert traced >= 1
     other = FuzzyParameter("C", 0.8e6, 0.95e6, 1.2e6)
     result = jaxhex.fuzzy_sweep(
         prototype, EXC, TS, [other], (0.0, 0.25), chunk=8, rtol=1e-9, atol=1e-13, progress=False
     )
     assert result.n_evaluated == result.members.shape[0] > 0
-    assert eqx.debug.get_num_traces(sweep_module._member_outputs) == traced
+    assert eqx.debug.get_num_traces(members_module._member_outputs) == traced
 
 
 @pytest.mark.slow
@@ -170,7 +171,7 @@ def test_interrupted_sweep_resumes_byte_for_byte(prototype, tmp_path, monkeypatc
     full.save(tmp_path / "full.npz")
 
     calls = {"n": 0}
-    real = sweep_module._progress
+    real = members_module._progress
 
     def interrupt_after_two(*args, **kwargs):
         real(*args, **kwargs)
@@ -178,12 +179,12 @@ def test_interrupted_sweep_resumes_byte_for_byte(prototype, tmp_path, monkeypatc
         if calls["n"] == 2:
             raise KeyboardInterrupt  # as if the user pressed Ctrl-C after chunk 2
 
-    monkeypatch.setattr(sweep_module, "_progress", interrupt_after_two)
+    monkeypatch.setattr(members_module, "_progress", interrupt_after_two)
     with pytest.raises(KeyboardInterrupt):
         jaxhex.fuzzy_sweep(
             prototype, EXC, ts, params, ALPHAS, workdir=tmp_path / "b", progress=True, **kw
         )
-    monkeypatch.setattr(sweep_module, "_progress", real)
+    monkeypatch.setattr(members_module, "_progress", real)
     saved = sorted(p.name for p in (tmp_path / "b").glob("chunk_*.npz"))
     assert saved == ["chunk_00000.npz", "chunk_00001.npz"]
     assert not list((tmp_path / "b").glob(".*.tmp"))  # nothing half-written
