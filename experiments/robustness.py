@@ -185,6 +185,8 @@ def main(argv=None) -> int:
                 flush=True,
             )
             rows.append(row)
+            # the rows so far, so that a long run stopped half-way keeps what it measured
+            jaxhex.write_json(args.out, {"rows": rows, "partial": True})
     summary = summarise(rows)
     report = {"rows": rows, "summary": summary, "machine_load": _load()}
     jaxhex.write_json(args.out, report)
