@@ -214,3 +214,19 @@ def assess(problem: Problem, free, r, jac, z, *, max_steps_reached, rejected, op
         "gain": gain / s2 if ok and s2 > 0 else math.inf,
         "scale": s2,
     }
+
+
+def kinematic_bias(jac, r_finite, r_small) -> float:
+    """The largest predicted parameter shift, in standard errors, from fitting the
+    small-angle model instead of the finite-kinematics one: the Gauss–Newton step
+    `δ = J⁺ (r_finite − r_small)` that the difference of the two models' whitened
+    residuals would cause, over `√diag((JᵀJ)⁻¹)`. `inf` if anything is not finite."""
+    jac, d = np.asarray(jac), np.asarray(r_finite) - np.asarray(r_small)
+    if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(d))):
+        return float("inf")
+    u, s, vt = np.linalg.svd(jac, full_matrices=False)
+    keep = s > s[0] * 1e-12
+    u, s, vt = u[:, keep], s[keep], vt[keep]
+    shift = vt.T @ ((u.T @ d) / s)
+    se = np.sqrt(np.sum((vt.T / s) ** 2, axis=1))
+    return float(np.max(np.abs(shift) / se))

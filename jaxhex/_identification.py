@@ -23,6 +23,10 @@ class FitOptions:
     - `determinacy`: predicted relative standard error above which a parameter is not
       determined by the record (held, unless insisted on or given a prior).
     - `path`: `"auto"` (exact for linear models), `"exact"` or `"adaptive"`.
+    - `kinematic_bias`: with `path="auto"`, a model that is linear but for its finite
+      kinematics is fitted with small-angle kinematics on the exact path when that
+      change is predicted to move every free parameter by less than this many standard
+      errors (`0` keeps the finite kinematics on the adaptive path).
     - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings.
     """
 
@@ -31,6 +35,7 @@ class FitOptions:
     patience: int = 12
     determinacy: float = 0.5
     path: str = "auto"
+    kinematic_bias: float = 0.1
     rtol: float = 1e-8
     atol: float = 1e-12
     sim_max_steps: int = 100_000
@@ -40,6 +45,8 @@ class FitOptions:
             raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {self.path!r}")
         if not (int(self.max_steps) >= 1 and int(self.patience) >= 1):
             raise ValueError("max_steps and patience must be >= 1")
+        if not (self.kinematic_bias >= 0):
+            raise ValueError(f"kinematic_bias must be >= 0, got {self.kinematic_bias!r}")
         if not (0 < self.gain_tol < 1 and self.determinacy > 0):
             raise ValueError("need 0 < gain_tol < 1 and determinacy > 0")
 
@@ -60,7 +67,10 @@ class Identification(eqx.Module):
       `gain` (the first-order test's predicted gain in units of `s²`), `cost` (`½χ²`
       with priors), `cost_history`.
     - `fitted`: per record, the predicted channels at the end point (n, k) (m, rad).
-    - `path` ("exact" or "adaptive"), `steps`, `starts`, `starts_converged`,
+    - `path` ("exact" or "adaptive"); `small_angle`: None, or when finite kinematics
+      were fitted with small-angle ones on the exact path (`FitOptions.kinematic_bias`),
+      the predicted largest parameter shift of that change in standard errors,
+      `{"bias_se_start", "bias_se_estimate", "tolerance"}`; `steps`, `starts`, `starts_converged`,
       `starts_at_best`, `restarts`, `strategy`, `priors`, `warnings`, `wall_time`.
     """
 
@@ -96,6 +106,7 @@ class Identification(eqx.Module):
     priors: dict
     warnings: tuple[str, ...]
     wall_time: float
+    small_angle: dict | None = None
 
     @property
     def converged(self) -> bool:
@@ -159,6 +170,7 @@ class Identification(eqx.Module):
             "cost_history": list(self.cost_history),
             "n_residuals": self.n_residuals,
             "path": self.path,
+            "small_angle_kinematics": self.small_angle,
             "steps": self.steps,
             "starts": self.starts,
             "starts_converged": self.starts_converged,
@@ -200,6 +212,13 @@ class Identification(eqx.Module):
             f"{np.round(np.asarray(self.residual_rms), 3).tolist()}; {self.steps} LM steps on "
             f"the {self.path} path, {self.wall_time:.1f} s; intervals {self.error_basis}"
         )
+        if self.small_angle is not None:
+            a = self.small_angle
+            rows.append(
+                "  finite kinematics fitted with small angles (exact path): predicted shift "
+                f"≤ {a['bias_se_start']:.3g} SE at the start, {a['bias_se_estimate']:.3g} SE at "
+                f"the estimate (tolerance {a['tolerance']:g} SE)"
+            )
         rows += [f"  warning: {w}" for w in self.warnings]
         return "\n".join(rows)
 

@@ -43,8 +43,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._assessment import assess, undetermined, warnings_for
-from ._discrete import choose_path
+from ._assessment import assess, kinematic_bias, undetermined, warnings_for
+from ._discrete import check_linear, choose_path
 from ._identification import FitOptions, Identification
 from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
 from ._model import Hexapod
@@ -227,12 +227,8 @@ def identify(
     values = [float(start.get(p.label, p.value_in(model))) for p in free]
     start_point(free, values)  # validates each start against its transform's domain
     path = choose_path(options.path, model)
-    if progress:
-        print(
-            f"  path: {path}; compiling the residuals and their Jacobian…", file=stream, flush=True
-        )
 
-    def problem_for(fit_free, fit_values, fit_model, window=(0.0, 1.0)):
+    def problem_for(fit_free, fit_values, fit_model, window=(0.0, 1.0), on=None):
         refs, _ = start_point(fit_free, fit_values)
         return make_problem(
             fit_model,
@@ -241,12 +237,39 @@ def identify(
             records,
             window=window,
             priors=prior_arrays(fit_free, refs, priors),
-            path=path,
+            path=path if on is None else on,
             rtol=options.rtol,
             atol=options.atol,
             max_steps=options.sim_max_steps,
         )
 
+    finite_model, small_angle = None, None
+    twin = _small_angle_twin(model) if path == "adaptive" and options.path == "auto" else None
+    if twin is not None and options.kinematic_bias > 0:
+        if progress:
+            print(
+                "  finite kinematics: comparing the small-angle model at the start…",
+                file=stream,
+                flush=True,
+            )
+        bias = _small_angle_bias(problem_for, free, values, model, twin, options)
+        if progress:
+            verdict = "fitted with small angles" if bias < options.kinematic_bias else "kept"
+            print(
+                f"  predicted shift of the small-angle model ≤ {bias:.3g} SE "
+                f"(tolerance {options.kinematic_bias:g}): finite kinematics {verdict}",
+                file=stream,
+                flush=True,
+            )
+        if bias < options.kinematic_bias:
+            finite_model, model, path = model, twin, "exact"
+            small_angle = {"bias_se_start": bias, "tolerance": options.kinematic_bias}
+    if progress:
+        print(
+            f"  path: {path}; compiling the residuals and their Jacobian…", file=stream, flush=True
+        )
+
+    user_values = list(values)
     if "spectrum" in strategy and any(
         not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free
     ):
@@ -346,14 +369,22 @@ def identify(
     if "restart" in strategy and starts == 1 and result["outcome"] is not Outcome.CONVERGED:
         if progress:
             print(
-                f"  outcome {result['outcome'].value}: restarting (random starts within "
-                f"±{start_spread:.0%} of the start; for breakpoints a grid over the rods' "
-                "amplitudes)",
+                f"  outcome {result['outcome'].value}: restarting (the given start and random "
+                f"starts within ±{start_spread:.0%} of the start; for breakpoints a grid over "
+                "the rods' amplitudes)",
                 file=stream,
                 flush=True,
             )
+        # The given start is among them: a spectrum start can lower the cost and still
+        # lead into another basin (a mode ordering that differs between model and record).
+        user = [v for p, v in zip(free, user_values) if p.label not in held]
+        z_user = np.array([p.to_unconstrained(v, r) for p, v, r in zip(fit_free, user, refs)])
         zr = np.vstack(
-            [z0[None], random_starts(fit_free, fit_values, refs, RESTARTS - 1, start_spread, rng)]
+            [
+                z0[None],
+                z_user[None],
+                random_starts(fit_free, fit_values, refs, RESTARTS - 2, start_spread, rng),
+            ]
         )
         if any(p.name in ("A_1", "A_2") for p in fit_free):
             # Breakpoints: a grid over the amplitudes the rods go through, from the best
@@ -384,6 +415,20 @@ def identify(
     band = misfit_band(unc.dof)
     fit_labels = tuple(p.label for p in fit_free)
     warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof)
+    if small_angle is not None:  # the same comparison at the estimate
+        finite_fit = finite_model
+        for lab, h in held.items():
+            p = next(q for q in free if q.label == lab)
+            finite_fit = p.apply(finite_fit, jnp.asarray(h["value"]))
+        theta = [float(v) for v in unc.estimate]
+        at_end = _small_angle_bias(problem_for, fit_free, theta, finite_fit, fit_model, options)
+        small_angle["bias_se_estimate"] = at_end
+        if not at_end < options.kinematic_bias:
+            warns.append(
+                f"at the estimate the small-angle kinematics shift the parameters by up to "
+                f"{at_end:.3g} SE (more than {options.kinematic_bias:g}): refit with "
+                "path='adaptive' (--path adaptive) for the finite kinematics"
+            )
     start_theta = np.asarray(final.physical(jnp.asarray(z0)))
     return Identification(
         outcome=result["outcome"],
@@ -418,4 +463,31 @@ def identify(
         priors={k: (float(v[0]), float(v[1])) for k, v in priors.items()},
         warnings=tuple(warns),
         wall_time=time.perf_counter() - t_start,
+        small_angle=small_angle,
     )
+
+
+def _small_angle_twin(model) -> Hexapod | None:
+    """`model` with small-angle kinematics, when that is all that keeps it off the exact
+    path (a `Hexapod` with finite kinematics, linear rods and a modal variant)."""
+    if type(model) is not Hexapod or model.kinematics != "finite":
+        return None
+    twin = model.with_options(kinematics="linear")
+    try:
+        check_linear(twin, "identify")
+    except ValueError:
+        return None
+    return twin
+
+
+def _small_angle_bias(problem_for, free, values, finite, small, options) -> float:
+    """`kinematic_bias` at `values`: both models' whitened residuals there (one adaptive
+    and one exact evaluation) and the small-angle model's Jacobian."""
+    _, z = start_point(free, values)
+    z = jnp.asarray(z)
+    try:
+        lin = probe(z, problem_for(free, values, small, on="exact"), options.max_steps)
+    except ValueError:  # e.g. a record that is not uniformly sampled
+        return float("inf")
+    full = probe(z, problem_for(free, values, finite, on="adaptive"), options.max_steps)
+    return kinematic_bias(lin.jacobian, full.residuals, lin.residuals)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -26,6 +27,18 @@ def _dominant_frequency(ts, values) -> float:
     return float(freqs[np.argmax(power)])
 
 
+def _excitation_frequency(record) -> float:
+    """The dominant frequency (Hz) of the record's inputs (drive length changes and base
+    motion) over its samples: a packet's repetition or a harmonic drive's frequency."""
+    exc = record.excitation
+
+    def inputs(t):
+        return exc.drive.derivatives(t)[0] + exc.base.derivatives(t)[0]
+
+    ts = np.asarray(record.ts)
+    return _dominant_frequency(ts, np.asarray(jax.vmap(inputs)(jnp.asarray(ts))))
+
+
 def _ratio(f_meas: float, f_model: float) -> float:
     if not (f_model > 0 and f_meas > 0):
         return 1.0
@@ -36,17 +49,37 @@ def spectrum_start(predict, model, free, record, values, stream, progress):
     """Scale stiffness-like starts by `(f_measured / f_model)²`; with both fuzzy peaks
     free, `C_a` by the early and `C_m` by the late window's ratio, three times over (the
     hinge in series makes one correction approximate). `predict(values)` returns the
-    record's channels for the free parameters at `values`."""
+    record's channels for the free parameters at `values`. The dominant frequency may be
+    the excitation's (a packet, a harmonic drive) rather than the robot's, so a scaled
+    start is kept only if it fits the record better than the start it came from."""
     ts, meas = np.asarray(record.ts), np.asarray(record.values)
     labels = [p.name for p in free]
     fuzzy = isinstance(model.rods.stiffness, FuzzyStiffness) and {"C_m", "C_a"} <= set(labels)
     n = ts.shape[0]
     early, late = slice(0, max(16, n // 6)), slice(n // 2, n)
+    scale = np.sum(meas**2, axis=0) + 1e-300
+
+    def misfit(pred):  # scale-free: each channel relative to its own energy
+        return float(np.sum(np.sum((pred - meas) ** 2, axis=0) / scale))
+
     values = list(values)
+    f_drive = _excitation_frequency(record)
+    f_meas = _dominant_frequency(ts, meas)
+    bin_width = 2.0 / (ts[-1] - ts[0])
+    if f_drive > 0 and abs(f_meas - f_drive) <= max(bin_width, 0.05 * f_drive):
+        if progress:
+            print(
+                f"  spectrum start: none — the record's dominant frequency {f_meas:.2f} Hz is "
+                f"the excitation's ({f_drive:.2f} Hz), not the robot's",
+                file=stream,
+                flush=True,
+            )
+        return values
+    pred = predict(values)
+    if not np.all(np.isfinite(pred)):
+        return values
+    best = (misfit(pred), list(values))
     for _ in range(3 if fuzzy else 1):
-        pred = predict(values)
-        if not np.all(np.isfinite(pred)):
-            return values
         if fuzzy:
             r_e = _ratio(
                 _dominant_frequency(ts[early], meas[early]),
@@ -66,9 +99,16 @@ def spectrum_start(predict, model, free, record, values, stream, progress):
             if p.is_nuisance or not PARAMETERS[p.name].stiffness_like:
                 continue
             values[j] *= factor.get(p.name, r_l if fuzzy else r)
+        pred = predict(values)
+        if not np.all(np.isfinite(pred)):
+            break
+        m = misfit(pred)
         if progress:
-            print(f"  spectrum start: {what}", file=stream, flush=True)
-    return values
+            kept = "kept" if m < best[0] else "not kept: the start fits better"
+            print(f"  spectrum start: {what}; {kept}", file=stream, flush=True)
+        if m < best[0]:
+            best = (m, list(values))
+    return best[1]
 
 
 def start_point(free, values) -> tuple[np.ndarray, np.ndarray]:

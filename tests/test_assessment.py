@@ -12,3 +12,24 @@ def test_pair_reasons_name_the_pair():
     assert "total" in pair_reason("xi", "h_h")
     assert "offset" in pair_reason("offset:s1", "C")
     assert "combination" in pair_reason("m_j", "xi")
+
+
+def test_kinematic_bias_is_the_gauss_newton_shift_in_standard_errors():
+    """A residual difference `J δ` shifts a linear least-squares fit by exactly `δ`; its
+    standard errors are `√diag((JᵀJ)⁻¹)` (unit noise). Anything else in the difference
+    that `J` cannot express shifts nothing."""
+    import numpy as np
+
+    from jaxhex._assessment import kinematic_bias
+
+    rng = np.random.default_rng(3)
+    jac = rng.normal(size=(200, 3)) * np.array([1.0, 30.0, 0.01])  # badly scaled columns
+    delta = np.array([0.02, -0.001, 5.0])
+    se = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)))
+    q, _ = np.linalg.qr(jac, mode="complete")
+    orthogonal = q[:, 3:] @ rng.normal(size=197)  # invisible to the fit
+    r_small = rng.normal(size=200)
+    got = kinematic_bias(jac, r_small + jac @ delta + orthogonal, r_small)
+    assert abs(got - np.max(np.abs(delta) / se)) <= 1e-9 * got
+    assert kinematic_bias(jac, r_small + orthogonal, r_small) < 1e-9
+    assert kinematic_bias(jac, r_small * np.nan, r_small) == float("inf")
