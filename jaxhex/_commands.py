@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from . import _validation as check
-from ._errors import InputError
+from ._errors import InputError, OutputError
 from ._examples import PREFIX, example_config, example_record
 from ._io import check_outputs
 from ._specs import (
@@ -50,6 +50,18 @@ def _check_figure(path) -> None:
         figure_format(path)
 
 
+def _check_out(path, kind: str, suffix: str | None = None) -> None:
+    """Refuse an `--out` name that would put `kind` under another format's extension: a
+    `.toml` name is a robot configuration's or a sidecar's; `suffix`, if given, is the
+    only one accepted."""
+    if not path:
+        return
+    ext = Path(path).suffix.lower()
+    if (suffix is not None and ext != suffix) or ext == ".toml":
+        want = f"a name ending in {suffix}" if suffix else "another name"
+        raise OutputError(f"--out {path}: this command writes {kind}; give {want}")
+
+
 def join_processes(args) -> bool:
     """Join a multi-process run if `--coordinator`/`--num-processes`/`--process-id` or
     `--distributed` ask for it (before any JAX computation). True in process 0, the
@@ -78,6 +90,7 @@ def sweep_command(args) -> int:
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     inputs += [*_spec_files(args.excitation), *_spec_files(args.fuzzy)]
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs, workdir=args.workdir)
+    _check_out(args.out, "an NPZ archive", ".npz")
     _check_figure(args.plot)
     model, _ = _load_model(args.config)
     specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
@@ -170,6 +183,7 @@ def _check_identify_args(args) -> None:
             out = target.with_name(f"{target.stem}.profile_{tag}{target.suffix}")
             outputs[f"--plot (profile of {name})"] = out
     check_outputs(outputs, inputs)
+    _check_out(args.out, "the JSON report")
     if args.plot:
         from ._io import figure_format
 
@@ -460,6 +474,7 @@ def simulate_command(args) -> int:
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     inputs += _spec_files(args.excitation)
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    _check_out(args.out, "the trajectory CSV")
     _check_figure(args.plot)
     model, source = _load_model(args.config)
     specs, excitation, ts = _excitation_and_times(args)
@@ -521,6 +536,7 @@ def modes_command(args) -> int:
 
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
+    _check_out(args.out, "JSON")
     _check_figure(args.plot)
     model, source = _load_model(args.config)
     print(

@@ -456,3 +456,17 @@ def test_ctrl_c_during_a_long_simulation(tmp_path):
     assert code == 130 and "interrupted; no output file was written" in rest
     assert response < 10
     assert not out.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_an_output_under_another_formats_extension_is_refused(work, capsys):
+    """A `.toml` name is a configuration's (the fuzz suite found `sweep --out robot.toml`
+    overwriting a robot file that was not the sweep's input); a sweep writes `.npz`."""
+    for argv, fragment in (
+        (["sweep", "--fuzzy", "C=0.9e6/1e6/1.1e6", "--out", "robot.toml"], "an NPZ archive"),
+        (["sweep", "--fuzzy", "C=0.9e6/1e6/1.1e6", "--out", "s.csv"], "ending in .npz"),
+        (["simulate", "--out", "other.toml"], "the trajectory CSV"),
+        (["identify", "records/rec.csv", "--free", "C", "--out", "fit.toml"], "JSON report"),
+    ):
+        start = time.perf_counter()
+        run_rejected(argv, fragment, capsys=capsys, directory=work)
+        assert time.perf_counter() - start < 5  # before any solve
