@@ -121,7 +121,9 @@ def warnings_for(labels, unc: Uncertainty, noise_known, band, chi2_dof):
                     + pair_reason(labels[a], labels[b])
                 )
     sv = unc.singular_values
-    if sv.size and sv[-1] <= 1e-10 * sv[0]:
+    if sv.size and not sv[0] > 0:
+        out.append("the Jacobian is zero: the channels do not depend on the free parameters")
+    elif sv.size and sv[-1] <= 1e-10 * sv[0]:
         out.append(
             f"the Jacobian is numerically rank deficient (σ_min/σ_max = {sv[-1] / sv[0]:.1e})"
         )
