@@ -128,6 +128,9 @@ def _pose(trajectory):
 
 @eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
 def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, max_steps, path):
+    if path not in ("exact", "adaptive"):
+        raise ValueError(f"_member_outputs: path must be 'exact' or 'adaptive', got {path!r}")
+
     def one(v):
         member = apply_parameters(model, params, v)
         if path == "exact":  # the linear model's exact sample-rate discretisation
@@ -283,11 +286,11 @@ def evaluate_members(
     saved = np.zeros(n_chunks, dtype=bool)
     if directory is not None:
         for i in range(n_chunks):
-            path = directory / f"chunk_{i:05d}.npz"
-            if not path.exists():
+            chunk_file = directory / f"chunk_{i:05d}.npz"
+            if not chunk_file.exists():
                 continue
-            recorded = sums.get(path.name)
-            saved[i] = recorded is not None and _file_sha256(path) == recorded
+            recorded = sums.get(chunk_file.name)
+            saved[i] = recorded is not None and _file_sha256(chunk_file) == recorded
             if not saved[i] and main:
                 why = (
                     "is not recorded in the manifest (the run stopped before recording it)"
@@ -295,21 +298,21 @@ def evaluate_members(
                     else "does not match its checksum in the manifest (truncated, corrupt "
                     "or copied from another chunk)"
                 )
-                print(f"  {path}: {why}; recomputing it", file=stream, flush=True)
+                print(f"  {chunk_file}: {why}; recomputing it", file=stream, flush=True)
         saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
     results, computed, times = [], 0, []
     to_compute = int((~saved).sum())
     for i in range(n_chunks):
         rows = members[i * chunk : (i + 1) * chunk]
-        path = None if directory is None else directory / f"chunk_{i:05d}.npz"
+        chunk_file = None if directory is None else directory / f"chunk_{i:05d}.npz"
         if saved[i]:
-            if not path.exists():
+            if not chunk_file.exists():
                 raise FileNotFoundError(
-                    f"process {_distributed.process_index()} cannot see {path}, which "
+                    f"process {_distributed.process_index()} cannot see {chunk_file}, which "
                     "process 0 saved: the workdir of a multi-process sweep must be on a "
                     "filesystem shared by all processes"
                 )
-            results.append(load_npz(path)["outputs"])
+            results.append(load_npz(chunk_file)["outputs"])
             continue
         if progress and not times:
             print(
@@ -330,9 +333,9 @@ def evaluate_members(
                 f"{dict(zip(labels, rows[bad].tolist()))}; check that range, or loosen "
                 "rtol/atol"
             )
-        if path is not None and main:
-            save_npz(path, outputs=out)
-            sums[path.name] = _file_sha256(path)
+        if chunk_file is not None and main:
+            save_npz(chunk_file, outputs=out)
+            sums[chunk_file.name] = _file_sha256(chunk_file)
             _write_manifest(directory / "manifest.json", info, sums)
         results.append(out)
         computed += rows.shape[0]

@@ -81,6 +81,19 @@ def test_exact_path_sweep_equals_the_adaptive_one(prototype, sweeps):
         assert np.max(np.abs(a - b) / scale) < 1e-6
 
 
+def test_exact_path_members_are_the_exact_discretisation(prototype, sweeps):
+    # A linear model's members (chunk of 8, compiled by the fixture) are simulate_linear's
+    # trajectories to rounding, not an adaptive solve's (which differs at ≈ 1e-9).
+    members = np.array([[0.8e6], [1.0e6], [1.2e6]])
+    out, computed = jaxhex.evaluate_members(
+        prototype, EXC, TS, [C_FUZZY], members, chunk=8, progress=False
+    )
+    assert computed == 3
+    for row, got in zip(members, out):
+        ref = jaxhex.simulate_linear(jaxhex.set_parameter(prototype, "C", None, row[0]), EXC, TS).X
+        assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
 def test_second_sweep_call_does_not_recompile(prototype, sweeps):
     # The fixture's sweeps traced the batched solve for chunks of 8 members of one
     # parameter. Another sweep of that shape — other triangle, other α-levels, other
