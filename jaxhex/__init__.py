@@ -39,6 +39,7 @@ from ._excitation import Harmonic as Harmonic
 from ._excitation import Sampled as Sampled
 from ._excitation import Step as Step
 from ._excitation import Sum as Sum
+from ._excitation import Tap as Tap
 from ._excitation import Zero as Zero
 from ._excitation import excitation_from_dicts as excitation_from_dicts
 from ._excitation import impulse as impulse
@@ -80,10 +81,13 @@ from ._linear import assemble_linear as assemble_linear
 from ._model import AbstractHexapod as AbstractHexapod
 from ._model import Hexapod as Hexapod
 from ._model import State as State
+from ._observation import ROD_KINDS as ROD_KINDS
 from ._observation import Observation as Observation
+from ._observation import RodSensor as RodSensor
 from ._observation import Sensor as Sensor
 from ._observation import pose_channels as pose_channels
 from ._observation import predict_channels as predict_channels
+from ._observation import rod_readings as rod_readings
 from ._observation import sensor_readings as sensor_readings
 from ._outcome import Outcome as Outcome
 from ._parameters import PARAMETER_NAMES as PARAMETER_NAMES
@@ -109,6 +113,11 @@ from ._profile import profile as profile
 from ._records import Record as Record
 from ._records import load_record as load_record
 from ._records import write_record as write_record
+from ._rig import AbstractSetup as AbstractSetup
+from ._rig import RigSetup as RigSetup
+from ._rig import RobotSetup as RobotSetup
+from ._rig import RodRig as RodRig
+from ._rig import simulate_rig as simulate_rig
 from ._rod import RodInputs as RodInputs
 from ._rod import Rods as Rods
 from ._rod import RodState as RodState
@@ -120,6 +129,10 @@ from ._rod_models import AbstractModalRodModel as AbstractModalRodModel
 from ._rod_models import AbstractRodModel as AbstractRodModel
 from ._rod_models import ConsistentRodModel as ConsistentRodModel
 from ._rod_models import ModalBlocks as ModalBlocks
+from ._rodtest import RodTest as RodTest
+from ._rodtest import RodTestLevel as RodTestLevel
+from ._rodtest import rodtest as rodtest
+from ._rodtest import rodtest_truths as rodtest_truths
 from ._rotation import quaternion_to_matrix as quaternion_to_matrix
 from ._rotation import quaternion_to_vector as quaternion_to_vector
 from ._rotation import rotation_matrix_from_vector as rotation_matrix_from_vector

@@ -52,7 +52,7 @@ def undetermined(problem, r, jac, z0, free, model, records, options, insist, pri
         if p.label in insist or p.label in priors or p.is_nuisance:
             continue
         predicted = None if rel is None else float(rel[j])
-        if p.name == "xi" and nyq is not None:
+        if p.name.partition("_")[0] == "xi" and nyq is not None:
             out[p.label] = {"reason": nyq, "predicted_relative_se": predicted}
         elif predicted is not None and not predicted <= options.determinacy:
             out[p.label] = {
@@ -72,7 +72,10 @@ _DAMPERS = {"xi", "h_h", "b_r"}
 
 def pair_reason(a: str, b: str) -> str:
     """Why two parameters' estimates are strongly correlated, for the pair at hand."""
-    pa, pb = a.partition("@")[0].partition(":")[0], b.partition("@")[0].partition(":")[0]
+    pa, pb = (
+        "xi" if x.startswith("xi_") else x
+        for x in (a.partition("@")[0].partition(":")[0], b.partition("@")[0].partition(":")[0])
+    )
     pair = {pa, pb}
     if pair & _STIFFNESSES and "c_h" in pair:
         return (

@@ -237,6 +237,61 @@ def _identify_each(args, records, models, free, start, strategy, options) -> int
     return worst.exit_code
 
 
+def rodtest_command(args) -> int:
+    import jaxhex
+
+    from ._plot import plot_fit
+
+    records = [jaxhex.load_record(path) for path in args.records]
+    if args.config:
+        model = jaxhex.load_config(args.config)
+    else:
+        model = jaxhex.record_model(records[0])
+        if model is None:
+            raise ValueError(
+                f"{records[0].path.name}: the sidecar names no robot configuration ('config'); "
+                "pass one with --config"
+            )
+    start = parse_start(args.start)
+    print(
+        f"jaxhex rodtest: {', '.join(r.path.name for r in records)}; fitting E and ξ_1…ξ_"
+        f"{model.n_modes} of the tested rod",
+        file=sys.stderr,
+    )
+    options = jaxhex.FitOptions(max_steps=args.max_steps)
+    result = jaxhex.rodtest(records, model=model, start=start, options=options)
+    truths = jaxhex.rodtest_truths(records, result)
+    report = result.to_dict(truths)
+    report["records"] = [str(r.path) for r in records]
+    jaxhex.write_json(args.out, report)
+    print()
+    print(result.summary(truths))
+    print()
+    print(result.config_toml(), end="")
+    print(f"  wrote {args.out}", file=sys.stderr)
+    if args.toml:
+        from ._io import atomic_path
+
+        with atomic_path(args.toml) as tmp:
+            tmp.write_text(result.config_toml(), encoding="utf-8")
+        print(f"  wrote {args.toml}", file=sys.stderr)
+    if args.plot:
+        level = result.levels[0]
+        rec = next(r for r in records if str(r.path) == level.records[0])
+        fit = level.identification
+        plot_fit(
+            args.plot,
+            rec.ts,
+            rec.channels,
+            rec.values,
+            fit.fitted[0],
+            title=f"{rec.path.name} ({fit.outcome.value}): E = {level.modulus:.5g} Pa, "
+            + ", ".join(f"ξ_{i + 1} = {x:.3g}" for i, x in enumerate(level.damping)),
+        )
+        print(f"  wrote {args.plot}", file=sys.stderr)
+    return result.outcome.exit_code
+
+
 def _excitation_and_times(args):
     """The `--excitation` tables, their `Excitation`, and the output times of
     `--duration`/`--dt` (shared by simulate and sweep)."""

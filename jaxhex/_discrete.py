@@ -198,9 +198,11 @@ def _lower_inverse(chol):
     return jnp.concatenate(cols, axis=1)
 
 
-def _balanced_system(model: Hexapod, dt):
-    system = assemble_linear(model)
-    b_e, b_rate, b_acc = input_matrices(model)
+def balanced_system(system, inputs, dt):
+    """`(Ã, B̃, T, T⁻¹)` of `M z̈ + D ż + K z = B_e e + B_ė ė + B_a ü_0` (`system` a
+    `LinearSystem`, `inputs` the three `(n, 6)` input matrices) in the balanced
+    coordinates of `LinearDiscretisation`, time in units of `dt`."""
+    b_e, b_rate, b_acc = inputs
     n = system.M.shape[0]
     chol = jnp.linalg.cholesky(system.M)
     l_inv = _lower_inverse(chol)
@@ -216,6 +218,10 @@ def _balanced_system(model: Hexapod, dt):
     to_bal = jax.scipy.linalg.block_diag(chol.T, chol.T / omega)
     from_bal = jax.scipy.linalg.block_diag(l_inv.T, omega * l_inv.T)
     return a, b, to_bal, from_bal
+
+
+def _balanced_system(model: Hexapod, dt):
+    return balanced_system(assemble_linear(model), input_matrices(model), dt)
 
 
 def _finest_rule(a, b, delta, degree):
@@ -292,8 +298,12 @@ def _check_config(degree, substeps, levels):
 
 
 def _discretise(model, dt, degree, substeps, levels):
+    return discretise_balanced(*_balanced_system(model, dt), dt, degree, substeps, levels)
+
+
+def discretise_balanced(a, b, to_bal, from_bal, dt, degree, substeps, levels):
+    """The `LinearDiscretisation` of a balanced system (`balanced_system`)."""
     s = int(np.log2(substeps))
-    a, b, to_bal, from_bal = _balanced_system(model, dt)
     norm = jnp.max(jnp.sum(jnp.abs(a), axis=0))
     a_checked = eqx.error_if(
         a,
@@ -454,12 +464,11 @@ def _kink_corrections(disc, excitation, t0, n_samples):
     return total, mask
 
 
-@eqx.filter_jit
-def _run(model, disc, excitation, ts, y0, config, outputs):
+def propagate(disc: LinearDiscretisation, excitation, ts, x0):
+    """The states `(z, ż)` at every `ts` (uniform, spacing `disc.dt`) from `x0` at
+    `ts[0]`, shape `(n, 2m)`."""
     n_samples = ts.shape[0] - 1
     t0, dt = ts[0], (ts[-1] - ts[0]) / n_samples
-    if disc is None:
-        disc = _discretise(model, dt, *config)
     starts = t0 + dt * jnp.arange(n_samples)
     w = _inputs(excitation, starts[:, None] + disc.nodes[None, :] * dt, dt)
     drive = jnp.einsum("nqj,qij->ni", w, disc.gamma)
@@ -470,9 +479,18 @@ def _run(model, disc, excitation, ts, y0, config, outputs):
         new = disc.phi @ x + g
         return new, new
 
-    x0 = disc.to_balanced @ state_to_vector(model.rest_state() if y0 is None else y0)
+    x0 = disc.to_balanced @ x0
     _, xs = jax.lax.scan(step, x0, drive)
-    xs = jnp.concatenate([x0[None], xs]) @ disc.from_balanced.T
+    return jnp.concatenate([x0[None], xs]) @ disc.from_balanced.T
+
+
+@eqx.filter_jit
+def _run(model, disc, excitation, ts, y0, config, outputs):
+    if disc is None:
+        dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
+        disc = _discretise(model, dt, *config)
+    x0 = state_to_vector(model.rest_state() if y0 is None else y0)
+    xs = propagate(disc, excitation, ts, x0)
     return _trajectory(model, excitation, ts, xs, outputs)
 
 

@@ -86,6 +86,36 @@ class HalfSine(AbstractSignal):
         return jnp.concatenate([self.start, self.start + self.duration])
 
 
+class Tap(AbstractSignal):
+    """Smooth taps: `A_k sin⁴(π (t − t_k)/τ_k)` for `t_k ≤ t ≤ t_k + τ_k`, else 0.
+
+    The pulse and its first three derivatives vanish at both ends, so the acceleration
+    is continuous and its spectrum falls as `1/ω³`: a tap that excites a rod's first
+    modes and hardly the ones above `≈ 2/τ` (a soft-tipped hammer on a fixture, a
+    shaker's single pulse). **Arguments:** `amplitude` (m), `start` `t_k` (s),
+    `duration` `τ_k` (s), each broadcast to `(6,)`.
+    """
+
+    amplitude: Float[Array, "6"]
+    start: Float[Array, "6"]
+    duration: Float[Array, "6"]
+
+    def __init__(self, amplitude, start, duration):
+        self.amplitude, self.start, self.duration = (
+            _vec(amplitude),
+            _vec(start),
+            _vec(duration),
+        )
+
+    def __call__(self, t):
+        phase = (t - self.start) / self.duration
+        inside = (phase >= 0.0) & (phase <= 1.0)
+        return jnp.where(inside, self.amplitude * jnp.sin(jnp.pi * phase) ** 4, 0.0)
+
+    def breakpoints(self):
+        return jnp.concatenate([self.start, self.start + self.duration])
+
+
 class Harmonic(AbstractSignal):
     """`A_k sin(ω_k t + ψ_k)` (paper 000 eq. 1). `omega` in rad/s, `phase` in rad."""
 
@@ -283,12 +313,14 @@ _KINDS = {
     "packet": {"amplitude", "duration", "spacing", "start", "rods", "target"},
     "harmonic": {"rod", "amplitude", "frequency", "phase", "target"},
     "step": {"rod", "amplitude", "start", "rise_time", "target"},
+    "tap": {"rod", "amplitude", "duration", "start", "target"},
 }
 _DEFAULTS = {
     "impulse": {"rod": 1, "amplitude": 10e-6, "duration": 0.5e-3, "start": 0.0},
     "packet": {"amplitude": 10e-6, "duration": 0.5e-3, "spacing": 20e-3, "start": 0.0},
     "harmonic": {"rod": 1, "amplitude": 1e-6, "frequency": 50.0, "phase": 0.0},
     "step": {"rod": 1, "amplitude": 10e-6, "start": 0.0, "rise_time": 0.0},
+    "tap": {"rod": 1, "amplitude": 1e-6, "duration": 0.5e-3, "start": 0.0},
 }
 
 
@@ -298,7 +330,8 @@ def signal_from_dict(spec: Mapping) -> tuple[str, AbstractSignal]:
     Kinds and keys (SI units; `frequency` in Hz, `phase` in rad, rods numbered 1…6):
     `impulse` (rod, amplitude, duration, start), `packet` (amplitude, duration, spacing,
     start, rods), `harmonic` (rod, amplitude, frequency, phase; rod = 0 for all rods),
-    `step` (rod, amplitude, start, rise_time). `target` is `"drive"` (default) or
+    `step` (rod, amplitude, start, rise_time), `tap` (rod, amplitude, duration, start: a
+    smooth `sin⁴` pulse, `Tap`). `target` is `"drive"` (default) or
     `"base"`. Returns `(target, signal)`; raises `ValueError` naming a bad key or value.
     """
     spec = dict(spec)
@@ -350,6 +383,9 @@ def signal_from_dict(spec: Mapping) -> tuple[str, AbstractSignal]:
         rod = rod_number(p["rod"], allow_all=True)
         mask = np.ones(6) if rod == 0 else _rod_mask(rod)
         sig = Harmonic(mask * num("amplitude"), 2 * np.pi * num("frequency"), num("phase"))
+    elif kind == "tap":
+        mask = _rod_mask(rod_number(p["rod"]))
+        sig = Tap(mask * num("amplitude"), num("start"), num("duration"))
     else:
         sig = Step(
             _rod_mask(rod_number(p["rod"])) * num("amplitude"), num("start"), num("rise_time")

@@ -239,6 +239,11 @@ class Hexapod(AbstractHexapod):
         """`dy/dt` of the coupled model at time `t` (s) under `excitation`."""
         return self.rates(t, state, excitation)
 
+    def rod_motion(self, t, state: State, excitation: Excitation):
+        """`(rod state, its time derivative, rod inputs)` at time `t` (s): what the rod
+        channels of a record measure (`AbstractModalRodModel.field`)."""
+        return state.rods, self.rates(t, state, excitation).rods, excitation.inputs(t)
+
     # --- outputs -------------------------------------------------------------------
 
     def pose(self, state: State) -> Float[Array, "6"]:

@@ -31,6 +31,7 @@ class ParameterInfo:
     - `stiffness_like`: scaled by the squared frequency ratio of a spectrum start.
     - `domain`: `"positive"`, `"nonnegative"`, `"unit"` (0 ≤ x < 1) or `"any"`.
     - `identifiable`: may be a free parameter of `identify`.
+    - `mode`: for the damping of one mode (`xi_<i>`), its mode number `i`; else None.
     """
 
     get: Callable[[Hexapod], Array]
@@ -40,6 +41,7 @@ class ParameterInfo:
     stiffness_like: bool = False
     domain: str = "positive"
     identifiable: bool = True
+    mode: int | None = None
 
 
 def _modulus(model: Hexapod) -> Array:
@@ -120,6 +122,23 @@ PARAMETERS: dict[str, ParameterInfo] = {
 }
 # The names a model parameter may have (sweeps: all; identification: the identifiable).
 PARAMETER_NAMES = tuple(PARAMETERS)
+# The damping of one mode, `xi_1 … xi_<MAX_MODES>` (all rods, or `@rods`).
+MAX_MODES = 32
+
+
+def _mode_damping(i: int) -> Callable[[Hexapod], Array]:
+    return lambda m: m.rods.modal_damping[:, i - 1]
+
+
+for _i in range(1, MAX_MODES + 1):
+    PARAMETERS[f"xi_{_i}"] = ParameterInfo(
+        _mode_damping(_i),
+        "1",
+        f"modal damping ξ_{_i} of mode {_i}",
+        "modal_damping",
+        domain="unit",
+        mode=_i,
+    )
 # Parameters of the record, not of the robot: a channel offset and an input delay.
 NUISANCE = {"offset": ("m or rad", 1e-6), "delay": ("s", 1e-4)}  # name → (unit, scale)
 
@@ -135,11 +154,17 @@ def parameter_unit(label: str) -> str:
 def parameter_info(name: str) -> ParameterInfo:
     """The table entry of `name`; `ValueError` listing the names for an unknown one."""
     if name not in PARAMETERS:
-        raise ValueError(f"unknown parameter {name!r}; choose from {list(PARAMETER_NAMES)}")
+        raise ValueError(
+            f"unknown parameter {name!r}; choose from {list(PARAMETER_NAMES)} or "
+            f"xi_1…xi_{MAX_MODES}"
+        )
     return PARAMETERS[name]
 
 
 def _leaf(model: Hexapod, name: str) -> Array:
+    mode = PARAMETERS[name].mode
+    if mode is not None and mode > model.rods.n_modes:
+        raise ValueError(f"{name}: the model keeps only {model.rods.n_modes} modes per rod")
     try:
         return PARAMETERS[name].get(model)
     except AttributeError:
@@ -171,6 +196,11 @@ def set_parameter(model: Hexapod, name: str, rods: Sequence[int] | None, value) 
         new = c if rods is None else leaf.at[np.array(rods) - 1].set(c[np.array(rods) - 1])
         return eqx.tree_at(lambda m: m.rods.stiffness.C, model, new)
     leaf = _leaf(model, name)
+    mode = PARAMETERS[name].mode
+    if mode is not None:  # one column of the modal damping (6, N)
+        rows = np.arange(6) if rods is None else np.array(rods) - 1
+        new = model.rods.modal_damping.at[rows, mode - 1].set(value)
+        return eqx.tree_at(lambda m: m.rods.modal_damping, model, new)
     if rods is None:
         new = jnp.full_like(leaf, 1.0) * value
     else:
@@ -202,6 +232,11 @@ def truth_value(truth: dict, label: str) -> float | None:
         value = np.atleast_1d(np.asarray(truth[key], dtype=float))
     except (TypeError, ValueError):
         return None
+    mode = PARAMETERS[name].mode if name in PARAMETERS else None
+    if mode is not None:  # ξ_i of a list of N (or six rows of N)
+        if value.shape[-1] < mode:
+            return None
+        value = value[..., mode - 1]
     if rods and value.shape == (6,):
         value = value[np.array([int(r) for r in rods.split("/")]) - 1]
     return float(np.mean(value))

@@ -12,20 +12,19 @@ from __future__ import annotations
 
 import math
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._discrete import check_linear, simulate_linear
+from ._discrete import check_linear
 from ._excitation import Delayed, Excitation
 from ._model import Hexapod
 from ._observation import Observation
 from ._parameters import NUISANCE, PARAMETERS, parameter_value, set_parameter
 from ._records import Record
-from ._simulate import simulate
+from ._rig import AbstractSetup, RobotSetup
 
 TRANSFORMS = ("log", "bounded", "none")
 
@@ -36,7 +35,8 @@ class FreeParameter(eqx.Module):
     **Arguments:**
 
     - `name`: a model parameter (`C`, `E`, `C_m`, `C_a`, `dC_m`, `dC_a`, `A_1`, `A_2`,
-      `xi`, `c_h`, `h_h`, `b_r`, `m_j`, `mass`), or a nuisance parameter: `offset`
+      `xi` (all modes), `xi_1`, `xi_2`, … (one mode), `c_h`, `h_h`, `b_r`, `m_j`,
+      `mass`), or a nuisance parameter: `offset`
       (additive offset of one measured channel, m or rad; give `channel`) or `delay`
       (time delay of the record's inputs, s; positive = the measurement lags).
       `E` is the equivalent modulus (Pa), `C = E s_e / l` (paper 000 eq. 4).
@@ -61,14 +61,18 @@ class FreeParameter(eqx.Module):
     ):
         names = [n for n, info in PARAMETERS.items() if info.identifiable] + list(NUISANCE)
         if name not in names:
-            raise ValueError(f"unknown free parameter {name!r}; choose from {names}")
+            listed = [n for n in names if not n.startswith("xi_")]
+            raise ValueError(
+                f"unknown free parameter {name!r}; choose from {listed} or xi_1, xi_2, … "
+                "(the damping of one mode)"
+            )
         if name == "offset" and channel is None:
             raise ValueError("free parameter 'offset' needs a channel")
         if rods is not None:
             rods = tuple(int(r) for r in rods)
             if not rods or any(not 1 <= r <= 6 for r in rods) or len(set(rods)) != len(rods):
                 raise ValueError(f"free parameter {name}: rods must be distinct 1…6, got {rods}")
-        if name == "xi":
+        if PARAMETERS.get(name) is not None and PARAMETERS[name].schema == "modal_damping":
             lower = 0.0 if lower is None else lower
             upper = 1.0 if upper is None else upper
         if transform is None:
@@ -165,13 +169,16 @@ class RecordData(eqx.Module):
     """One record, as the residual function needs it (arrays only, no metadata).
 
     `mask` (n,) selects the samples of the current window; windows change only this
-    array, so growing the window does not recompile."""
+    array, so growing the window does not recompile. `setup` says what the record
+    measured (the robot, or its rods on the test rig): the prediction simulates
+    `setup.build(model)`, so records of both kinds share the robot's parameters."""
 
     ts: Float[Array, " n"]
     values: Float[Array, "n k"]
     observation: Observation
     mask: Float[Array, " n"]
     excitation: Excitation
+    setup: AbstractSetup = RobotSetup()
 
 
 def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> RecordData:
@@ -183,7 +190,9 @@ def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> Rec
     last = max(first + 8, int(round(window[1] * n)))
     index = np.arange(n)
     mask = ((index >= first) & (index < last)).astype(float)
-    return RecordData(record.ts, record.values, obs, jnp.asarray(mask), record.excitation)
+    return RecordData(
+        record.ts, record.values, obs, jnp.asarray(mask), record.excitation, record.setup
+    )
 
 
 PATHS = ("exact", "adaptive")
@@ -241,20 +250,17 @@ class Problem(eqx.Module):
         exc = d.excitation
         if any(p.name == "delay" and p.record == k for p in self.free):
             exc = Excitation(Delayed(exc.drive, delay), Delayed(exc.base, delay))
-        if self.path == "exact":
-            traj = simulate_linear(model, exc, d.ts)
-        else:
-            traj = simulate(
-                model,
-                exc,
-                d.ts,
-                rtol=self.rtol,
-                atol=self.atol,
-                adjoint=diffrax.ForwardMode(),
-                max_steps=self.max_steps,
-                throw=False,
-            )
-        pred = d.observation.predict(traj.X)
+        system, traj = d.setup.simulate(
+            model,
+            exc,
+            d.ts,
+            path=self.path,
+            outputs=("state",) if d.observation.needs_state else (),
+            rtol=self.rtol,
+            atol=self.atol,
+            max_steps=self.max_steps,
+        )
+        pred = d.observation.predict_trajectory(system, exc, traj)
         shift = jnp.array([offsets.get(c, 0.0) for c in d.observation.channels])
         return jnp.where(traj.ok, pred + shift, jnp.inf)
 

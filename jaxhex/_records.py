@@ -28,16 +28,21 @@ from jaxtyping import Array, ArrayLike, Float
 from ._errors import RecordError
 from ._excitation import Excitation
 from ._io import atomic_path
-from ._observation import POSE_CHANNELS, Observation, Sensor, observation
+from ._observation import POSE_CHANNELS, Observation, RodSensor, Sensor, observation
+from ._rig import AbstractSetup, RigSetup
 from ._sidecar import (
     BASE_CHANNELS,
     DRIVE_CHANNELS,
+    ROD_SENSOR_NAME,
     SENSOR_NAME,
     SIDECAR_KEYS,
     Sidecar,
     config_reference,
     read_excitation,
+    read_pose_noise,
+    read_rod_sensors,
     read_sensors,
+    read_setup,
 )
 from ._toml import toml_dumps
 
@@ -46,7 +51,8 @@ TIME_TOLERANCE = 1e-6
 
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NON_FINITE = {"nan", "inf", "infinity"}
-_ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, d1…d6, u01…u06"
+_ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, r1…rK, d1…d6, u01…u06"
+_MEASURED = ("pose", "sensor", "rod")
 
 
 class Record(eqx.Module):
@@ -54,11 +60,16 @@ class Record(eqx.Module):
 
     - `path`: the CSV file; `sidecar`: the TOML sidecar, or None if there is none.
     - `ts`: sample times (s), `(n,)`; `dt`: the sampling step `(t_n − t_1)/(n − 1)` (s).
-    - `channels`: the measured channels in CSV order (pose channels and `s`-channels);
-      `values`: their samples, `(n, k)` (m, rad).
+    - `channels`: the measured channels in CSV order (pose channels, `s`-channels and
+      `r`-channels); `values`: their samples, `(n, k)` (in each channel's unit).
     - `inputs`: the sampled-input columns (`d1…d6`, `u01…u06`) in CSV order;
       `input_values`: their samples, `(n, m)` (m).
-    - `sensors`: one `Sensor` per `s`-channel, in CSV order.
+    - `sensors`: one `Sensor` per `s`-channel, in CSV order; `rod_sensors`: one
+      `RodSensor` per `r`-channel, in CSV order.
+    - `pose_noise`: the noise σ (m or rad) of each pose channel with a `[[pose]]`
+      table, by name.
+    - `setup`: what was measured — `RobotSetup()` (the robot) or `RigSetup` (its rods
+      on the test rig, the sidecar's `[rig]` table).
     - `excitation`: the `Excitation` of the `[[excitation]]` tables (or of the d/u0
       columns; zero if there is neither — see `warnings`).
     - `config`: where the robot is described — the sidecar's `config` path (resolved,
@@ -79,6 +90,9 @@ class Record(eqx.Module):
     inputs: tuple[str, ...] = eqx.field(static=True)
     input_values: Float[Array, "n m"]
     sensors: tuple[Sensor, ...]
+    rod_sensors: tuple[RodSensor, ...]
+    pose_noise: dict
+    setup: AbstractSetup
     excitation: Excitation
     config: Path | dict | None
     config_origin: str = eqx.field(static=True)
@@ -89,7 +103,7 @@ class Record(eqx.Module):
 
     def observation(self) -> Observation:
         """The record's `Observation`: its channels, sensors and their noise σ."""
-        return observation(self.channels, self.sensors)
+        return observation(self.channels, self.sensors, self.rod_sensors, self.pose_noise)
 
     def column(self, name: str) -> Float[Array, " n"]:
         """The samples of one column (`t`, a measured channel or a sampled input)."""
@@ -129,6 +143,8 @@ def _kind(name: str) -> str | None:
         return "pose"
     if SENSOR_NAME.fullmatch(name):
         return "sensor"
+    if ROD_SENSOR_NAME.fullmatch(name):
+        return "rod"
     if name in DRIVE_CHANNELS or name in BASE_CHANNELS:
         return "input"
     return None
@@ -161,12 +177,12 @@ def _parse_header(source, rows) -> list[str]:
     for name in header[1:]:
         if _kind(name) is None:
             raise _fail(source, line, name, f"unknown column; allowed: {_ALLOWED}")
-    if not any(_kind(n) in ("pose", "sensor") for n in header[1:]):
+    if not any(_kind(n) in _MEASURED for n in header[1:]):
         raise _fail(
             source,
             line,
             header[-1],
-            "no measured channel: need one of x, y, z, psi, theta, phi or s1…sK "
+            "no measured channel: need one of x, y, z, psi, theta, phi, s1…sK or r1…rK "
             f"(header: {','.join(header)})",
         )
     return header
@@ -259,6 +275,26 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
         )
 
 
+def _check_ranges(source, data, lines, header, ranges, sidecar_path) -> None:
+    """Every reading of a channel with a stated range lies in `[−range/2, +range/2]`."""
+    if not ranges:
+        return
+    names = list(ranges)
+    idx = [header.index(n) for n in names]
+    half = np.array([ranges[n][0] / 2 for n in names])
+    outside = np.abs(data[:, idx]) > half
+    if outside.any():
+        row, col = (int(k) for k in np.argwhere(outside)[0])
+        name = names[col]
+        raise _fail(
+            source,
+            int(lines[row]),
+            name,
+            f"reading {data[row, idx[col]]!r} is outside the {ranges[name][1]}'s range "
+            f"±{half[col]!r} (range = {2 * half[col]!r} in {sidecar_path})",
+        )
+
+
 def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: str | None):
     source = str(csv_path)
     header, data, lines = _parse_csv(source, text)
@@ -290,25 +326,47 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
                 ("sensor", i),
                 "name",
             )
-    if sensor_cols:
-        idx = [header.index(n) for n in sensor_cols]
-        half = np.array([float(sensors[n][0].range) / 2 for n in sensor_cols])
-        outside = np.abs(data[:, idx]) > half
-        if outside.any():
-            row, col = (int(k) for k in np.argwhere(outside)[0])
-            name = sensor_cols[col]
-            raise _fail(
-                source,
-                int(lines[row]),
-                name,
-                f"reading {data[row, idx[col]]!r} m is outside the sensor's range "
-                f"±{half[col]!r} m (range = {2 * half[col]!r} m in {sidecar_path})",
+    rod_sensors = {} if side is None else read_rod_sensors(side)
+    rod_cols = [n for n in header if _kind(n) == "rod"]
+    for name in rod_cols:
+        if name not in rod_sensors:
+            where = f"no [[rod_sensor]] table named {name!r} in {sidecar_path}"
+            if side is None:
+                where = (
+                    f"a rod channel needs a [[rod_sensor]] table, and there is no {sidecar_path}"
+                )
+            raise _fail(source, 1, name, where)
+    for name, (_, i) in rod_sensors.items():
+        if name not in header:
+            raise side.fail(
+                f"[[rod_sensor]] #{i + 1} ({name}): {source} has no column {name!r}",
+                ("rod_sensor", i),
+                "name",
+            )
+    pose = {} if side is None else read_pose_noise(side)
+    for name, (_, i) in pose.items():
+        if name not in header:
+            raise side.fail(
+                f"[[pose]] #{i + 1} ({name}): {source} has no column {name!r}", ("pose", i), "name"
+            )
+    ranges = {n: (float(sensors[n][0].range), "sensor") for n in sensor_cols}
+    ranges.update({n: (float(rod_sensors[n][0].range), "rod sensor") for n in rod_cols})
+    ranges.update({n: (e["range"], "[[pose]] table") for n, (e, _) in pose.items() if "range" in e})
+    _check_ranges(source, data, lines, header, ranges, sidecar_path)
+    setup = read_setup(side)
+    if isinstance(setup, RigSetup):
+        platform = [n for n in header if _kind(n) in ("pose", "sensor")]
+        if platform:
+            raise side.fail(
+                f"[rig]: a rig record measures the rods only (r-channels), but {source} has "
+                f"platform channel(s) {platform}",
+                ("rig", None),
             )
 
     warnings: list[str] = []
     excitation = read_excitation(side, source, header, data, warnings)
     config, config_origin = config_reference(side, warnings)
-    measured = [n for n in header[1:] if _kind(n) in ("pose", "sensor")]
+    measured = [n for n in header[1:] if _kind(n) in _MEASURED]
     inputs = [n for n in header[1:] if _kind(n) == "input"]
     ts = data[:, 0]
     return Record(
@@ -323,6 +381,9 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
             ts.shape[0], len(inputs)
         ),
         sensors=tuple(sensors[n][0] for n in sensor_cols),
+        rod_sensors=tuple(rod_sensors[n][0] for n in rod_cols),
+        pose_noise={n: e["noise"] for n, (e, _) in pose.items()},
+        setup=setup,
         excitation=excitation,
         config=config,
         config_origin=config_origin,

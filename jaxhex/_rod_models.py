@@ -31,9 +31,17 @@ from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._rod import RodInputs, Rods, RodState, coupling_constants, modal_frequencies, rod_mass
+from ._rod import (
+    RodInputs,
+    Rods,
+    RodState,
+    coupling_constants,
+    modal_frequencies,
+    mode_numbers,
+    rod_mass,
+)
 
 
 class ModalBlocks(eqx.Module):
@@ -120,6 +128,49 @@ class AbstractModalRodModel(AbstractRodModel):
     def damping(self, modal_damping: Float[Array, "6 n"]) -> Float[Array, "6 m"]:
         """Damping ratios of the modal coordinates from the N modal damping ratios."""
 
+    @abc.abstractmethod
+    def mode_shapes(
+        self, n_modes: int, position: Float[ArrayLike, "*k"]
+    ) -> tuple[Float[Array, "*k m"], Float[Array, "*k m"]]:
+        """`(s, s')`: the modal coordinates' shapes along the rod at `position` `ξ = x/l`
+        (0 at the base end, 1 at the top), `φ(x) = √(2/m_r)·s(ξ)`, and their slopes
+        `∂φ/∂x = √(2/m_r)·s'(ξ)/l` (dimensionless `s`, `s' = ds/dξ`)."""
+
+    def field(
+        self,
+        rods: Rods,
+        lengths: Float[Array, "6"],
+        state: RodState,
+        inputs: RodInputs,
+        rates: RodState,
+        rod: Int[ArrayLike, " k"],
+        position: Float[ArrayLike, " k"],
+    ) -> tuple[Float[Array, " k"], Float[Array, " k"], Float[Array, " k"]]:
+        """The axial field of rod `rod[j]` (0-based) at `position[j]` (`x/l`):
+        displacement `u = u_0 (1 − ξ) + u_R ξ + Σ q φ(x)` (m), elastic strain
+        `ε = ∂u/∂x − d/l` (1; the drive's length change acts as a uniform eigenstrain,
+        as in the elastic force `C (u_R − u_0 − d)`) and acceleration
+        `ü = ü_0 (1 − ξ) + ü_R ξ + Σ q̈ φ(x)` (m/s²). `rates` is the time derivative of
+        `state` (its `top_rate` is `ü_R`, its `modal_rate` `q̈`)."""
+        rod = jnp.asarray(rod)
+        xi = jnp.asarray(position, dtype=float)
+        m_r = rod_mass(rods, lengths)[rod]
+        length = lengths[rod]
+        shape, slope = self.mode_shapes(rods.n_modes, xi)
+        root = jnp.sqrt(2.0 / m_r)[:, None]
+        base, top = inputs.base[rod], state.top[rod]
+        modal = state.modal[rod]
+        disp = base * (1 - xi) + top * xi + jnp.sum(modal * root * shape, -1)
+        strain = (top - base - inputs.drive[rod]) / length + jnp.sum(
+            modal * root * slope, -1
+        ) / length
+        accel = (
+            inputs.base_accel[rod] * (1 - xi)
+            + rates.top_rate[rod] * xi
+            + jnp.sum(rates.modal_rate[rod] * root * shape, -1)
+        )
+        return disp, strain, accel
+
     def rest_state(self, rods: Rods) -> RodState:
         zero6 = jnp.zeros(6)
         zero = jnp.zeros((6, self.n_coordinates(rods.n_modes)))
@@ -194,3 +245,8 @@ class ConsistentRodModel(AbstractModalRodModel):
 
     def damping(self, modal_damping):
         return modal_damping
+
+    def mode_shapes(self, n_modes, position):
+        i = mode_numbers(n_modes)
+        arg = jnp.pi * jnp.asarray(position, dtype=float)[..., None] * i
+        return jnp.sin(arg), i * jnp.pi * jnp.cos(arg)

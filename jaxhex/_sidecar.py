@@ -1,4 +1,5 @@
-"""The TOML sidecar of a record: sensors, excitation tables and where the robot is.
+"""The TOML sidecar of a record: sensors, rod sensors, pose-channel noise, the rig,
+excitation tables and where the robot is.
 
 Every rejection raises `RecordError` naming the sidecar, the line and the key.
 """
@@ -14,14 +15,29 @@ import numpy as np
 
 from ._errors import RecordError
 from ._excitation import AbstractSignal, Excitation, Sampled, Sum, Zero, signal_from_dict
-from ._observation import SENSOR_DEFAULTS, Sensor
+from ._observation import POSE_CHANNELS, ROD_KINDS, SENSOR_DEFAULTS, RodSensor, Sensor
+from ._rig import RigSetup, RobotSetup
 from ._toml import TomlLines
 
 DRIVE_CHANNELS = tuple(f"d{k}" for k in range(1, 7))
 BASE_CHANNELS = tuple(f"u0{k}" for k in range(1, 7))
 SENSOR_NAME = re.compile(r"s[1-9][0-9]*")
-SIDECAR_KEYS = ("config", "description", "meta", "sensor", "excitation", "truth")
+ROD_SENSOR_NAME = re.compile(r"r[1-9][0-9]*")
+SIDECAR_KEYS = (
+    "config",
+    "description",
+    "meta",
+    "sensor",
+    "rod_sensor",
+    "pose",
+    "rig",
+    "excitation",
+    "truth",
+)
 _SENSOR_KEYS = ("name", "point", "direction", "range", "noise", "resolution")
+_ROD_SENSOR_KEYS = ("name", "rod", "kind", "position", "range", "noise", "resolution")
+_POSE_KEYS = ("name", "noise", "range", "resolution")
+_RIG_KEYS = ("stretch",)
 NO_CONFIG = "no robot configuration ('config' in the sidecar): jaxhex.record_model(record) is None"
 
 
@@ -115,6 +131,108 @@ def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
         sensor = Sensor(name, vectors["point"], vectors["direction"], rng, noise, res)
         sensors[name] = (sensor, i)
     return sensors
+
+
+def _check_keys(side, table, label, spec, allowed, required):
+    unknown = sorted(set(spec) - set(allowed))
+    if unknown:
+        raise side.fail(
+            f"{label}: unknown key(s) {unknown}; allowed: {list(allowed)}", table, unknown[0]
+        )
+    missing = [k for k in required if k not in spec]
+    if missing:
+        raise side.fail(f"{label}: missing key(s) {missing}", table)
+
+
+def read_rod_sensors(side: Sidecar) -> dict[str, tuple[RodSensor, int]]:
+    """The `[[rod_sensor]]` tables by channel name, with their index."""
+    out: dict[str, tuple[RodSensor, int]] = {}
+    for i, spec in enumerate(array_of_tables(side, "rod_sensor")):
+        table = ("rod_sensor", i)
+        label = f"[[rod_sensor]] #{i + 1}"
+        if isinstance(spec.get("name"), str):
+            label += f" ({spec['name']})"
+        kind = spec.get("kind")
+        laser = kind == "displacement"
+        required = ["name", "rod", "kind"] + ([] if laser else ["range", "noise"])
+        if kind in ROD_KINDS:
+            _check_keys(side, table, label, spec, _ROD_SENSOR_KEYS, required)
+        else:
+            _check_keys(side, table, label, spec, _ROD_SENSOR_KEYS, ["name", "rod", "kind"])
+            raise side.fail(
+                f"{label}: kind = {kind!r}: must be one of {list(ROD_KINDS)}", table, "kind"
+            )
+        name = spec["name"]
+        if not isinstance(name, str) or not ROD_SENSOR_NAME.fullmatch(name):
+            raise side.fail(f"{label}: name = {name!r}: must be 'r1', 'r2', …", table, "name")
+        if name in out:
+            raise side.fail(f"{label}: a second table for rod sensor {name!r}", table, "name")
+        rod = spec["rod"]
+        if isinstance(rod, bool) or not isinstance(rod, int) or not 1 <= rod <= 6:
+            raise side.fail(f"{label}: rod = {rod!r}: must be an integer 1…6", table, "rod")
+        position = number(side, table, label, "position", spec.get("position", 0.5))
+        if not 0.0 <= position <= 1.0:
+            raise side.fail(
+                f"{label}: position = {spec['position']!r}: must lie in [0, 1] (x/l from "
+                "the rod's base end)",
+                table,
+                "position",
+            )
+        defaults = SENSOR_DEFAULTS if laser else {"resolution": 0.0}
+        values = {k: spec.get(k, defaults.get(k)) for k in ("range", "noise", "resolution")}
+        rng = number(side, table, label, "range", values["range"], positive=True)
+        noise = number(side, table, label, "noise", values["noise"], positive=True)
+        res = number(side, table, label, "resolution", values["resolution"], nonneg=True)
+        out[name] = (RodSensor(name, rod, kind, position, rng, noise, res), i)
+    return out
+
+
+def read_pose_noise(side: Sidecar) -> dict[str, tuple[dict, int]]:
+    """The `[[pose]]` tables (noise, range, resolution of a pose channel) by channel."""
+    out: dict[str, tuple[dict, int]] = {}
+    for i, spec in enumerate(array_of_tables(side, "pose")):
+        table = ("pose", i)
+        label = f"[[pose]] #{i + 1}"
+        if isinstance(spec.get("name"), str):
+            label += f" ({spec['name']})"
+        _check_keys(side, table, label, spec, _POSE_KEYS, ["name", "noise"])
+        name = spec["name"]
+        if name not in POSE_CHANNELS:
+            raise side.fail(
+                f"{label}: name = {name!r}: must be a pose channel {list(POSE_CHANNELS)}",
+                table,
+                "name",
+            )
+        if name in out:
+            raise side.fail(f"{label}: a second table for pose channel {name!r}", table, "name")
+        entry = {"noise": number(side, table, label, "noise", spec["noise"], positive=True)}
+        if "range" in spec:
+            entry["range"] = number(side, table, label, "range", spec["range"], positive=True)
+        entry["resolution"] = number(
+            side, table, label, "resolution", spec.get("resolution", 0.0), nonneg=True
+        )
+        out[name] = (entry, i)
+    return out
+
+
+def read_setup(side: Sidecar | None):
+    """`RigSetup` for a sidecar with a `[rig]` table (the rods on the test rig), else
+    `RobotSetup`."""
+    if side is None or "rig" not in side.data:
+        return RobotSetup()
+    rig = side.data["rig"]
+    table = ("rig", None)
+    if not isinstance(rig, dict):
+        raise side.fail(f"rig = {rig!r}: must be a table ([rig])", key="rig")
+    _check_keys(side, table, "[rig]", rig, _RIG_KEYS, [])
+    stretch = rig.get("stretch", 0.0)
+    values = stretch if isinstance(stretch, list) else [stretch]
+    if len(values) not in (1, 6):
+        raise side.fail(
+            f"[rig] stretch = {stretch!r}: needs 1 or 6 values (m, one per rod)", table, "stretch"
+        )
+    vals = [number(side, table, "[rig]", "stretch", v) for v in values]
+    return RigSetup(np.broadcast_to(np.asarray(vals), (6,)).copy())
 
 
 def _combine(signals: list[AbstractSignal]) -> AbstractSignal:

@@ -105,6 +105,46 @@ def residual_constants(
     return t["sign"] * g_0, g_0, jnp.sqrt(2.0 / m_r)[:, None] * t["shape"], p
 
 
+def _sine_sums(theta):
+    """`Σ_k sin(kθ)/k³` and `Σ_k cos(kθ)/k²` for `0 ≤ θ ≤ 2π` (closed forms)."""
+    s3 = (2 * np.pi**2 * theta - 3 * np.pi * theta**2 + theta**3) / 12.0
+    c2 = (2 * np.pi**2 - 6 * np.pi * theta + 3 * theta**2) / 12.0
+    return s3, c2
+
+
+def residual_shapes(n_modes: int, position: Float[ArrayLike, "*k"]):
+    """Shapes `s(ξ)` and slopes `s'(ξ)` (`ξ = x/l`, see `AbstractModalRodModel.mode_shapes`)
+    of the N retained modes (`sin(iπξ)`) and the two residual modes. A residual mode's
+    shape carries the quasi-static shape of its group's truncated modes,
+    `s = κ²/γ · Σ_{i>N in the group} sin(iπξ)/i³` (at `ξ = ½` the constant σ above),
+    from the closed forms of the full sums minus the retained terms."""
+    t = mode_table(n_modes, True)
+    xi = jnp.asarray(position, dtype=float)[..., None]
+    i = np.arange(1, n_modes + 1, dtype=float)
+    theta = np.pi * xi
+    full_s, full_c = _sine_sums(theta)
+    even_s, even_c = _sine_sums(2 * theta)
+    even_s, even_c = even_s / 8.0, even_c / 4.0  # Σ_j sin(2jθ)/(2j)³, Σ_j cos(2jθ)/(2j)²
+    odd_s, odd_c = full_s - even_s, full_c - even_c
+    kept_s = jnp.sin(theta * i) / i**3
+    kept_c = jnp.cos(theta * i) / i**2
+    odd = (i % 2) == 1
+    tails = []
+    for group_s, group_c, mask, j in (
+        (odd_s, odd_c, odd, n_modes),
+        (even_s, even_c, ~odd, n_modes + 1),
+    ):
+        scale = t["kappa"][j] ** 2 / t["gamma"][j]
+        rest_s = group_s[..., 0] - jnp.sum(jnp.where(mask, kept_s, 0.0), -1)
+        rest_c = group_c[..., 0] - jnp.sum(jnp.where(mask, kept_c, 0.0), -1)
+        tails.append((scale * rest_s, scale * np.pi * rest_c))
+    shape = jnp.concatenate([jnp.sin(theta * i), jnp.stack([tails[0][0], tails[1][0]], -1)], -1)
+    slope = jnp.concatenate(
+        [i * np.pi * jnp.cos(theta * i), jnp.stack([tails[0][1], tails[1][1]], -1)], -1
+    )
+    return shape, slope
+
+
 def residual_damping(modal_damping: Float[Array, "6 n"]) -> Float[Array, "6 m"]:
     """The N modal damping ratios, then `ξ_N` twice for the residual modes."""
     return jnp.concatenate([modal_damping, jnp.repeat(modal_damping[:, -1:], N_RESIDUAL, 1)], 1)
@@ -127,6 +167,9 @@ class StaticCorrectionRodModel(AbstractModalRodModel):
 
     def damping(self, modal_damping):
         return residual_damping(modal_damping)
+
+    def mode_shapes(self, n_modes, position):
+        return residual_shapes(n_modes, position)
 
 
 def w1_static_correction(

@@ -1,4 +1,5 @@
-"""The `jaxhex` command line: `jaxhex simulate`, `jaxhex sweep`, `jaxhex identify`.
+"""The `jaxhex` command line: `jaxhex simulate`, `jaxhex sweep`, `jaxhex identify`,
+`jaxhex rodtest`, `jaxhex design`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
 error in the user's input (a configuration, record, specification or flag; the message
@@ -12,7 +13,13 @@ import contextlib
 import io
 import sys
 
-from ._commands import identify_command, join_processes, simulate_command, sweep_command
+from ._commands import (
+    identify_command,
+    join_processes,
+    rodtest_command,
+    simulate_command,
+    sweep_command,
+)
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
 
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
@@ -166,6 +173,25 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--plot", help="output PNG: measured vs fitted, residuals, spectrum")
     _add_distributed_arguments(ide)
     ide.set_defaults(func=identify_command)
+
+    rt = sub.add_parser(
+        "rodtest",
+        help="E and the modal damping ξ_i of a rod from its own oscillation on the test rig",
+        description="The rod test: one rod clamped in the rig (its top end held at a static "
+        "stretch, its base end tapped or shaken; the sidecar's [rig] table), measured by rod "
+        "channels (lasers on targets clamped to the rod, strain gauges, accelerometers). "
+        "Fits the modulus E (from the frequencies p_i = iπ√(E/ρ)/l) and ξ_1…ξ_N (from the "
+        "decays) of each stretch level; writes the estimates with 95 %% intervals as JSON and "
+        "the [rods] modal_damping and [rods.stiffness] tables for the robot configuration.",
+    )
+    rt.add_argument("records", nargs="+", help="rod-test record CSV files (sidecars beside them)")
+    rt.add_argument("--config", help="robot TOML (default: the first record's sidecar config)")
+    rt.add_argument("--start", help="starting values E=…,xi=… or xi_2=… (default: the config's)")
+    rt.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
+    rt.add_argument("--out", required=True, help="output JSON")
+    rt.add_argument("--toml", help="also write the robot-configuration tables to this file")
+    rt.add_argument("--plot", help="output PNG: measured vs fitted of the first level")
+    rt.set_defaults(func=rodtest_command)
     return parser
 
 
