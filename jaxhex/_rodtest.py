@@ -110,26 +110,39 @@ class RodTest:
         """The worst outcome over the levels."""
         return max((lv.identification.outcome for lv in self.levels), key=lambda o: o.exit_code)
 
+    def _per_rod(self, values: dict[int, float | np.ndarray]) -> np.ndarray:
+        """Per-rod values from the tested rods' (`rod → value`): the rods are alike, so
+        an untested rod takes the mean of the tested ones."""
+        mean = np.mean([np.asarray(v, dtype=float) for v in values.values()], axis=0)
+        return np.stack([np.asarray(values.get(k, mean), dtype=float) for k in range(1, 7)])
+
     def stiffness_for_config(self) -> dict:
-        """`[rods.stiffness]` values: the configuration's, with each tested rod's
-        stiffness replaced by its levels' — `C` (a linear configuration: the level of the
-        smallest amplitude), or `C_m` from a small-amplitude and `C_a` from a
-        large-amplitude level (a fuzzy configuration; its other keys kept)."""
+        """`[rods.stiffness]` values from the tested rods (untested rods: their mean) —
+        `C` (a linear configuration: each rod's level of the smallest amplitude), or, for
+        a fuzzy configuration, `C_m` from small-amplitude and `C_a` from large-amplitude
+        levels (a regime no level reaches, and `dC_m`, `dC_a`, `A_1`, `A_2`, as
+        configured)."""
+        rods = sorted({lv.rod for lv in self.levels})
         if isinstance(self.law, FuzzyStiffness):
             out = {"kind": "fuzzy"}
             for key in ("C_m", "C_a", "dC_m", "dC_a", "A_1", "A_2"):
                 out[key] = np.array(getattr(self.law, key), dtype=float)
             for regime, key, pick in (("small", "C_m", min), ("large", "C_a", max)):
-                for rod in {lv.rod for lv in self.levels}:
-                    found = [lv for lv in self.levels if lv.rod == rod and lv.regime == regime]
-                    if found:
-                        out[key][rod - 1] = pick(found, key=lambda lv: lv.amplitude).stiffness
+                found = {}
+                for rod in rods:
+                    levels = [lv for lv in self.levels if lv.rod == rod and lv.regime == regime]
+                    if levels:
+                        found[rod] = pick(levels, key=lambda lv: lv.amplitude).stiffness
+                if found:
+                    out[key] = self._per_rod(found)
             return out
-        c = np.array(self.law.nominal(), dtype=float)
-        for rod in {lv.rod for lv in self.levels}:
-            found = [lv for lv in self.levels if lv.rod == rod]
-            c[rod - 1] = min(found, key=lambda lv: lv.amplitude).stiffness
-        return {"kind": "linear", "C": c}
+        found = {
+            rod: min(
+                (lv for lv in self.levels if lv.rod == rod), key=lambda lv: lv.amplitude
+            ).stiffness
+            for rod in rods
+        }
+        return {"kind": "linear", "C": self._per_rod(found)}
 
     def config_toml(self) -> str:
         """The `[rods]` `modal_damping` and `[rods.stiffness]` tables for the robot
@@ -166,10 +179,11 @@ class RodTest:
             )
         tested = sorted({lv.rod for lv in self.levels})
         lines.append(
-            f"# rods {tested} from the test (C = E s_e/l); the other rods' values and "
-            + ("dC_m, dC_a, A_1, A_2 " if stiff["kind"] == "fuzzy" else "")
-            + "as configured"
+            f"# tested rods {tested}: the rods are alike, an untested rod takes their mean; "
+            "modal_damping is the levels' inverse-variance mean"
         )
+        if stiff["kind"] == "fuzzy":
+            lines.append("# a regime no level reaches, dC_m, dC_a, A_1, A_2: as configured")
         return "\n".join(lines) + "\n"
 
     def to_dict(self, truths: Sequence[Mapping] | None = None) -> dict:
