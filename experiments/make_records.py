@@ -509,7 +509,8 @@ class Reference:
         """Integrate from rest over `n_samples` samples (0.5 ms apart, from t = 0).
 
         Returns NumPy arrays at the samples: `ts`, `pos` (n, 3), `quat` (n, 4), `top`
-        (n, 6) top-node displacements, `elongation` δ (n, 6), and the wall time (s).
+        (n, 6) top-node displacements, `elongation` δ (n, 6), `nodes` (n, 6, n_e) all
+        node displacements (nodes 1…n_e), and the wall time (s).
         """
         h = self.step_size()
         on, off = drive.step_window(h)
@@ -549,6 +550,7 @@ class Reference:
             "quat": ys.quat,
             "top": top,
             "elongation": top - drive(ts),
+            "nodes": ys.u,
             "wall": wall,
         }
 

@@ -400,13 +400,92 @@ def write_rig(spec: RigSpec, out: Path) -> dict:
     return {**res, "read": read, "cutoff_change": cutoff_change}
 
 
+# --- platform records with rod channels --------------------------------------------------
+
+JOINT_DURATION = 0.15  # s
+JOINT_PULSE = 400e-6  # m: half-sine drive pulse, 0.5 ms, rod 1, at 2 ms (as impulse_linear)
+
+
+def joint_spec(robot_config: Path) -> mr.RecordSpec:
+    return mr.RecordSpec(
+        "joint_impulse",
+        f"half-sine drive impulse in rod 1 ({JOINT_PULSE * 1e6:.0f} µm, 0.5 ms, at 2 ms), "
+        "linear rods; six platform lasers and two lasers on rod 1 (midsection, quarter); "
+        "synthetic, FE reference model",
+        JOINT_DURATION,
+        [mr.impulse(1, JOINT_PULSE)],
+        mr.LinearLaw(rod_law(robot_config).C),
+        False,
+        [mr.SEED, 510],
+    )
+
+
+def rod_node_readings(nodes: np.ndarray, drive: np.ndarray, n_e: int) -> np.ndarray:
+    """Displacements at the rod sensors from the FE node displacements `(n, 6, n_e)`
+    (nodes 1…n_e; node 0, the base end, is fixed)."""
+    out = []
+    for _, rod, pos in JOINT_ROD_SENSORS:
+        j = pos * n_e
+        if abs(j - round(j)) > 1e-9:
+            raise ValueError(f"rod sensor at ξ = {pos} is not on a node of {n_e} elements")
+        j = int(round(j))
+        out.append(nodes[:, rod - 1, j - 1] if j > 0 else np.zeros(nodes.shape[0]))
+    return np.stack(out, 1)
+
+
+def write_joint(out: Path) -> dict:
+    config = out / ROBOT
+    robot = mr.load_robot(config)
+    spec = joint_spec(config)
+    res = mr.run_record(spec, robot, JOINT_ELEMENTS, JOINT_SUBSTEPS)
+    rod_tables = [
+        {
+            "name": name,
+            "rod": rod,
+            "kind": "displacement",
+            "position": pos,
+            "range": mr.RANGE,
+            "noise": mr.NOISE,
+            "resolution": mr.RESOLUTION,
+        }
+        for name, rod, pos in JOINT_ROD_SENSORS
+    ]
+    clean_rods = rod_node_readings(res["nodes"], res["drive"](res["ts"]), JOINT_ELEMENTS)
+    read_rods = mr.measure(clean_rods, rod_tables, np.random.default_rng([mr.SEED, 511]))
+    names = [s["name"] for s in res["sensors"]] + [t["name"] for t in rod_tables]
+    readings = np.concatenate([res["read"], read_rods], axis=1)
+    meta = {
+        "generator": "experiments/make_rod_records.py (platform: experiments/make_records.py)",
+        "reference_model": (
+            f"make_records.py's reference with {JOINT_ELEMENTS} bar elements per rod and "
+            f"{JOINT_SUBSTEPS} RK4 steps per sample; rod lasers read the FE node displacement"
+        ),
+        "seed": spec.seed,
+        "rod_sensor_seed": [mr.SEED, 511],
+        "sampling": mr.SAMPLE,
+    }
+    sidecar = {
+        "config": ROBOT,
+        "description": spec.description,
+        "meta": meta,
+        "sensor": res["sensors"],
+        "rod_sensor": rod_tables,
+        "excitation": spec.excitation,
+        "truth": truth(config, 1),
+    }
+    text = mr.csv_text(res["ts"], readings, names)
+    mr.write_text(out / "joint_impulse.csv", text)
+    mr.write_text(out / "joint_impulse.toml", mr.to_toml(sidecar))
+    return {**res, "clean_rods": clean_rods}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--only", help="a record name")
     parser.add_argument("--list", action="store_true")
     args = parser.parse_args(argv)
-    names = [s.name for s in RIG_SPECS]
+    names = [s.name for s in RIG_SPECS] + ["joint_impulse"]
     if args.list:
         print("\n".join(names))
         return 0
@@ -421,6 +500,13 @@ def main(argv=None) -> int:
             f"{spec.name:<12} {res['wall']:5.1f} s  {res['modes']} chain modes, peak |r| "
             f"{np.max(np.abs(res['clean']), 0) * 1e6} µm, cutoff check "
             f"{res['cutoff_change']:.2e} m",
+            flush=True,
+        )
+    if args.only in (None, "joint_impulse"):
+        res = write_joint(out)
+        print(
+            f"joint_impulse {res['wall']:5.1f} s  peak |r| "
+            f"{np.max(np.abs(res['clean_rods']), 0) * 1e6} µm",
             flush=True,
         )
     return 0

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from ._examples import PREFIX, example_config, example_record
+from ._io import atomic_path
 from ._specs import parse_excitation, parse_fuzzy, parse_priors, parse_start, solver
 
 
@@ -302,9 +303,9 @@ def rodtest_command(args) -> int:
 
     from ._plot import plot_fit
 
-    records = [jaxhex.load_record(path) for path in args.records]
+    records = [jaxhex.load_record(_record_path(path)) for path in args.records]
     if args.config:
-        model = jaxhex.load_config(args.config)
+        model = jaxhex.load_config(_config_path(args.config))
     else:
         model = jaxhex.record_model(records[0])
         if model is None:
@@ -330,8 +331,6 @@ def rodtest_command(args) -> int:
     print(result.config_toml(), end="")
     print(f"  wrote {args.out}", file=sys.stderr)
     if args.toml:
-        from ._io import atomic_path
-
         with atomic_path(args.toml) as tmp:
             tmp.write_text(result.config_toml(), encoding="utf-8")
         print(f"  wrote {args.toml}", file=sys.stderr)
@@ -350,6 +349,94 @@ def rodtest_command(args) -> int:
         )
         print(f"  wrote {args.plot}", file=sys.stderr)
     return result.outcome.exit_code
+
+
+def design_command(args) -> int:
+    import jax.numpy as jnp
+
+    import jaxhex
+
+    from ._design import DesignSpace, ExperimentDesign
+    from ._design_check import design_experiment
+    from ._specs import parse_bounds, parse_rod_channel
+
+    model, source = _load_model(args.config)
+    if args.modes:
+        model = model.with_options(n_modes=args.modes)
+    free = jaxhex.parse_free(args.free)
+    baseline = jaxhex.load_record(_record_path(args.baseline)) if args.baseline else None
+    rods = tuple(int(r) for r in args.rods.split(","))
+    space_args = {
+        "kinds": tuple(k.strip() for k in args.kinds.split(",")),
+        "rods": rods,
+        "move_lasers": args.move_lasers,
+        "criterion": args.criterion,
+        "margin": args.margin,
+    }
+    for key in ("amplitude", "duration", "frequency", "spacing", "positions"):
+        spec = getattr(args, key)
+        if spec:
+            space_args[key] = parse_bounds(f"--{key}", spec)
+    space = DesignSpace(**space_args)
+    tables = [parse_rod_channel(s) for s in (args.rod_channel or ["displacement"])]
+    tables = [t for t in tables if t["kind"] != "none"]
+    rod_sensors = []
+    for j, t in enumerate(tables):
+        defaults = {"position": 0.5, "range": 2e-3, "noise": 0.2e-6, "resolution": 0.0}
+        if t["kind"] != "displacement" and not {"noise", "range"} <= set(t):
+            raise ValueError(f"--rod-channel {t['kind']}: give noise= and range= (its unit)")
+        v = {**defaults, **{k: t[k] for k in defaults if k in t}}
+        rod = t["rod"] or rods[0]
+        rod_sensors.append(
+            jaxhex.RodSensor(
+                f"r{j + 1}",
+                rod,
+                t["kind"],
+                v["position"],
+                v["range"],
+                v["noise"],
+                v["resolution"],
+            )
+        )
+    lasers = baseline.sensors if baseline is not None else ()
+    if args.lasers == "none":
+        lasers = ()
+    like = ExperimentDesign(
+        "impulse",
+        rods[0],
+        jnp.asarray(1e-4),
+        jnp.asarray(5e-4),
+        jnp.asarray(50.0),
+        jnp.asarray(0.02),
+        tuple(lasers),
+        tuple(rod_sensors),
+        start=args.start,
+        length=args.length,
+        dt=args.dt,
+    )
+    if not like.sensors and not like.rod_sensors:
+        raise ValueError("design: no sensors (give --baseline for its lasers, or --rod-channel)")
+    print(
+        f"jaxhex design: free {', '.join(p.label for p in free)}; kinds {', '.join(space.kinds)} "
+        f"in rods {list(rods)}; {len(like.sensors)} lasers, rod channels "
+        f"{[f'{s.kind}@{s.rod}' for s in rod_sensors]}; {args.length:g} s at {args.dt:g} s",
+        file=sys.stderr,
+    )
+    report = design_experiment(
+        model, free, like, space, baseline=baseline, check=args.check, seed=args.seed
+    )
+    jaxhex.write_json(args.out, report.to_dict())
+    print()
+    print(report.summary())
+    print(f"  wrote {args.out}", file=sys.stderr)
+    if args.sidecar:
+        tables = report.design.tables()
+        sidecar = {"config": source, **tables}
+        sidecar = {k: v for k, v in sidecar.items() if v}
+        with atomic_path(args.sidecar) as tmp:
+            tmp.write_text(jaxhex.toml_dumps(sidecar), encoding="utf-8")
+        print(f"  wrote {args.sidecar}", file=sys.stderr)
+    return 0
 
 
 def _excitation_and_times(args):

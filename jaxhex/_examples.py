@@ -19,9 +19,13 @@ _CONFIGS = {
     "octahedron": "octahedron.toml",
     "prototype_fuzzy": "records/prototype_fuzzy.toml",
     "paper001_stop": "paper001_stop.toml",
+    "rods/robot": "records/rods/robot.toml",
+    "rods/robot_fuzzy": "records/rods/robot_fuzzy.toml",
 }
-_RECORDS = ("impulse_linear", "packet_linear", "decay_fuzzy") + tuple(
-    f"ensemble/e{i:02d}" for i in range(1, 13)
+_RECORDS = (
+    ("impulse_linear", "packet_linear", "decay_fuzzy")
+    + tuple(f"ensemble/e{i:02d}" for i in range(1, 13))
+    + ("rods/tap_linear", "rods/tap_small", "rods/tap_large", "rods/joint_impulse")
 )
 
 
@@ -48,8 +52,10 @@ def example_config(name: str = "prototype") -> Path:
 
     **Arguments:** `name` — `"prototype"` (the laboratory prototype), `"octahedron"`
     (paper 001's octahedral mechanism), `"prototype_fuzzy"` (the prototype with fuzzy
-    rod stiffness), or `"paper001_stop"` (paper 001's drive on the stop: a
-    `[stop]` table for `jaxhex.StopDrive`, not a robot); a leading `jaxhex:` is allowed.
+    rod stiffness), `"paper001_stop"` (paper 001's drive on the stop: a
+    `[stop]` table for `jaxhex.StopDrive`, not a robot), or `"rods/robot"`,
+    `"rods/robot_fuzzy"` (the truth robots of the rod-test records: the prototype with
+    one ξ_i per mode); a leading `jaxhex:` is allowed.
 
     **Returns:** the path, e.g. for `jaxhex.load_config`. Raises `ValueError` for an
     unknown name, listing the known ones.
@@ -65,7 +71,9 @@ def example_record(name: str = "impulse_linear") -> Path:
 
     **Arguments:** `name` — `"impulse_linear"`, `"packet_linear"`, `"decay_fuzzy"` or
     `"ensemble/e01"` … `"ensemble/e12"` (synthetic records of six laser sensors from an
-    independent finite-element model, their truth in the sidecar); a leading
+    independent finite-element model, their truth in the sidecar), `"rods/tap_linear"`,
+    `"rods/tap_small"`, `"rods/tap_large"` (rod tests: rod 1 on the rig) or
+    `"rods/joint_impulse"` (platform lasers and rod channels); a leading
     `jaxhex:` is allowed, and so is `records/` before the name or `.csv` after it.
 
     **Returns:** the CSV path, e.g. for `jaxhex.load_record`. Raises `ValueError` for an
@@ -75,6 +83,6 @@ def example_record(name: str = "impulse_linear") -> Path:
     if key not in _RECORDS:
         raise ValueError(
             f"no shipped record {name!r}; known: {', '.join(_RECORDS[:3])}, "
-            "ensemble/e01 … ensemble/e12"
+            f"ensemble/e01 … ensemble/e12, {', '.join(_RECORDS[15:])}"
         )
     return data_dir() / "records" / f"{key}.csv"

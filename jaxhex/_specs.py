@@ -123,3 +123,33 @@ def solver(name: str):
         "dopri8": diffrax.Dopri8,
         "kvaerno5": diffrax.Kvaerno5,
     }[name]()
+
+
+def parse_bounds(option: str, spec: str) -> tuple[float, float]:
+    """`LOWER:UPPER` → `(lower, upper)` with `0 < lower < upper` (a design bound)."""
+    lo, colon, hi = spec.partition(":")
+    try:
+        bounds = float(lo), float(hi)
+    except ValueError:
+        bounds = None
+    if not colon or bounds is None or not 0 < bounds[0] < bounds[1]:
+        raise ValueError(f"{option} {spec!r}: expected LOWER:UPPER with 0 < LOWER < UPPER")
+    return bounds
+
+
+def parse_rod_channel(spec: str) -> dict:
+    """`KIND[@ROD][:key=value,...]` (e.g. `displacement`, `acceleration@2:noise=0.01,
+    range=200`) → a rod-channel table (`rod` None: the excited rod); keys `position`,
+    `noise`, `range`, `resolution`."""
+    head, _, rest = spec.partition(":")
+    kind, _, rod = head.partition("@")
+    table: dict = {"kind": kind.strip(), "rod": int(rod) if rod.strip() else None}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq or key.strip() not in ("position", "noise", "range", "resolution"):
+            raise ValueError(
+                f"rod channel '{spec}': expected position=, noise=, range=, resolution=, got "
+                f"'{item}'"
+            )
+        table[key.strip()] = float(value)
+    return table

@@ -14,6 +14,7 @@ import io
 import sys
 
 from ._commands import (
+    design_command,
     identify_command,
     join_processes,
     modes_command,
@@ -214,6 +215,53 @@ def build_parser() -> argparse.ArgumentParser:
     rt.add_argument("--toml", help="also write the robot-configuration tables to this file")
     rt.add_argument("--plot", help="output PNG: measured vs fitted of the first level")
     rt.set_defaults(func=rodtest_command)
+
+    de = sub.add_parser(
+        "design",
+        help="choose the excitation and sensors that determine the free parameters best",
+        description="Experiment design on the Fisher information (forward-mode Jacobians "
+        "through the exact path of a linear robot): for every excitation kind and driven rod "
+        "listed, the pulse length (or frequency, or packet spacing), the rod channels' "
+        "positions (and with --move-lasers the lasers' points and beams) that minimise the "
+        "A- or D-criterion of the predicted standard errors, the drive amplitude set by the "
+        "sensor ranges; the predicted relative standard errors beside those of the baseline "
+        "record's own design, and with --check N the realised ones from N noisy records.",
+    )
+    de.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    de.add_argument("--free", default="C,c_h,xi", help="free parameters (default C,c_h,xi)")
+    de.add_argument(
+        "--baseline",
+        default="jaxhex:impulse_linear",
+        help="record whose design is the comparison and whose lasers the design starts from "
+        "(default jaxhex:impulse_linear); '' for none",
+    )
+    de.add_argument("--lasers", choices=("baseline", "none"), default="baseline")
+    de.add_argument("--move-lasers", action="store_true", help="also move points and beams")
+    de.add_argument(
+        "--rod-channel",
+        action="append",
+        metavar="SPEC",
+        help="KIND[@ROD][:position=…,noise=…,range=…,resolution=…]; KIND displacement (default: "
+        "one laser on the driven rod), strain, acceleration, or none; repeatable",
+    )
+    de.add_argument("--kinds", default="impulse,tap,harmonic", help="excitation kinds to try")
+    de.add_argument("--rods", default="1", help="driven rods to try, e.g. 1,4")
+    de.add_argument("--amplitude", help="drive amplitude bounds LO:HI (m), default 1e-6:1e-3")
+    de.add_argument("--duration", help="pulse length bounds (s), default 2e-4:5e-3")
+    de.add_argument("--frequency", help="harmonic frequency bounds (Hz), default 5:900")
+    de.add_argument("--spacing", help="packet spacing bounds (s), default 2e-3:4e-2")
+    de.add_argument("--positions", help="rod-channel position bounds ξ = x/l, default 0.05:0.95")
+    de.add_argument("--length", type=float, default=0.3, help="record length (s), default 0.3")
+    de.add_argument("--dt", type=float, default=5e-4, help="sampling (s), default 5e-4")
+    de.add_argument("--start", type=float, default=2e-3, help="pulse start (s), default 2e-3")
+    de.add_argument("--margin", type=float, default=0.9, help="share of each half range used")
+    de.add_argument("--criterion", choices=("A", "D"), default="A")
+    de.add_argument("--modes", type=int, help="modes per rod of the model (default: config's)")
+    de.add_argument("--check", type=int, default=0, help="fit N noisy records of the design")
+    de.add_argument("--seed", type=int, default=0, help="seed of the check's noise")
+    de.add_argument("--out", required=True, help="output JSON")
+    de.add_argument("--sidecar", help="write the design's sidecar tables (TOML) here")
+    de.set_defaults(func=design_command)
 
     mo = sub.add_parser(
         "modes",

@@ -15,7 +15,7 @@ def test_every_example_loads():
     for name in names["records"]:
         record = jaxhex.load_record(jaxhex.example_record(name))
         assert record.truth and isinstance(jaxhex.record_model(record), jaxhex.Hexapod), name
-    assert len(names["records"]) == 15
+    assert len(names["records"]) == 19
 
 
 def test_names_are_forgiving_and_errors_list_the_known_ones():
