@@ -8,9 +8,20 @@ import sys
 import time
 from pathlib import Path
 
+from . import _validation as check
+from ._errors import InputError
 from ._examples import PREFIX, example_config, example_record
-from ._io import atomic_path
-from ._specs import parse_excitation, parse_fuzzy, parse_priors, parse_start, solver
+from ._io import check_outputs
+from ._specs import (
+    parse_alphas,
+    parse_excitation,
+    parse_free_spec,
+    parse_fuzzy,
+    parse_priors,
+    parse_start,
+    parse_strategy,
+    solver,
+)
 
 
 def _load_model(config):
@@ -51,6 +62,10 @@ def join_processes(args) -> bool:
     return _distributed.is_main_process()
 
 
+def _spec_files(specs) -> list[str]:
+    return [s for s in specs or [] if s.endswith(".toml")]
+
+
 def sweep_command(args) -> int:
     import jax
 
@@ -58,26 +73,28 @@ def sweep_command(args) -> int:
 
     from ._plot import plot_sweep
 
+    check.tolerances(args.rtol, args.atol)
+    check.integer(args.chunk, "--chunk", 1, 1_000_000, "members per chunk, e.g. 64")
     _check_figure(args.plot)
+    inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
+    inputs += [*_spec_files(args.excitation), *_spec_files(args.fuzzy)]
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs, workdir=args.workdir)
     model, _ = _load_model(args.config)
     specs = [t for spec in (args.fuzzy or []) for t in parse_fuzzy(spec)]
     if not specs:
         if isinstance(model.rods.stiffness, jaxhex.FuzzyStiffness):
             specs = parse_fuzzy("spread")
         else:
-            raise ValueError("give --fuzzy (the configuration's rod stiffness is not fuzzy)")
+            raise InputError("give --fuzzy (the configuration's rod stiffness is not fuzzy)")
     params = []
     for t in specs:
-        unknown = set(t) - {"name", "left", "peak", "right", "rods"}
-        if unknown:
-            raise ValueError(f"fuzzy table {t}: unknown key(s) {sorted(unknown)}")
-        params.append(
-            jaxhex.FuzzyParameter(t["name"], t["left"], t["peak"], t["right"], t.get("rods"))
-        )
-    try:
-        alphas = [float(a) for a in args.alpha.split(",")]
-    except ValueError:
-        raise ValueError(f"--alpha must be comma-separated numbers, got {args.alpha!r}") from None
+        try:
+            params.append(
+                jaxhex.FuzzyParameter(t["name"], t["left"], t["peak"], t["right"], t.get("rods"))
+            )
+        except ValueError as e:
+            raise InputError(f"--fuzzy {t['name']}: {e}") from None
+    alphas = parse_alphas(args.alpha)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
     print(
@@ -119,6 +136,46 @@ def sweep_command(args) -> int:
     return 0
 
 
+def _check_identify_args(args) -> None:
+    """Everything `identify` is given, checked before any record is fitted: the flags,
+    and that no output is one of the inputs (records, their sidecars, configurations)
+    and every output can be written."""
+    import tomllib
+
+    parse_free_spec(args.free)
+    parse_start(args.start)
+    parse_strategy(args.strategy)
+    parse_priors(args.prior)
+    check.integer(args.starts, "--starts", 1, 100_000, "the number of starts, e.g. 8")
+    check.step_limit(args.max_steps)
+    inputs = [_record_path(r) for r in args.records]
+    if args.config:
+        inputs.append(_config_path(args.config))
+    for record in list(inputs[: len(args.records)]):
+        sidecar = record.with_suffix(".toml")
+        if sidecar.is_file():
+            inputs.append(sidecar)
+            try:  # the robot a sidecar names is an input too (errors: the loader's job)
+                config = tomllib.loads(sidecar.read_bytes().decode("utf-8-sig")).get("config")
+            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+                config = None
+            if isinstance(config, str):
+                inputs.append(sidecar.parent / config)
+    outputs = {"--out": args.out, "--plot": args.plot}
+    outputs["--save-config"] = getattr(args, "save_config", None)
+    if args.plot:  # each --profile adds a figure beside the plot
+        target = Path(args.plot)
+        for name in args.profile or []:
+            tag = name.replace("@", "_").replace("/", "-")
+            out = target.with_name(f"{target.stem}.profile_{tag}{target.suffix}")
+            outputs[f"--plot (profile of {name})"] = out
+    check_outputs(outputs, inputs)
+    if args.plot:
+        from ._io import figure_format
+
+        figure_format(args.plot)
+
+
 def identify_command(args) -> int:
     import jax
 
@@ -126,6 +183,7 @@ def identify_command(args) -> int:
 
     from ._plot import plot_fit, plot_profile
 
+    _check_identify_args(args)
     _check_figure(args.plot)
     if args.save_config and args.each:
         raise ValueError("--save-config writes one fitted robot; it does not go with --each")
@@ -232,8 +290,7 @@ def _save_fitted(path, model, free, result, records) -> None:
     out."""
     import jaxhex
 
-    values = dict(zip(result.labels, result.estimate))
-    values.update({lab: h["value"] for lab, h in getattr(result, "held", {}).items()})
+    values = result.values()  # fitted and held
     fitted = model
     for p in free:
         if not p.is_nuisance and p.label in values:
@@ -298,160 +355,95 @@ def _identify_each(args, records, models, free, start, strategy, options) -> int
     return worst.exit_code
 
 
-def rodtest_command(args) -> int:
-    import jaxhex
-
-    from ._plot import plot_fit
-
-    records = [jaxhex.load_record(_record_path(path)) for path in args.records]
-    if args.config:
-        model = jaxhex.load_config(_config_path(args.config))
-    else:
-        model = jaxhex.record_model(records[0])
-        if model is None:
-            raise ValueError(
-                f"{records[0].path.name}: the sidecar names no robot configuration ('config'); "
-                "pass one with --config"
-            )
-    start = parse_start(args.start)
-    print(
-        f"jaxhex rodtest: {', '.join(r.path.name for r in records)}; fitting E and ξ_1…ξ_"
-        f"{model.n_modes} of the tested rod",
-        file=sys.stderr,
-    )
-    options = jaxhex.FitOptions(max_steps=args.max_steps)
-    result = jaxhex.rodtest(records, model=model, start=start, options=options)
-    truths = jaxhex.rodtest_truths(records, result)
-    report = result.to_dict(truths)
-    report["records"] = [str(r.path) for r in records]
-    jaxhex.write_json(args.out, report)
-    print()
-    print(result.summary(truths))
-    print()
-    print(result.config_toml(), end="")
-    print(f"  wrote {args.out}", file=sys.stderr)
-    if args.toml:
-        with atomic_path(args.toml) as tmp:
-            tmp.write_text(result.config_toml(), encoding="utf-8")
-        print(f"  wrote {args.toml}", file=sys.stderr)
-    if args.plot:
-        level = result.levels[0]
-        rec = next(r for r in records if str(r.path) == level.records[0])
-        fit = level.identification
-        plot_fit(
-            args.plot,
-            rec.ts,
-            rec.channels,
-            rec.values,
-            fit.fitted[0],
-            title=f"{rec.path.name} ({fit.outcome.value}): E = {level.modulus:.5g} Pa, "
-            + ", ".join(f"ξ_{i + 1} = {x:.3g}" for i, x in enumerate(level.damping)),
-        )
-        print(f"  wrote {args.plot}", file=sys.stderr)
-    return result.outcome.exit_code
-
-
-def design_command(args) -> int:
-    import jax.numpy as jnp
-
-    import jaxhex
-
-    from ._design import DesignSpace, ExperimentDesign
-    from ._design_check import design_experiment
-    from ._specs import parse_bounds, parse_rod_channel
-
-    model, source = _load_model(args.config)
-    if args.modes:
-        model = model.with_options(n_modes=args.modes)
-    free = jaxhex.parse_free(args.free)
-    baseline = jaxhex.load_record(_record_path(args.baseline)) if args.baseline else None
-    rods = tuple(int(r) for r in args.rods.split(","))
-    space_args = {
-        "kinds": tuple(k.strip() for k in args.kinds.split(",")),
-        "rods": rods,
-        "move_lasers": args.move_lasers,
-        "criterion": args.criterion,
-        "margin": args.margin,
-    }
-    for key in ("amplitude", "duration", "frequency", "spacing", "positions"):
-        spec = getattr(args, key)
-        if spec:
-            space_args[key] = parse_bounds(f"--{key}", spec)
-    space = DesignSpace(**space_args)
-    tables = [parse_rod_channel(s) for s in (args.rod_channel or ["displacement"])]
-    tables = [t for t in tables if t["kind"] != "none"]
-    rod_sensors = []
-    for j, t in enumerate(tables):
-        defaults = {"position": 0.5, "range": 2e-3, "noise": 0.2e-6, "resolution": 0.0}
-        if t["kind"] != "displacement" and not {"noise", "range"} <= set(t):
-            raise ValueError(f"--rod-channel {t['kind']}: give noise= and range= (its unit)")
-        v = {**defaults, **{k: t[k] for k in defaults if k in t}}
-        rod = t["rod"] or rods[0]
-        rod_sensors.append(
-            jaxhex.RodSensor(
-                f"r{j + 1}",
-                rod,
-                t["kind"],
-                v["position"],
-                v["range"],
-                v["noise"],
-                v["resolution"],
-            )
-        )
-    lasers = baseline.sensors if baseline is not None else ()
-    if args.lasers == "none":
-        lasers = ()
-    like = ExperimentDesign(
-        "impulse",
-        rods[0],
-        jnp.asarray(1e-4),
-        jnp.asarray(5e-4),
-        jnp.asarray(50.0),
-        jnp.asarray(0.02),
-        tuple(lasers),
-        tuple(rod_sensors),
-        start=args.start,
-        length=args.length,
-        dt=args.dt,
-    )
-    if not like.sensors and not like.rod_sensors:
-        raise ValueError("design: no sensors (give --baseline for its lasers, or --rod-channel)")
-    print(
-        f"jaxhex design: free {', '.join(p.label for p in free)}; kinds {', '.join(space.kinds)} "
-        f"in rods {list(rods)}; {len(like.sensors)} lasers, rod channels "
-        f"{[f'{s.kind}@{s.rod}' for s in rod_sensors]}; {args.length:g} s at {args.dt:g} s",
-        file=sys.stderr,
-    )
-    report = design_experiment(
-        model, free, like, space, baseline=baseline, check=args.check, seed=args.seed
-    )
-    jaxhex.write_json(args.out, report.to_dict())
-    print()
-    print(report.summary())
-    print(f"  wrote {args.out}", file=sys.stderr)
-    if args.sidecar:
-        tables = report.design.tables()
-        sidecar = {"config": source, **tables}
-        sidecar = {k: v for k, v in sidecar.items() if v}
-        with atomic_path(args.sidecar) as tmp:
-            tmp.write_text(jaxhex.toml_dumps(sidecar), encoding="utf-8")
-        print(f"  wrote {args.sidecar}", file=sys.stderr)
-    return 0
-
-
-def _excitation_and_times(args):
+def _excitation_and_times(args, members: int = 1):
     """The `--excitation` tables, their `Excitation`, and the output times of
-    `--duration`/`--dt` (shared by simulate and sweep)."""
+    `--duration`/`--dt` (shared by simulate and sweep), all checked."""
     import jax.numpy as jnp
 
     import jaxhex
 
+    n = check.output_times(args.duration, args.dt, members=members)
     specs = [t for spec in (args.excitation or ["impulse"]) for t in parse_excitation(spec)]
     excitation = jaxhex.excitation_from_dicts(specs)
-    if not args.duration > 0 or not args.dt > 0 or args.dt > args.duration:
-        raise ValueError(f"need 0 < --dt ≤ --duration, got dt={args.dt}, duration={args.duration}")
-    n = int(round(args.duration / args.dt)) + 1
-    return specs, excitation, jnp.linspace(0.0, (n - 1) * args.dt, n)
+    ts = jnp.linspace(0.0, (n - 1) * args.dt, n)
+    return specs, excitation, ts
+
+
+# A long simulation is solved in segments of at most this many output samples and
+# this much simulated time, each from the state the previous one ended in: between two
+# segments Python runs, so Ctrl-C takes effect within one segment's solve (≈ 0.5 s
+# for the prototype) rather than at the end. Equal segments share one compilation.
+SEGMENT_SAMPLES = 2001
+SEGMENT_SECONDS = 1.0
+
+
+def solve_in_segments(
+    model, excitation, ts, *, max_steps, progress_meter=None, progress=False, **kwargs
+):
+    """`jaxhex.simulate` over the output times `ts`, in segments (see
+    `SEGMENT_SAMPLES`) when there are many; returns `(X (n, 6), accepted steps,
+    rejected steps)`. `max_steps` bounds the steps of the whole solve. Raises
+    `SimulationError` as `simulate` does. `progress_meter` is used by a single solve;
+    with segments, `progress` prints one line per segment instead."""
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxhex
+
+    from ._simulate import SimulationError
+
+    ts = np.asarray(ts, dtype=float)
+    n = ts.shape[0]
+    dt = (ts[-1] - ts[0]) / (n - 1)
+    per = max(2, min(SEGMENT_SAMPLES, int(SEGMENT_SECONDS / dt) + 1))
+    if n <= per:
+        traj = jaxhex.simulate(
+            model, excitation, ts, max_steps=max_steps, progress_meter=progress_meter, **kwargs
+        )
+        return np.asarray(traj.X), int(traj.num_steps), int(traj.num_rejected)
+    # Equal segments (one compile); the last one runs on past ts[-1] by < 1 segment.
+    k = -(-(n - 1) // (per - 1))
+    xs, y0, accepted, rejected = [], None, 0, 0
+    for j in range(k):
+        t0 = ts[0] + j * (per - 1) * dt
+        seg = t0 + dt * np.arange(per)
+        traj = jaxhex.simulate(
+            model,
+            excitation,
+            jnp.asarray(seg),
+            y0=y0,
+            outputs=("state",),
+            max_steps=max_steps,
+            throw=False,
+            **kwargs,
+        )
+        keep = min(per, n - j * (per - 1))  # samples of this segment inside ts
+        x = np.asarray(traj.X)
+        accepted += int(traj.num_steps)
+        rejected += int(traj.num_rejected)
+        hit_limit = bool(traj.result == diffrax.RESULTS.max_steps_reached)
+        if accepted > max_steps or (hit_limit and not np.all(np.isfinite(x[:keep]))):
+            raise SimulationError(
+                f"jaxhex.simulate failed: the solver reached max_steps={max_steps} "
+                f"({accepted} accepted) by t = {seg[-1]:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] "
+                "s. Fix: raise --max-steps, loosen --rtol/--atol, or shorten --duration."
+            )
+        if not np.all(np.isfinite(x[:keep])) or (keep == per and not bool(traj.ok)):
+            bad = np.flatnonzero(~np.all(np.isfinite(x[:keep]), axis=1))
+            reached = seg[bad[0]] if bad.size else seg[-1]
+            raise SimulationError(
+                f"jaxhex.simulate failed: the solve stopped or the state became non-finite "
+                f"near t = {reached:.6g} s of [{ts[0]:.6g}, {ts[-1]:.6g}] s. Fix: check the "
+                "parameters, raise --max-steps or loosen --rtol/--atol."
+            )
+        xs.append(x[: keep - 1] if j < k - 1 else x[:keep])
+        if progress:
+            t_done = min(seg[-1], ts[-1])
+            print(f"  segment {j + 1}/{k}: t = {t_done:.6g} of {ts[-1]:.6g} s", file=sys.stderr)
+        y0 = jax.tree_util.tree_map(lambda leaf: leaf[-1], traj.state)
+    return np.concatenate(xs, axis=0), accepted, rejected
 
 
 def simulate_command(args) -> int:
@@ -463,7 +455,12 @@ def simulate_command(args) -> int:
     from ._io import write_trajectory_csv
     from ._plot import plot_trajectory
 
+    rtol, atol = check.tolerances(args.rtol, args.atol)
+    max_steps = check.step_limit(args.max_steps)
     _check_figure(args.plot)
+    inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
+    inputs += _spec_files(args.excitation)
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
     model, source = _load_model(args.config)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
@@ -476,25 +473,25 @@ def simulate_command(args) -> int:
     start = time.perf_counter()
     # diffrax's progress meter prints to stdout; all progress belongs on stderr.
     with contextlib.redirect_stdout(sys.stderr):
-        traj = jaxhex.simulate(
+        X, steps, rejected = solve_in_segments(
             model,
             excitation,
             ts,
             solver=solver(args.solver),
-            rtol=args.rtol,
-            atol=args.atol,
-            max_steps=args.max_steps,
+            rtol=rtol,
+            atol=atol,
+            max_steps=max_steps,
             progress_meter=(
                 diffrax.TextProgressMeter(minimum_increase=0.1) if args.progress else None
             ),
+            progress=args.progress,
         )
-        traj.X.block_until_ready()
     wall = time.perf_counter() - start
-    write_trajectory_csv(args.out, traj.ts, traj.X)
-    peak = np.max(np.abs(np.asarray(traj.X)), axis=0)
+    write_trajectory_csv(args.out, ts, X)
+    peak = np.max(np.abs(X), axis=0)
     print(
-        f"  solved in {wall:.2f} s (compile included): {int(traj.num_steps)} steps, "
-        f"{int(traj.num_rejected)} rejected\n"
+        f"  solved in {wall:.2f} s (compile included): {steps} steps, "
+        f"{rejected} rejected\n"
         f"  peak |x|,|y|,|z| = {peak[0] * 1e6:.3f}, {peak[1] * 1e6:.3f}, {peak[2] * 1e6:.3f} µm; "
         f"|ψ|,|θ|,|φ| = {peak[3] * 1e6:.3f}, {peak[4] * 1e6:.3f}, {peak[5] * 1e6:.3f} µrad\n"
         f"  wrote {args.out}",
@@ -504,8 +501,8 @@ def simulate_command(args) -> int:
         _, axes = jaxhex.principal_stiffness_axes(model.geometry, model.series_stiffness())
         plot_trajectory(
             args.plot,
-            traj.ts,
-            traj.X,
+            ts,
+            X,
             axes=np.asarray(axes),
             title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
         )
@@ -523,6 +520,8 @@ def modes_command(args) -> int:
     from ._plot import plot_modes
 
     _check_figure(args.plot)
+    inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
+    check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
     model, source = _load_model(args.config)
     print(
         f"jaxhex modes: {source} ({model.n_modes} modes/rod, {model.variant.name} rods), "

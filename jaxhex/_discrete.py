@@ -319,20 +319,27 @@ def _check_config(degree, substeps, levels):
         raise ValueError(f"levels must be log2(substeps)+1…30, got {levels}")
 
 
-def _discretise(model, dt, degree, substeps, levels):
-    return discretise_balanced(*_balanced_system(model, dt), dt, degree, substeps, levels)
+_SERIES_MESSAGE = (
+    "discretise: ‖Ã‖₁·2^-levels > 0.5, the finest-level series is not accurate; "
+    "raise levels or use a shorter dt"
+)
 
 
-def discretise_balanced(a, b, to_bal, from_bal, dt, degree, substeps, levels):
-    """The `LinearDiscretisation` of a balanced system (`balanced_system`)."""
+def _discretise(model, dt, degree, substeps, levels, throw=True):
+    a, b, to_bal, from_bal = _balanced_system(model, dt)
+    return discretise_balanced(a, b, to_bal, from_bal, dt, degree, substeps, levels, throw)
+
+
+def discretise_balanced(a, b, to_bal, from_bal, dt, degree, substeps, levels, throw=True):
+    """The `LinearDiscretisation` of a balanced system (`balanced_system`); `throw` as
+    in `simulate_linear`."""
     s = int(np.log2(substeps))
     norm = jnp.max(jnp.sum(jnp.abs(a), axis=0))
-    a_checked = eqx.error_if(
-        a,
-        norm * 2.0**-levels > 0.5,
-        "discretise: ‖Ã‖₁·2^-levels > 0.5, the finest-level series is not accurate; "
-        "raise levels or use a shorter dt",
-    )
+    inaccurate = norm * 2.0**-levels > 0.5
+    if throw:
+        a_checked = eqx.error_if(a, inaccurate, _SERIES_MESSAGE)
+    else:  # a failed member: non-finite, so `Trajectory.ok` is False
+        a_checked = jnp.where(inaccurate, jnp.nan, a)
     phi, psi = _finest_rule(a_checked, b, 2.0**-levels, degree)
 
     def double(carry, _):
@@ -507,10 +514,10 @@ def propagate(disc: LinearDiscretisation, excitation, ts, x0):
 
 
 @eqx.filter_jit
-def _run(model, disc, excitation, ts, y0, config, outputs):
+def _run(model, disc, excitation, ts, y0, config, outputs, throw):
     if disc is None:
         dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
-        disc = _discretise(model, dt, *config)
+        disc = _discretise(model, dt, *config, throw=throw)
     x0 = state_to_vector(model.rest_state() if y0 is None else y0)
     xs = propagate(disc, excitation, ts, x0)
     return _trajectory(model, excitation, ts, xs, outputs)
@@ -548,6 +555,7 @@ def simulate_linear(
     degree: int = 5,
     substeps: int = 1,
     levels: int = 12,
+    throw: bool = True,
 ) -> Trajectory:
     """Simulate a linear hexapod model by its exact discretisation at the output rate.
 
@@ -570,6 +578,9 @@ def simulate_linear(
     - `discretisation`: a precomputed `discretise(model, dt)` to reuse (its `dt` must
       be the spacing of `ts`); default computed here.
     - `degree`, `substeps`, `levels`: see `discretise` (static).
+    - `throw`: a model too stiff for `levels` raises (at run time under `jit`); with
+      `throw=False` the trajectory is non-finite and `Trajectory.ok` is False (as
+      `simulate` reports a failed solve), e.g. for one member of a batch.
 
     **Returns:** a `Trajectory` (`num_steps` = number of samples, `num_rejected` = 0).
     """
@@ -590,7 +601,7 @@ def simulate_linear(
                 f"ts is spaced by {h:.6g} s"
             )
     config = (int(degree), int(substeps), int(levels))
-    return _run(model, discretisation, excitation, ts, y0, config, tuple(outputs))
+    return _run(model, discretisation, excitation, ts, y0, config, tuple(outputs), bool(throw))
 
 
 def _trajectory(model, excitation, ts, xs, outputs) -> Trajectory:

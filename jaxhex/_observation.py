@@ -126,6 +126,11 @@ class RodSensor(eqx.Module):
         self.noise = jnp.asarray(noise, dtype=float)
         self.resolution = jnp.asarray(resolution, dtype=float)
 
+    @property
+    def unit(self) -> str:
+        """The unit of the readings: `"m"`, `"1"` or `"m/s²"`."""
+        return ROD_KINDS[self.kind]
+
 
 def rod_readings(system, excitation, ts, states, rod_sensors: Sequence[RodSensor]) -> Array:
     """Readings `(n, K)` of rod sensors along a trajectory of `system` (a `Hexapod` or a

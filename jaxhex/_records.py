@@ -29,7 +29,7 @@ from ._errors import RecordError
 from ._excitation import Excitation
 from ._io import atomic_path
 from ._observation import POSE_CHANNELS, Observation, RodSensor, Sensor, observation
-from ._rig import AbstractSetup, RigSetup, RobotSetup
+from ._rig import AbstractSetup, RobotSetup
 from ._sidecar import (
     BASE_CHANNELS,
     DRIVE_CHANNELS,
@@ -45,11 +45,14 @@ from ._sidecar import (
     read_setup,
 )
 from ._toml import toml_dumps
+from ._validation import shorten
 
 # Uniform sampling: every step within this fraction of the median step (docs/records.md).
 TIME_TOLERANCE = 1e-6
 
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# Unambiguous, so matching is linear in the cell's length (`[0-9]+\.?[0-9]*` was not:
+# without the '.' both runs compete for the digits, quadratic on a long failing cell).
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NON_FINITE = {"nan", "inf", "infinity"}
 _ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, r1…rK, d1…d6, u01…u06"
 _MEASURED = ("pose", "sensor", "rod")
@@ -171,22 +174,17 @@ class Record(eqx.Module):
                 raise RecordError(f"{name}: channel {c!r} has shape {col.shape}, ts {ts.shape}")
             if not np.all(np.isfinite(col)):
                 raise RecordError(f"{name}: channel {c!r} has non-finite values")
-            if _kind(c) == "sensor":
-                if c not in sensors or sensors[c].name != c:
-                    raise RecordError(f"{name}: channel {c!r} needs a Sensor named {c!r}")
-            if _kind(c) == "rod":
-                if c not in rod_sensors or rod_sensors[c].name != c:
-                    raise RecordError(f"{name}: channel {c!r} needs a RodSensor named {c!r}")
+            table = {"sensor": (sensors, "Sensor"), "rod": (rod_sensors, "RodSensor")}
+            given, what = table.get(_kind(c), (None, ""))
+            if given is not None and (c not in given or given[c].name != c):
+                raise RecordError(f"{name}: channel {c!r} needs a {what} named {c!r}")
             columns.append(col)
         extra = sorted((set(sensors) | set(rod_sensors)) - set(names))
         if extra:
             raise RecordError(f"{name}: sensors {extra} have no channel")
         bad = sorted(set(pose_noise) - (set(names) & set(POSE_CHANNELS)))
         if bad or not all(v > 0 for v in pose_noise.values()):
-            raise RecordError(
-                f"{name}: pose_noise needs a noise > 0 for pose channels of the record, got "
-                f"{pose_noise}"
-            )
+            raise RecordError(f"{name}: pose_noise = {pose_noise}: needs σ > 0 of pose channels")
         if isinstance(config, Hexapod):
             from ._save_config import config_to_dict
 
@@ -241,7 +239,8 @@ class Record(eqx.Module):
 def _fail(source, line, column, problem) -> RecordError:
     where = f"line {line}" if line is not None else ""
     if column is not None:
-        where += f", column {column!r}" if where else f"column {column!r}"
+        column = shorten(column, 60)
+        where += f", column {column}" if where else f"column {column}"
     return RecordError(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
 
 
@@ -265,6 +264,11 @@ def _kind(name: str) -> str | None:
     return None
 
 
+def _joined(header: list[str], limit: int = 120) -> str:
+    text = ",".join(header)
+    return text if len(text) <= limit else f"{text[: limit - 1]}… ({len(text)} characters)"
+
+
 def _parse_header(source, rows) -> list[str]:
     if not rows:
         raise _fail(source, 1, "t", f"the file is empty; expected a header row {_ALLOWED}")
@@ -273,7 +277,7 @@ def _parse_header(source, rows) -> list[str]:
     for j, name in enumerate(header):
         if not name:
             raise _fail(
-                source, line, f"#{j + 1}", f"empty column name in the header {','.join(header)}"
+                source, line, f"#{j + 1}", f"empty column name in the header {_joined(header)}"
             )
     seen = set()
     for name in header:
@@ -281,7 +285,7 @@ def _parse_header(source, rows) -> list[str]:
             raise _fail(source, line, name, "duplicate column name")
         seen.add(name)
     if "t" not in header:
-        raise _fail(source, line, "t", f"missing time column 't' (header: {','.join(header)})")
+        raise _fail(source, line, "t", f"missing time column 't' (header: {_joined(header)})")
     if header[0] != "t":
         raise _fail(
             source,
@@ -298,7 +302,7 @@ def _parse_header(source, rows) -> list[str]:
             line,
             header[-1],
             "no measured channel: need one of x, y, z, psi, theta, phi, s1…sK or r1…rK "
-            f"(header: {','.join(header)})",
+            f"(header: {_joined(header)})",
         )
     return header
 
@@ -310,11 +314,11 @@ def _parse_cell(source, line, column, cell) -> float:
     if _NUMBER.fullmatch(s):
         value = float(s)
         if not math.isfinite(value):
-            raise _fail(source, line, column, f"{s!r} overflows to inf")
+            raise _fail(source, line, column, f"{shorten(s)} overflows to inf")
         return value
     if s.lower().lstrip("+-") in _NON_FINITE:
-        raise _fail(source, line, column, f"{s!r}: NaN and inf are not allowed")
-    raise _fail(source, line, column, f"{s!r} is not a number")
+        raise _fail(source, line, column, f"{shorten(s)}: NaN and inf are not allowed")
+    raise _fail(source, line, column, f"{shorten(s)} is not a number")
 
 
 def _read_rows(source, text: str) -> list[tuple[int, list[str]]]:
@@ -372,7 +376,7 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
             source,
             int(lines[i + 1]),
             "t",
-            f"time must increase strictly: t = {t[i + 1]!r} after t = {t[i]!r} "
+            f"time must increase strictly: t = {float(t[i + 1])!r} after t = {float(t[i])!r} "
             f"(line {int(lines[i])})",
         )
     median = float(np.median(dts))
@@ -384,7 +388,8 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
             source,
             int(lines[i + 1]),
             "t",
-            f"non-uniform sampling: step Δt = {dts[i]!r} s from line {int(lines[i])} differs "
+            f"non-uniform sampling: step Δt = {float(dts[i])!r} s from line {int(lines[i])} "
+            "differs "
             f"from the median step {median!r} s by {abs(dts[i] - median):.3g} s "
             f"> {TIME_TOLERANCE:g}·median",
         )
@@ -396,18 +401,37 @@ def _check_ranges(source, data, lines, header, ranges, sidecar_path) -> None:
         return
     names = list(ranges)
     idx = [header.index(n) for n in names]
-    half = np.array([ranges[n][0] / 2 for n in names])
+    half = np.array([float(ranges[n][0]) / 2 for n in names])
     outside = np.abs(data[:, idx]) > half
     if outside.any():
         row, col = (int(k) for k in np.argwhere(outside)[0])
         name = names[col]
+        _, what, unit = ranges[name]
+        unit = "" if unit == "1" else f" {unit}"
         raise _fail(
             source,
             int(lines[row]),
             name,
-            f"reading {data[row, idx[col]]!r} is outside the {ranges[name][1]}'s range "
-            f"±{half[col]!r} (range = {2 * half[col]!r} in {sidecar_path})",
+            f"reading {float(data[row, idx[col]])!r}{unit} is outside the {what}'s range "
+            f"±{float(half[col])!r}{unit} (range = {float(2 * half[col])!r}{unit} in "
+            f"{sidecar_path})",
         )
+
+
+def _match_tables(source, side, path, header, key, tables, columns, what="a sensor") -> None:
+    """Each of `columns` has its `[[key]]` table in `tables` (of the sidecar `side` at
+    `path`), and each table its column."""
+    for name in columns:
+        if name not in tables:
+            where = f"no [[{key}]] table named {name!r} in {path}"
+            if side is None:
+                where = f"{what} channel needs a [[{key}]] table, and there is no {path}"
+            raise _fail(source, 1, name, where)
+    for name, (_, i) in tables.items():
+        if name not in header:
+            raise side.fail(
+                f"[[{key}]] #{i + 1} ({name}): {source} has no column {name!r}", (key, i), "name"
+            )
 
 
 def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: str | None):
@@ -423,60 +447,28 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
         for key, kind in (("description", str), ("meta", dict), ("truth", dict)):
             if key in side.data and not isinstance(side.data[key], kind):
                 what = "a string" if kind is str else f"a table ([{key}])"
-                raise side.fail(f"{key} = {side.data[key]!r}: must be {what}", key=key)
+                raise side.fail(f"{key} = {shorten(side.data[key])}: must be {what}", key=key)
     _check_time(source, data[:, 0], lines)
 
     sensors = {} if side is None else read_sensors(side)
     sensor_cols = [n for n in header if _kind(n) == "sensor"]
-    for name in sensor_cols:
-        if name not in sensors:
-            where = f"no [[sensor]] table named {name!r} in {sidecar_path}"
-            if side is None:
-                where = f"a sensor channel needs a [[sensor]] table, and there is no {sidecar_path}"
-            raise _fail(source, 1, name, where)
-    for name, (_, i) in sensors.items():
-        if name not in header:
-            raise side.fail(
-                f"[[sensor]] #{i + 1} ({name}): {source} has no column {name!r}",
-                ("sensor", i),
-                "name",
-            )
+    _match_tables(source, side, sidecar_path, header, "sensor", sensors, sensor_cols)
     rod_sensors = {} if side is None else read_rod_sensors(side)
     rod_cols = [n for n in header if _kind(n) == "rod"]
-    for name in rod_cols:
-        if name not in rod_sensors:
-            where = f"no [[rod_sensor]] table named {name!r} in {sidecar_path}"
-            if side is None:
-                where = (
-                    f"a rod channel needs a [[rod_sensor]] table, and there is no {sidecar_path}"
-                )
-            raise _fail(source, 1, name, where)
-    for name, (_, i) in rod_sensors.items():
-        if name not in header:
-            raise side.fail(
-                f"[[rod_sensor]] #{i + 1} ({name}): {source} has no column {name!r}",
-                ("rod_sensor", i),
-                "name",
-            )
+    _match_tables(source, side, sidecar_path, header, "rod_sensor", rod_sensors, rod_cols, "a rod")
     pose = {} if side is None else read_pose_noise(side)
-    for name, (_, i) in pose.items():
-        if name not in header:
-            raise side.fail(
-                f"[[pose]] #{i + 1} ({name}): {source} has no column {name!r}", ("pose", i), "name"
-            )
-    ranges = {n: (float(sensors[n][0].range), "sensor") for n in sensor_cols}
-    ranges.update({n: (float(rod_sensors[n][0].range), "rod sensor") for n in rod_cols})
-    ranges.update({n: (e["range"], "[[pose]] table") for n, (e, _) in pose.items() if "range" in e})
+    _match_tables(source, side, sidecar_path, header, "pose", pose, [])
+    ranges = {n: (sensors[n][0].range, "sensor", "m") for n in sensor_cols}
+    ranges |= {n: (rod_sensors[n][0].range, "rod sensor", rod_sensors[n][0].unit) for n in rod_cols}
+    angles = POSE_CHANNELS[3:]
+    ranges |= {
+        n: (e["range"], "[[pose]] table", "rad" if n in angles else "m")
+        for n, (e, _) in pose.items()
+        if "range" in e
+    }
     _check_ranges(source, data, lines, header, ranges, sidecar_path)
-    setup = read_setup(side)
-    if isinstance(setup, RigSetup):
-        platform = [n for n in header if _kind(n) in ("pose", "sensor")]
-        if platform:
-            raise side.fail(
-                f"[rig]: a rig record measures the rods only (r-channels), but {source} has "
-                f"platform channel(s) {platform}",
-                ("rig", None),
-            )
+    platform = [n for n in header if _kind(n) in ("pose", "sensor")]
+    setup = read_setup(side, source, platform)
 
     warnings: list[str] = []
     excitation = read_excitation(side, source, header, data, warnings)
@@ -529,10 +521,20 @@ def load_record(csv_path: str | Path) -> Record:
         raw = csv_path.read_bytes()
     except FileNotFoundError:
         raise FileNotFoundError(f"record not found: {csv_path}") from None
+    except IsADirectoryError:
+        raise RecordError(f"{csv_path}: is a directory; give the record's CSV file") from None
+    except OSError as e:
+        raise RecordError(f"{csv_path}: cannot read the record: {e.strerror}") from None
     text = _decode(raw, csv_path)
     sidecar_text = None
-    if sidecar_path.is_file():
-        sidecar_text = _decode(sidecar_path.read_bytes(), sidecar_path)
+    if sidecar_path.exists():
+        try:
+            sidecar_raw = sidecar_path.read_bytes()
+        except OSError as e:
+            raise RecordError(
+                f"{sidecar_path}: cannot read the record's sidecar: {e.strerror}"
+            ) from None
+        sidecar_text = _decode(sidecar_raw, sidecar_path)
     return _read_record(csv_path, text, sidecar_path, sidecar_text)
 
 

@@ -157,7 +157,7 @@ def rig_is_linear(rig: RodRig) -> bool:
 def _rig_exact(rig: RodRig, excitation, ts, config):
     dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
     system, inputs = rig.linear_system()
-    disc = discretise_balanced(*balanced_system(system, inputs, dt), dt, *config)
+    disc = discretise_balanced(*balanced_system(system, inputs, dt), dt, *config, throw=False)
     n = system.M.shape[0]
     xs = propagate(disc, excitation, ts, jnp.zeros(2 * n))
     m = n // 6
@@ -272,7 +272,7 @@ class RobotSetup(AbstractSetup):
 
     def simulate(self, model, excitation, ts, *, path, outputs, rtol, atol, max_steps):
         if path == "exact":
-            return model, simulate_linear(model, excitation, ts, outputs=outputs)
+            return model, simulate_linear(model, excitation, ts, outputs=outputs, throw=False)
         traj = simulate(
             model,
             excitation,

@@ -19,6 +19,7 @@ from ._excitation import AbstractSignal, Excitation, Sampled, Sum, Zero, signal_
 from ._observation import POSE_CHANNELS, ROD_KINDS, SENSOR_DEFAULTS, RodSensor, Sensor
 from ._rig import RigSetup, RobotSetup
 from ._toml import TomlLines
+from ._validation import shorten
 
 DRIVE_CHANNELS = tuple(f"d{k}" for k in range(1, 7))
 BASE_CHANNELS = tuple(f"u0{k}" for k in range(1, 7))
@@ -75,14 +76,14 @@ class Sidecar:
 
 def number(side: Sidecar, table, label, key, value, *, positive=False, nonneg=False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise side.fail(f"{label} {key} = {value!r}: must be a number", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be a number", table, key)
     x = float(value)
     if not math.isfinite(x):
-        raise side.fail(f"{label} {key} = {value!r}: must be finite", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be finite", table, key)
     if positive and not x > 0:
-        raise side.fail(f"{label} {key} = {value!r}: must be > 0", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be > 0", table, key)
     if nonneg and not x >= 0:
-        raise side.fail(f"{label} {key} = {value!r}: must be >= 0", table, key)
+        raise side.fail(f"{label} {key} = {shorten(value)}: must be >= 0", table, key)
     return x
 
 
@@ -112,7 +113,9 @@ def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
             raise side.fail(f"{label}: missing key(s) {missing}", table)
         name = spec["name"]
         if not isinstance(name, str) or not SENSOR_NAME.fullmatch(name):
-            raise side.fail(f"{label}: name = {name!r}: must be 's1', 's2', …", table, "name")
+            raise side.fail(
+                f"{label}: name = {shorten(name)}: must be 's1', 's2', …", table, "name"
+            )
         if name in sensors:
             raise side.fail(f"{label}: a second table for sensor {name!r}", table, "name")
         vectors = {}
@@ -120,11 +123,17 @@ def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
             value = spec[key]
             if not isinstance(value, list) or len(value) != 3:
                 raise side.fail(
-                    f"{label} {key} = {value!r}: must be a list of 3 numbers", table, key
+                    f"{label} {key} = {shorten(value)}: must be a list of 3 numbers", table, key
                 )
             vectors[key] = [number(side, table, label, key, v) for v in value]
-        if not np.linalg.norm(vectors["direction"]) > 0:
-            raise side.fail(f"{label} direction = {spec['direction']!r}: must be non-zero", table)
+        # scaled first: the norm of [1e300, 1e300, 0] overflows, its direction does not
+        direction = np.asarray(vectors["direction"])
+        scale = float(np.max(np.abs(direction)))
+        if not scale > 0:
+            raise side.fail(
+                f"{label} direction = {shorten(spec['direction'])}: must be non-zero", table
+            )
+        vectors["direction"] = (direction / scale).tolist()
         scalars = {k: spec.get(k, SENSOR_DEFAULTS[k]) for k in SENSOR_DEFAULTS}
         rng = number(side, table, label, "range", scalars["range"], positive=True)
         noise = number(side, table, label, "noise", scalars["noise"], nonneg=True)
@@ -161,20 +170,22 @@ def read_rod_sensors(side: Sidecar) -> dict[str, tuple[RodSensor, int]]:
         else:
             _check_keys(side, table, label, spec, _ROD_SENSOR_KEYS, ["name", "rod", "kind"])
             raise side.fail(
-                f"{label}: kind = {kind!r}: must be one of {list(ROD_KINDS)}", table, "kind"
+                f"{label}: kind = {shorten(kind)}: must be one of {list(ROD_KINDS)}", table, "kind"
             )
         name = spec["name"]
         if not isinstance(name, str) or not ROD_SENSOR_NAME.fullmatch(name):
-            raise side.fail(f"{label}: name = {name!r}: must be 'r1', 'r2', …", table, "name")
+            raise side.fail(
+                f"{label}: name = {shorten(name)}: must be 'r1', 'r2', …", table, "name"
+            )
         if name in out:
             raise side.fail(f"{label}: a second table for rod sensor {name!r}", table, "name")
         rod = spec["rod"]
         if isinstance(rod, bool) or not isinstance(rod, int) or not 1 <= rod <= 6:
-            raise side.fail(f"{label}: rod = {rod!r}: must be an integer 1…6", table, "rod")
+            raise side.fail(f"{label}: rod = {shorten(rod)}: must be an integer 1…6", table, "rod")
         position = number(side, table, label, "position", spec.get("position", 0.5))
         if not 0.0 <= position <= 1.0:
             raise side.fail(
-                f"{label}: position = {spec['position']!r}: must lie in [0, 1] (x/l from "
+                f"{label}: position = {shorten(spec['position'])}: must lie in [0, 1] (x/l from "
                 "the rod's base end)",
                 table,
                 "position",
@@ -200,7 +211,7 @@ def read_pose_noise(side: Sidecar) -> dict[str, tuple[dict, int]]:
         name = spec["name"]
         if name not in POSE_CHANNELS:
             raise side.fail(
-                f"{label}: name = {name!r}: must be a pose channel {list(POSE_CHANNELS)}",
+                f"{label}: name = {shorten(name)}: must be a pose channel {list(POSE_CHANNELS)}",
                 table,
                 "name",
             )
@@ -216,23 +227,31 @@ def read_pose_noise(side: Sidecar) -> dict[str, tuple[dict, int]]:
     return out
 
 
-def read_setup(side: Sidecar | None):
+def read_setup(side: Sidecar | None, source: str = "", platform: tuple | list = ()):
     """`RigSetup` for a sidecar with a `[rig]` table (the rods on the test rig), else
-    `RobotSetup`."""
+    `RobotSetup`; a rig record (`source`) may have no `platform` channels."""
     if side is None or "rig" not in side.data:
         return RobotSetup()
     rig = side.data["rig"]
     table = ("rig", None)
     if not isinstance(rig, dict):
-        raise side.fail(f"rig = {rig!r}: must be a table ([rig])", key="rig")
+        raise side.fail(f"rig = {shorten(rig)}: must be a table ([rig])", key="rig")
     _check_keys(side, table, "[rig]", rig, _RIG_KEYS, [])
     stretch = rig.get("stretch", 0.0)
     values = stretch if isinstance(stretch, list) else [stretch]
     if len(values) not in (1, 6):
         raise side.fail(
-            f"[rig] stretch = {stretch!r}: needs 1 or 6 values (m, one per rod)", table, "stretch"
+            f"[rig] stretch = {shorten(stretch)}: needs 1 or 6 values (m, one per rod)",
+            table,
+            "stretch",
         )
     vals = [number(side, table, "[rig]", "stretch", v) for v in values]
+    if platform:
+        raise side.fail(
+            f"[rig]: a rig record measures the rods only (r-channels), but {source} has "
+            f"platform channel(s) {list(platform)}",
+            table,
+        )
     return RigSetup(np.broadcast_to(np.asarray(vals), (6,)).copy())
 
 
@@ -340,11 +359,11 @@ def config_reference(side: Sidecar | None, warnings) -> tuple[Path | dict | None
             path = side.path.parent / path
         if not path.is_file():
             raise side.fail(
-                f"config = {config!r}: robot configuration not found ({path})", key="config"
+                f"config = {shorten(config)}: robot configuration not found ({path})", key="config"
             )
         return path, side.where("config = " + repr(config), key="config")
     if isinstance(config, dict):
         return config, side.where("[config]", ("config", None))
     raise side.fail(
-        f"config = {config!r}: must be a path (string) or a [config] table", key="config"
+        f"config = {shorten(config)}: must be a path (string) or a [config] table", key="config"
     )
