@@ -340,6 +340,13 @@ def truth(config: Path, rod: int) -> dict:
     return out
 
 
+def robot_truth(config: Path) -> dict:
+    """The robot's other identifiable values (platform records determine them)."""
+    rods = tomllib.loads(config.read_text(encoding="utf-8"))["rods"]
+    keys = ("joint_mass", "hinge_stiffness", "hinge_damping", "drive_damping")
+    return {k: float(rods[k]) for k in keys}
+
+
 def rig_truth(spec: RigSpec, config: Path) -> dict:
     out = truth(config, spec.rod)
     k = spec.rod - 1
@@ -471,7 +478,7 @@ def write_joint(out: Path) -> dict:
         "sensor": res["sensors"],
         "rod_sensor": rod_tables,
         "excitation": spec.excitation,
-        "truth": truth(config, 1),
+        "truth": {**truth(config, 1), **robot_truth(config)},
     }
     text = mr.csv_text(res["ts"], readings, names)
     mr.write_text(out / "joint_impulse.csv", text)

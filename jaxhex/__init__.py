@@ -21,6 +21,13 @@ from ._damper import assemble_linear_damped as assemble_linear_damped
 from ._damper import attachment_matrix as attachment_matrix
 from ._damper import den_hartog as den_hartog
 from ._damper import tmd_receptance as tmd_receptance
+from ._design import DesignSpace as DesignSpace
+from ._design import ExperimentDesign as ExperimentDesign
+from ._design import optimise_design as optimise_design
+from ._design_check import DesignReport as DesignReport
+from ._design_check import check_design as check_design
+from ._design_check import design_experiment as design_experiment
+from ._design_check import record_errors as record_errors
 from ._discrete import LinearDiscretisation as LinearDiscretisation
 from ._discrete import discretise as discretise
 from ._discrete import simulate_linear as simulate_linear

@@ -14,6 +14,11 @@ from ._outcome import Outcome, classify, misfit_band
 from ._problem import Problem
 
 BOUND_MARGIN = 1e-4  # a bounded parameter within this fraction of its range sits at the bound
+XI_HINT = (
+    "; the modal damping shows in the rods' own oscillation: fit a rod test (jaxhex rodtest: "
+    "the rod in the rig, tapped, a laser at its midsection) or measure a rod channel in the "
+    "platform record (jaxhex design chooses where)"
+)
 
 
 def _nyquist_reason(model: Hexapod, records) -> str | None:
@@ -47,19 +52,22 @@ def undetermined(problem, r, jac, z0, free, model, records, options, insist, pri
     at the start `z0` (residuals `r`): label → `{"reason", "predicted_relative_se"}`."""
     rel = _relative_se(jac, z0, problem.physical, free) if problem.noise_known else None
     nyq = _nyquist_reason(model, records)
+    # records without rod channels: say where ξ can be measured instead
+    hint = "" if any(getattr(r, "rod_sensors", ()) for r in records) else XI_HINT
     out = {}
     for j, p in enumerate(free):
         if p.label in insist or p.label in priors or p.is_nuisance:
             continue
         predicted = None if rel is None else float(rel[j])
         if p.name.partition("_")[0] == "xi" and nyq is not None:
-            out[p.label] = {"reason": nyq, "predicted_relative_se": predicted}
+            out[p.label] = {"reason": nyq + hint, "predicted_relative_se": predicted}
         elif predicted is not None and not predicted <= options.determinacy:
             out[p.label] = {
                 "reason": (
                     f"the record determines it to {100 * predicted:.0f} % (predicted standard "
                     f"error from the Fisher information at the start; the limit is "
                     f"{100 * options.determinacy:.0f} %)"
+                    + (hint if p.name.partition("_")[0] == "xi" else "")
                 ),
                 "predicted_relative_se": predicted,
             }

@@ -118,9 +118,9 @@ def test_design_needs_a_linear_robot(work, capsys):
 
 
 def test_rodtest_of_a_shipped_record(work, capsys):
-    # The shipped rod test (rod 1 tapped on the rig, one laser at the midsection and one
-    # at the quarter): E within 0.5 %, ξ_1 within 10 %, ξ_2 within 20 %, each inside its
-    # 95 % interval; the tables are a robot configuration's.
+    # The shipped rod test (rod 1 tapped on the rig, lasers at x/l = 0.5 and 0.2), fitted
+    # from E 15 % high and ξ = 0.004: E within 0.5 %, ξ_1 within 10 %, ξ_2 within 20 %,
+    # each inside its 95 % interval; the tables are a robot configuration's.
     argv = ["rodtest", "tap_linear.csv", "--start", "E=1.7e9,xi=0.004"]
     code = main([*argv, "--out", "out.json", "--toml", "rods.toml"])
     out = capsys.readouterr().out
@@ -139,3 +139,21 @@ def test_rodtest_of_a_shipped_record(work, capsys):
     assert stiffness["kind"] == "linear"
     assert abs(stiffness["C"] / truth["C"] - 1) < 0.005
     assert tables["rods"]["modal_damping"] == pytest.approx(level["modal_damping"], rel=1e-12)
+
+
+@pytest.mark.slow
+def test_rod_tests_over_fresh_noise():
+    # The three shipped rod tests (linear rods; fuzzy rods in the small- and in the
+    # large-amplitude regime), each refitted on 20 fresh noise realisations of its clean
+    # finite-element readings from E 20 % high: E within 0.5 %, ξ_1 within 10 %, ξ_2
+    # within 20 %, intervals covering the truth in at least 85 % of the fits.
+    from experiments import rodtest_study
+
+    for name in ("tap_linear", "tap_small", "tap_large"):
+        result = rodtest_study.study(name, 20)
+        assert result["outcomes"] == {"converged": 20}, result["outcomes"]
+        for key, target in rodtest_study.TARGETS.items():
+            s = result["summary"][key]
+            print(name, key, s)
+            assert s["fitted_in"] == 20
+            assert s["max_abs_relative_error"] <= target and s["coverage"] >= 0.85, (name, key)
