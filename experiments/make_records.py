@@ -1087,7 +1087,8 @@ def fuzzy_config_text(prototype: Path = PROTOTYPE) -> str:
         "jaxhex — the laboratory prototype with fuzzy rod stiffness (docs/model.md).\n"
         "Written by experiments/make_records.py from data/prototype.toml: every value as\n"
         "there except [rods.stiffness], the prototype's commented fuzzy alternative\n"
-        "(C_a/C_m = 2.5, paper 000 Fig. 7). The fuzzy records in this directory use it."
+        "(C_a/C_m = 2.5, an assumption inside paper 000's 2…3, conclusion 2 and Fig. 7).\n"
+        "The fuzzy records in this directory use it."
     )
     return to_toml(data, header)
 

@@ -8,6 +8,11 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from ._bending import BendingRodModel as BendingRodModel  # noqa: E402
+from ._bending import BendingState as BendingState
+from ._bending import bending_frequencies as bending_frequencies
+from ._bending import lateral_normals as lateral_normals
+from ._bending import lateral_reaction as lateral_reaction
 from ._config import config_from_dict as config_from_dict
 from ._config import load_config as load_config
 from ._config import load_prototype as load_prototype
@@ -91,6 +96,8 @@ from ._io import write_json as write_json
 from ._io import write_trajectory_csv as write_trajectory_csv
 from ._linear import LinearSystem as LinearSystem
 from ._linear import assemble_linear as assemble_linear
+from ._members import FuzzyParameter as FuzzyParameter
+from ._members import evaluate_members as evaluate_members
 from ._modal import FrequencyResponse as FrequencyResponse
 from ._modal import Modes as Modes
 from ._modal import coordinate_labels as coordinate_labels
@@ -180,10 +187,8 @@ from ._stop import stop_ode_rhs as stop_ode_rhs
 from ._stop import stop_response as stop_response
 from ._stop import stop_response_printed as stop_response_printed
 from ._stop import stop_settling_time as stop_settling_time
-from ._sweep import FuzzyParameter as FuzzyParameter
 from ._sweep import SweepResult as SweepResult
 from ._sweep import alpha_level_optimisation as alpha_level_optimisation
-from ._sweep import evaluate_members as evaluate_members
 from ._sweep import fuzzy_sweep as fuzzy_sweep
 from ._toml import toml_dumps as toml_dumps
 

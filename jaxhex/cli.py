@@ -60,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Hexapod on elastic rods: simulation, modes and identification. "
         "CONFIG and RECORD arguments take a path or jaxhex:NAME for the shipped examples "
         "(jaxhex:prototype, jaxhex:octahedron, jaxhex:prototype_fuzzy; jaxhex:impulse_linear, "
-        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12).",
+        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
+        "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
     )
     from . import __version__
 
@@ -330,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
         return 130
     except Exception as e:
-        if args.debug:
+        if getattr(args, "debug", False):
             traceback.print_exc()
         message = _user_error(e)
         if message is not None:

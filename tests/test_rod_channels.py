@@ -162,3 +162,30 @@ def test_acceleration_is_the_second_time_derivative(prototype, pulse_trajectory)
     err = np.max(np.abs(fd - r[1:-1, 1])[smooth]) / np.max(np.abs(r[:, 1]))
     print(f"acceleration vs central second difference: {err:.1e}")
     assert err < 2e-3
+
+
+def test_a_bending_rod_channel_reads_the_axial_motion(prototype):
+    # BendingRodModel's rods carry the consistent model's axial state: its rod channels
+    # read that state exactly as the consistent model's do, whatever the bending.
+    bending = prototype.with_options(variant=jaxhex.BendingRodModel(5.5e3, n_bending=2))
+    state = prototype.rest_state()
+    modal = jnp.linspace(1e-8, 4e-8, 6 * prototype.n_modes).reshape(6, -1)
+    state = eqx.tree_at(lambda s: (s.rods.modal, s.rods.top), state, (modal, 1e-6 * jnp.ones(6)))
+    bent = bending.rest_state()
+    bent = eqx.tree_at(
+        lambda s: (s.rods.axial, s.rods.bend), bent, (state.rods, 1e-7 + bent.rods.bend)
+    )
+    exc = harmonic_base(1e-6, 2 * np.pi * 300.0)
+    chosen = [
+        jaxhex.RodSensor("r1", 1, "displacement", 0.2),
+        jaxhex.RodSensor("r2", 1, "displacement", 0.5),
+        jaxhex.RodSensor("r3", 2, "strain", 0.3, range=1.0, noise=1e-9),
+    ]
+    ts = jnp.array([1e-3])
+    lead = jax.tree_util.tree_map(lambda x: x[None], state)
+    expected = jaxhex.rod_readings(prototype, exc, ts, lead, chosen)
+    got = jaxhex.rod_readings(
+        bending, exc, ts, jax.tree_util.tree_map(lambda x: x[None], bent), chosen
+    )
+    np.testing.assert_allclose(np.asarray(got), np.asarray(expected), rtol=1e-14, atol=0)
+    assert np.all(np.abs(np.asarray(expected)) > 0)
