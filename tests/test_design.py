@@ -5,6 +5,7 @@ meets the ξ and C targets, predicted and realised."""
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -47,6 +48,23 @@ def short_design(kind="impulse", lasers=2):
         length=0.04,
         dt=5e-4,
     )
+
+
+@pytest.mark.parametrize("kind", ["impulse", "tap", "harmonic", "packet"])
+def test_the_sidecar_tables_are_the_designed_experiment(kind):
+    # What `jaxhex design --sidecar` writes, read back as a record's excitation, is the
+    # drive the design was optimised for (every rod, drive and its rate).
+    design = dataclasses.replace(short_design(kind), rod=2)
+    tables = design.tables()
+    back = jaxhex.excitation_from_dicts(tables["excitation"])
+    ts = jnp.linspace(0.0, 0.04, 801)
+    a, b = jax.vmap(design.excitation().inputs)(ts), jax.vmap(back.inputs)(ts)
+    assert float(jnp.max(jnp.abs(a.drive))) > 0
+    np.testing.assert_allclose(np.asarray(b.drive), np.asarray(a.drive), rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(
+        np.asarray(b.drive_rate), np.asarray(a.drive_rate), rtol=1e-12, atol=1e-15
+    )
+    assert [s["name"] for s in tables["rod_sensor"]] == ["r1"]
 
 
 def test_design_gradient_matches_finite_differences(small):
