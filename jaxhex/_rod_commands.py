@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from . import _validation as check
-from ._commands import _check_figure, _config_path, _load_model, _record_path
+from ._commands import _check_figure, _check_out, _config_path, _load_model, _record_path
 from ._errors import InputError
 from ._io import atomic_path, check_outputs
 from ._specs import parse_bounds, parse_free_spec, parse_rod_channel, parse_start
@@ -48,12 +48,13 @@ def rodtest_command(args) -> int:
             "mode) or xi_1, xi_2, … (one mode), e.g. E=1.5e9,xi=0.005"
         )
     check.step_limit(args.max_steps)
-    _check_figure(args.plot)
     paths = [_record_path(r) for r in args.records]
     inputs = _record_inputs(paths)
     if args.config:
         inputs.append(_config_path(args.config))
     check_outputs({"--out": args.out, "--toml": args.toml, "--plot": args.plot}, inputs)
+    _check_out(args.out, "the rod test's JSON report")
+    _check_figure(args.plot)
     records = [jaxhex.load_record(p) for p in paths]
     if args.config:
         model = jaxhex.load_config(_config_path(args.config))
@@ -163,6 +164,7 @@ def design_command(args) -> int:
     if args.baseline:
         inputs += _record_inputs([_record_path(args.baseline)])
     check_outputs({"--out": args.out, "--sidecar": args.sidecar}, inputs)
+    _check_out(args.out, "the design's JSON report")
     model, source = _load_model(args.config)
     if args.modes:
         model = model.with_options(n_modes=args.modes)

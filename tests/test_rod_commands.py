@@ -65,6 +65,12 @@ RODTEST_CASES = [
 ]
 
 
+def test_a_json_report_is_not_written_under_a_toml_name(work, capsys):
+    rejected(["rodtest", "tap_linear.csv", "--out", "new.toml"], "give another name", capsys, work)
+    argv = ["design", "prototype.toml", "--baseline", "rec.csv", "--out", "d.toml"]
+    rejected(argv, "this command writes the design's JSON report", capsys, work)
+
+
 @pytest.mark.parametrize("extra, fragment", RODTEST_CASES)
 def test_rodtest_flags_are_checked_first(work, capsys, extra, fragment):
     rejected(["rodtest", "tap_linear.csv", "--out", "out.json", *extra], fragment, capsys, work)
