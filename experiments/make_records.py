@@ -644,7 +644,8 @@ class Reference:
         defaults to `drive_params(drive)`.
 
         Returns NumPy arrays at the samples: `ts`, `pos` (n, 3), `quat` (n, 4), `top`
-        (n, 6) top-node displacements, `elongation` δ (n, 6), and the wall time (s).
+        (n, 6) top-node displacements, `elongation` δ (n, 6), `nodes` (n, 6, n_e) all
+        node displacements (nodes 1…n_e), and the wall time (s).
         """
         h = self.step_size()
         windows = {k: jnp.asarray(v) for k, v in drive.step_windows(h).items()}
@@ -678,6 +679,7 @@ class Reference:
             "quat": ys.quat,
             "top": top,
             "elongation": top - drive(ts),
+            "nodes": ys.u,
             "wall": wall,
         }
 

@@ -155,6 +155,11 @@ class BendingRodModel(AbstractRodModel):
     def midsection(self, rods, lengths, state: BendingState, inputs) -> Float[Array, "6"]:
         return self.axial.midsection(rods, lengths, state.axial, inputs)
 
+    def field(self, rods, lengths, state: BendingState, inputs, rates: BendingState, rod, position):
+        """The axial field along the rod (`AbstractModalRodModel.field` of the axial
+        model): a rod channel reads the axial motion, not the bending."""
+        return self.axial.field(rods, lengths, state.axial, inputs, rates.axial, rod, position)
+
     def modal_blocks(self, rods, lengths):
         raise ValueError(
             "variant='bending': its linear (M, D, K) form is not assembled; use jaxhex.simulate"

@@ -28,16 +28,21 @@ from jaxtyping import Array, ArrayLike, Float
 from ._errors import RecordError
 from ._excitation import Excitation
 from ._io import atomic_path
-from ._observation import POSE_CHANNELS, Observation, Sensor, observation
+from ._observation import POSE_CHANNELS, Observation, RodSensor, Sensor, observation
+from ._rig import AbstractSetup, RobotSetup
 from ._sidecar import (
     BASE_CHANNELS,
     DRIVE_CHANNELS,
+    ROD_SENSOR_NAME,
     SENSOR_NAME,
     SIDECAR_KEYS,
     Sidecar,
     config_reference,
     read_excitation,
+    read_pose_noise,
+    read_rod_sensors,
     read_sensors,
+    read_setup,
 )
 from ._toml import toml_dumps
 from ._validation import shorten
@@ -49,7 +54,8 @@ TIME_TOLERANCE = 1e-6
 # without the '.' both runs compete for the digits, quadratic on a long failing cell).
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NON_FINITE = {"nan", "inf", "infinity"}
-_ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, d1…d6, u01…u06"
+_ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, r1…rK, d1…d6, u01…u06"
+_MEASURED = ("pose", "sensor", "rod")
 
 
 class Record(eqx.Module):
@@ -57,11 +63,16 @@ class Record(eqx.Module):
 
     - `path`: the CSV file; `sidecar`: the TOML sidecar, or None if there is none.
     - `ts`: sample times (s), `(n,)`; `dt`: the sampling step `(t_n − t_1)/(n − 1)` (s).
-    - `channels`: the measured channels in CSV order (pose channels and `s`-channels);
-      `values`: their samples, `(n, k)` (m, rad).
+    - `channels`: the measured channels in CSV order (pose channels, `s`-channels and
+      `r`-channels); `values`: their samples, `(n, k)` (in each channel's unit).
     - `inputs`: the sampled-input columns (`d1…d6`, `u01…u06`) in CSV order;
       `input_values`: their samples, `(n, m)` (m).
-    - `sensors`: one `Sensor` per `s`-channel, in CSV order.
+    - `sensors`: one `Sensor` per `s`-channel, in CSV order; `rod_sensors`: one
+      `RodSensor` per `r`-channel, in CSV order.
+    - `pose_noise`: the noise σ (m or rad) of each pose channel with a `[[pose]]`
+      table, by name.
+    - `setup`: what was measured — `RobotSetup()` (the robot) or `RigSetup` (its rods
+      on the test rig, the sidecar's `[rig]` table).
     - `excitation`: the `Excitation` of the `[[excitation]]` tables (or of the d/u0
       columns; zero if there is neither — see `warnings`).
     - `config`: where the robot is described — the sidecar's `config` path (resolved,
@@ -82,6 +93,9 @@ class Record(eqx.Module):
     inputs: tuple[str, ...] = eqx.field(static=True)
     input_values: Float[Array, "n m"]
     sensors: tuple[Sensor, ...]
+    rod_sensors: tuple[RodSensor, ...]
+    pose_noise: dict
+    setup: AbstractSetup
     excitation: Excitation
     config: Path | dict | None
     config_origin: str = eqx.field(static=True)
@@ -98,6 +112,9 @@ class Record(eqx.Module):
         *,
         excitation: Excitation | None = None,
         sensors: Mapping[str, Sensor] | None = None,
+        rod_sensors: Mapping[str, RodSensor] | None = None,
+        pose_noise: Mapping[str, float] | None = None,
+        setup: AbstractSetup | None = None,
         config=None,
         truth: Mapping | None = None,
         description: str = "",
@@ -109,10 +126,13 @@ class Record(eqx.Module):
 
         - `ts`: sample times (s), strictly increasing and uniformly sampled.
         - `channels`: measured channel name → samples `(n,)`: `x, y, z` (m),
-          `psi, theta, phi` (rad) or sensor readings `s1 …` (m); in the order given.
+          `psi, theta, phi` (rad), sensor readings `s1 …` (m) or rod-sensor readings
+          `r1 …` (their kind's unit); in the order given.
         - `excitation`: the `Excitation` that drove the robot (default: none).
         - `sensors`: sensor channel name → `Sensor` (its `name` must match), one per
-          `s`-channel; pose channels need none.
+          `s`-channel; pose channels need none. `rod_sensors`: likewise a `RodSensor`
+          per `r`-channel. `pose_noise`: pose channel → its noise σ (m or rad).
+        - `setup`: `RobotSetup()` (default) or a `RigSetup` (the rods on the test rig).
         - `config`: the robot — a `Hexapod` (kept as its configuration tables), a path to
           a robot TOML, a configuration table, or None; `jaxhex.record_model` builds it.
         - `truth`: optional true values, as a sidecar's `[truth]` table.
@@ -140,25 +160,31 @@ class Record(eqx.Module):
         if not names:
             raise RecordError(f"{name}: needs at least one measured channel")
         sensors = dict(sensors or {})
+        rod_sensors = dict(rod_sensors or {})
+        pose_noise = {str(k): float(v) for k, v in (pose_noise or {}).items()}
         columns = []
         for c in names:
-            if _kind(c) not in ("pose", "sensor"):
+            if _kind(c) not in _MEASURED:
                 raise RecordError(
                     f"{name}: channel {c!r} is not a measured channel (x, y, z, psi, theta, "
-                    "phi, s1…sK)"
+                    "phi, s1…sK, r1…rK)"
                 )
             col = np.asarray(channels[c], dtype=float)
             if col.shape != ts.shape:
                 raise RecordError(f"{name}: channel {c!r} has shape {col.shape}, ts {ts.shape}")
             if not np.all(np.isfinite(col)):
                 raise RecordError(f"{name}: channel {c!r} has non-finite values")
-            if _kind(c) == "sensor":
-                if c not in sensors or sensors[c].name != c:
-                    raise RecordError(f"{name}: channel {c!r} needs a Sensor named {c!r}")
+            table = {"sensor": (sensors, "Sensor"), "rod": (rod_sensors, "RodSensor")}
+            given, what = table.get(_kind(c), (None, ""))
+            if given is not None and (c not in given or given[c].name != c):
+                raise RecordError(f"{name}: channel {c!r} needs a {what} named {c!r}")
             columns.append(col)
-        extra = sorted(set(sensors) - set(names))
+        extra = sorted((set(sensors) | set(rod_sensors)) - set(names))
         if extra:
             raise RecordError(f"{name}: sensors {extra} have no channel")
+        bad = sorted(set(pose_noise) - (set(names) & set(POSE_CHANNELS)))
+        if bad or not all(v > 0 for v in pose_noise.values()):
+            raise RecordError(f"{name}: pose_noise = {pose_noise}: needs σ > 0 of pose channels")
         if isinstance(config, Hexapod):
             from ._save_config import config_to_dict
 
@@ -176,6 +202,9 @@ class Record(eqx.Module):
             inputs=(),
             input_values=jnp.zeros((ts.shape[0], 0)),
             sensors=tuple(sensors[c] for c in names if c in sensors),
+            rod_sensors=tuple(rod_sensors[c] for c in names if c in rod_sensors),
+            pose_noise=pose_noise,
+            setup=RobotSetup() if setup is None else setup,
             excitation=Excitation() if excitation is None else excitation,
             config=config,
             config_origin=f"{name}: config",
@@ -187,7 +216,7 @@ class Record(eqx.Module):
 
     def observation(self) -> Observation:
         """The record's `Observation`: its channels, sensors and their noise σ."""
-        return observation(self.channels, self.sensors)
+        return observation(self.channels, self.sensors, self.rod_sensors, self.pose_noise)
 
     def column(self, name: str) -> Float[Array, " n"]:
         """The samples of one column (`t`, a measured channel or a sampled input)."""
@@ -228,6 +257,8 @@ def _kind(name: str) -> str | None:
         return "pose"
     if SENSOR_NAME.fullmatch(name):
         return "sensor"
+    if ROD_SENSOR_NAME.fullmatch(name):
+        return "rod"
     if name in DRIVE_CHANNELS or name in BASE_CHANNELS:
         return "input"
     return None
@@ -265,12 +296,12 @@ def _parse_header(source, rows) -> list[str]:
     for name in header[1:]:
         if _kind(name) is None:
             raise _fail(source, line, name, f"unknown column; allowed: {_ALLOWED}")
-    if not any(_kind(n) in ("pose", "sensor") for n in header[1:]):
+    if not any(_kind(n) in _MEASURED for n in header[1:]):
         raise _fail(
             source,
             line,
             header[-1],
-            "no measured channel: need one of x, y, z, psi, theta, phi or s1…sK "
+            "no measured channel: need one of x, y, z, psi, theta, phi, s1…sK or r1…rK "
             f"(header: {_joined(header)})",
         )
     return header
@@ -364,6 +395,45 @@ def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
         )
 
 
+def _check_ranges(source, data, lines, header, ranges, sidecar_path) -> None:
+    """Every reading of a channel with a stated range lies in `[−range/2, +range/2]`."""
+    if not ranges:
+        return
+    names = list(ranges)
+    idx = [header.index(n) for n in names]
+    half = np.array([float(ranges[n][0]) / 2 for n in names])
+    outside = np.abs(data[:, idx]) > half
+    if outside.any():
+        row, col = (int(k) for k in np.argwhere(outside)[0])
+        name = names[col]
+        _, what, unit = ranges[name]
+        unit = "" if unit == "1" else f" {unit}"
+        raise _fail(
+            source,
+            int(lines[row]),
+            name,
+            f"reading {float(data[row, idx[col]])!r}{unit} is outside the {what}'s range "
+            f"±{float(half[col])!r}{unit} (range = {float(2 * half[col])!r}{unit} in "
+            f"{sidecar_path})",
+        )
+
+
+def _match_tables(source, side, path, header, key, tables, columns, what="a sensor") -> None:
+    """Each of `columns` has its `[[key]]` table in `tables` (of the sidecar `side` at
+    `path`), and each table its column."""
+    for name in columns:
+        if name not in tables:
+            where = f"no [[{key}]] table named {name!r} in {path}"
+            if side is None:
+                where = f"{what} channel needs a [[{key}]] table, and there is no {path}"
+            raise _fail(source, 1, name, where)
+    for name, (_, i) in tables.items():
+        if name not in header:
+            raise side.fail(
+                f"[[{key}]] #{i + 1} ({name}): {source} has no column {name!r}", (key, i), "name"
+            )
+
+
 def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: str | None):
     source = str(csv_path)
     header, data, lines = _parse_csv(source, text)
@@ -382,38 +452,28 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
 
     sensors = {} if side is None else read_sensors(side)
     sensor_cols = [n for n in header if _kind(n) == "sensor"]
-    for name in sensor_cols:
-        if name not in sensors:
-            where = f"no [[sensor]] table named {name!r} in {sidecar_path}"
-            if side is None:
-                where = f"a sensor channel needs a [[sensor]] table, and there is no {sidecar_path}"
-            raise _fail(source, 1, name, where)
-    for name, (_, i) in sensors.items():
-        if name not in header:
-            raise side.fail(
-                f"[[sensor]] #{i + 1} ({name}): {source} has no column {name!r}",
-                ("sensor", i),
-                "name",
-            )
-    if sensor_cols:
-        idx = [header.index(n) for n in sensor_cols]
-        half = np.array([float(sensors[n][0].range) / 2 for n in sensor_cols])
-        outside = np.abs(data[:, idx]) > half
-        if outside.any():
-            row, col = (int(k) for k in np.argwhere(outside)[0])
-            name = sensor_cols[col]
-            raise _fail(
-                source,
-                int(lines[row]),
-                name,
-                f"reading {float(data[row, idx[col]])!r} m is outside the sensor's range "
-                f"±{float(half[col])!r} m (range = {float(2 * half[col])!r} m in {sidecar_path})",
-            )
+    _match_tables(source, side, sidecar_path, header, "sensor", sensors, sensor_cols)
+    rod_sensors = {} if side is None else read_rod_sensors(side)
+    rod_cols = [n for n in header if _kind(n) == "rod"]
+    _match_tables(source, side, sidecar_path, header, "rod_sensor", rod_sensors, rod_cols, "a rod")
+    pose = {} if side is None else read_pose_noise(side)
+    _match_tables(source, side, sidecar_path, header, "pose", pose, [])
+    ranges = {n: (sensors[n][0].range, "sensor", "m") for n in sensor_cols}
+    ranges |= {n: (rod_sensors[n][0].range, "rod sensor", rod_sensors[n][0].unit) for n in rod_cols}
+    angles = POSE_CHANNELS[3:]
+    ranges |= {
+        n: (e["range"], "[[pose]] table", "rad" if n in angles else "m")
+        for n, (e, _) in pose.items()
+        if "range" in e
+    }
+    _check_ranges(source, data, lines, header, ranges, sidecar_path)
+    platform = [n for n in header if _kind(n) in ("pose", "sensor")]
+    setup = read_setup(side, source, platform)
 
     warnings: list[str] = []
     excitation = read_excitation(side, source, header, data, warnings)
     config, config_origin = config_reference(side, warnings)
-    measured = [n for n in header[1:] if _kind(n) in ("pose", "sensor")]
+    measured = [n for n in header[1:] if _kind(n) in _MEASURED]
     inputs = [n for n in header[1:] if _kind(n) == "input"]
     ts = data[:, 0]
     return Record(
@@ -428,6 +488,9 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
             ts.shape[0], len(inputs)
         ),
         sensors=tuple(sensors[n][0] for n in sensor_cols),
+        rod_sensors=tuple(rod_sensors[n][0] for n in rod_cols),
+        pose_noise={n: e["noise"] for n, (e, _) in pose.items()},
+        setup=setup,
         excitation=excitation,
         config=config,
         config_origin=config_origin,

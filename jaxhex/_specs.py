@@ -287,3 +287,70 @@ def solver(name: str):
         "dopri8": diffrax.Dopri8,
         "kvaerno5": diffrax.Kvaerno5,
     }[name]()
+
+
+def parse_bounds(option: str, spec: str) -> tuple[float, float]:
+    """`LOWER:UPPER` → `(lower, upper)` with `0 < lower < upper`, both finite (a design
+    bound)."""
+    lo, colon, hi = spec.partition(":")
+    try:
+        bounds = float(lo), float(hi)
+    except ValueError:
+        bounds = None
+    if not colon or bounds is None or not 0 < bounds[0] < bounds[1] < float("inf"):
+        raise InputError(
+            f"{option} = {shorten(spec)}: expected LOWER:UPPER with 0 < LOWER < UPPER, "
+            "e.g. 2e-4:5e-3"
+        )
+    return bounds
+
+
+ROD_CHANNEL_KINDS = ("displacement", "strain", "acceleration", "none")
+_ROD_CHANNEL_KEYS = {
+    "position": "unit_closed",
+    "noise": "positive",
+    "range": "positive",
+    "resolution": "nonnegative",
+}
+
+
+def parse_rod_channel(spec: str) -> dict:
+    """`KIND[@ROD][:key=value,...]` (e.g. `displacement`, `acceleration@2:noise=0.01,
+    range=200`) → a rod-channel table (`rod` None: the excited rod); keys `position`
+    (ξ = x/l in [0, 1]), `noise` (> 0), `range` (> 0), `resolution` (≥ 0), in the unit of
+    the kind. KIND `none`: no rod channel."""
+    where = f"--rod-channel {shorten(spec)}"
+    head, _, rest = spec.partition(":")
+    kind, at, rod = (s.strip() for s in head.partition("@"))
+    if kind not in ROD_CHANNEL_KINDS:
+        raise InputError(f"{where}: kind {shorten(kind)} must be one of {list(ROD_CHANNEL_KINDS)}")
+    table: dict = {"kind": kind, "rod": None}
+    if at:
+        try:
+            table["rod"] = int(rod)
+        except ValueError:
+            raise InputError(f"{where}: rod {shorten(rod)} must be a rod number 1…6") from None
+        check.integer(table["rod"], f"{where}: rod", 1, 6, "rods are numbered 1…6")
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        key, eq, value = (s.strip() for s in item.partition("="))
+        if not eq or key not in _ROD_CHANNEL_KEYS or key in table:
+            raise InputError(
+                f"{where}: expected position=, noise=, range=, resolution= (each once), got "
+                f"{shorten(item)}"
+            )
+        try:
+            x = float(value)
+        except ValueError:
+            raise InputError(f"{where}: {key} = {shorten(value)} must be a number") from None
+        if _ROD_CHANNEL_KEYS[key] == "unit_closed":
+            if not 0 <= x <= 1:
+                raise InputError(f"{where}: position = {shorten(x)} must lie in [0, 1] (x/l)")
+        else:
+            check.real(x, f"{where}: {key}", _ROD_CHANNEL_KEYS[key])
+        table[key] = x
+    if kind not in ("displacement", "none") and not {"noise", "range"} <= set(table):
+        raise InputError(
+            f"{where}: a {kind} channel needs noise= and range= (in its unit: "
+            f"{'1' if kind == 'strain' else 'm/s²'})"
+        )
+    return table

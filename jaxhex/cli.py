@@ -1,4 +1,5 @@
-"""The `jaxhex` command line: `jaxhex simulate`, `sweep`, `identify`, `modes`.
+"""The `jaxhex` command line: `jaxhex simulate`, `sweep`, `identify`, `modes`, `rodtest`,
+`design`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
 error in the user's input (a configuration, record, specification, flag or output
@@ -22,6 +23,7 @@ from ._commands import (
     simulate_command,
     sweep_command,
 )
+from ._rod_commands import design_command, rodtest_command
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
 
 _DEBUG = argparse.ArgumentParser(add_help=False)
@@ -58,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Hexapod on elastic rods: simulation, modes and identification. "
         "CONFIG and RECORD arguments take a path or jaxhex:NAME for the shipped examples "
         "(jaxhex:prototype, jaxhex:octahedron, jaxhex:prototype_fuzzy; jaxhex:impulse_linear, "
-        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12).",
+        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
+        "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
     )
     from . import __version__
 
@@ -204,6 +207,74 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_distributed_arguments(ide)
     ide.set_defaults(func=identify_command)
+
+    rt = sub.add_parser(
+        "rodtest",
+        parents=[_DEBUG],
+        help="E and the modal damping ξ_i of a rod from its own oscillation on the test rig",
+        description="The rod test: one rod clamped in the rig (its top end held at a static "
+        "stretch, its base end tapped or shaken; the sidecar's [rig] table), measured by rod "
+        "channels (lasers on targets clamped to the rod, strain gauges, accelerometers). "
+        "Fits the modulus E (from the frequencies p_i = iπ√(E/ρ)/l) and ξ_1…ξ_N (from the "
+        "decays) of each stretch level; writes the estimates with 95 %% intervals as JSON and "
+        "the [rods] modal_damping and [rods.stiffness] tables for the robot configuration.",
+    )
+    rt.add_argument("records", nargs="+", help="rod-test record CSV files (sidecars beside them)")
+    rt.add_argument("--config", help="robot TOML (default: the first record's sidecar config)")
+    rt.add_argument("--start", help="starting values E=…,xi=… or xi_2=… (default: the config's)")
+    rt.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
+    rt.add_argument("--out", required=True, help="output JSON")
+    rt.add_argument("--toml", help="also write the robot-configuration tables to this file")
+    rt.add_argument("--plot", help="output PNG: measured vs fitted of the first level")
+    rt.set_defaults(func=rodtest_command)
+
+    de = sub.add_parser(
+        "design",
+        parents=[_DEBUG],
+        help="choose the excitation and sensors that determine the free parameters best",
+        description="Experiment design on the Fisher information (forward-mode Jacobians "
+        "through the exact path of a linear robot): for every excitation kind and driven rod "
+        "listed, the pulse length (or frequency, or packet spacing), the rod channels' "
+        "positions (and with --move-lasers the lasers' points and beams) that minimise the "
+        "A- or D-criterion of the predicted standard errors, the drive amplitude set by the "
+        "sensor ranges; the predicted relative standard errors beside those of the baseline "
+        "record's own design, and with --check N the realised ones from N noisy records.",
+    )
+    de.add_argument("config", nargs="?", help="robot TOML (default: the shipped prototype)")
+    de.add_argument("--free", default="C,c_h,xi", help="free parameters (default C,c_h,xi)")
+    de.add_argument(
+        "--baseline",
+        default="jaxhex:impulse_linear",
+        help="record whose design is the comparison and whose lasers the design starts from "
+        "(default jaxhex:impulse_linear); '' for none",
+    )
+    de.add_argument("--lasers", choices=("baseline", "none"), default="baseline")
+    de.add_argument("--move-lasers", action="store_true", help="also move points and beams")
+    de.add_argument(
+        "--rod-channel",
+        action="append",
+        metavar="SPEC",
+        help="KIND[@ROD][:position=…,noise=…,range=…,resolution=…]; KIND displacement (default: "
+        "one laser on the driven rod), strain, acceleration, or none; repeatable",
+    )
+    de.add_argument("--kinds", default="impulse,tap,harmonic", help="excitation kinds to try")
+    de.add_argument("--rods", default="1", help="driven rods to try, e.g. 1,4")
+    de.add_argument("--amplitude", help="drive amplitude bounds LO:HI (m), default 1e-6:1e-3")
+    de.add_argument("--duration", help="pulse length bounds (s), default 2e-4:5e-3")
+    de.add_argument("--frequency", help="harmonic frequency bounds (Hz), default 5:900")
+    de.add_argument("--spacing", help="packet spacing bounds (s), default 2e-3:4e-2")
+    de.add_argument("--positions", help="rod-channel position bounds ξ = x/l, default 0.05:0.95")
+    de.add_argument("--length", type=float, default=0.3, help="record length (s), default 0.3")
+    de.add_argument("--dt", type=float, default=5e-4, help="sampling (s), default 5e-4")
+    de.add_argument("--start", type=float, default=2e-3, help="pulse start (s), default 2e-3")
+    de.add_argument("--margin", type=float, default=0.9, help="share of each half range used")
+    de.add_argument("--criterion", choices=("A", "D"), default="A")
+    de.add_argument("--modes", type=int, help="modes per rod of the model (default: config's)")
+    de.add_argument("--check", type=int, default=0, help="fit N noisy records of the design")
+    de.add_argument("--seed", type=int, default=0, help="seed of the check's noise")
+    de.add_argument("--out", required=True, help="output JSON")
+    de.add_argument("--sidecar", help="write the design's sidecar tables (TOML) here")
+    de.set_defaults(func=design_command)
 
     mo = sub.add_parser(
         "modes",

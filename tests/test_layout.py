@@ -23,6 +23,7 @@ OWN = {
     "test_commands.py": {"_commands"},
     "test_validation.py": {"_validation"},
     "test_toml.py": {"_toml"},
+    "test_design.py": {"_design", "_design_check"},  # the design and its Monte Carlo check
     # The multi-process worker of test_distributed.py: the batch split (_distributed) of
     # the batched Levenberg–Marquardt solve (_least_squares).
     "_distributed_worker.py": {"_distributed", "_least_squares"},
