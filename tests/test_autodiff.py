@@ -79,6 +79,7 @@ def test_adaptive_gradient_is_the_converged_gradient(prototype, loss_and_grad):
     assert np.all(rel <= 1e-6)
 
 
+@pytest.mark.slow
 def test_adaptive_gradient_through_impulse_matches_differences(prototype):
     # The impulse has kinks; the adaptive solve steps to them. Central differences with
     # a larger step stay clear of the step-size controller's noise (≈ 1e-11 relative).

@@ -187,6 +187,7 @@ def test_reduces_to_the_axial_model():
     assert diffs[1] < 0.2 * diffs[0]
 
 
+@pytest.mark.slow
 def test_gradient_by_bending_stiffness_matches_finite_differences():
     proto = jaxhex.load_prototype()
     exc = jaxhex.Excitation(drive=jaxhex.impulse(rod=1, amplitude=10e-6, duration=0.5e-3))

@@ -67,6 +67,7 @@ def test_the_sidecar_tables_are_the_designed_experiment(kind):
     assert [s["name"] for s in tables["rod_sensor"]] == ["r1"]
 
 
+@pytest.mark.slow
 def test_design_gradient_matches_finite_differences(small):
     space = DesignSpace(move_lasers=True)
     search = _Search(short_design(), space)
@@ -86,6 +87,7 @@ def test_design_gradient_matches_finite_differences(small):
         assert err < 2e-3
 
 
+@pytest.mark.slow
 def test_predicted_errors_are_the_fits_errors(small):
     # A noise-free record of a design, fitted from its truth: the fit's nominal standard
     # errors (Gauss–Newton at the optimum) are the design's Fisher prediction.

@@ -125,6 +125,7 @@ def two_processes(tmp_path):
     return [_start([*args, str(i)], env) for i in range(2)]
 
 
+@pytest.mark.slow
 def test_two_devices_match_one(tmp_path, two_devices, single):
     _finish(two_devices)
     result = jaxhex.load_npz(tmp_path / "result_0.npz")

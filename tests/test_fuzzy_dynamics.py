@@ -69,6 +69,7 @@ def test_free_decay_frequency_falls_into_the_soft_regime(prototype):
     assert early > 1.3 * late
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["C_m", "A_1"])
 def test_gradient_through_smooth_fuzzy_stiffness(prototype, name):
     model = _fuzzy(prototype, smooth=True)

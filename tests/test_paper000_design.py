@@ -81,6 +81,7 @@ def short_case():
     return design.Case(proto, exc, ts, 20)
 
 
+@pytest.mark.slow
 def test_surrogate_gradient_matches_finite_differences(short_case):
     """d loss/dz through simulate_linear against central differences, every variable."""
     z = design.to_unconstrained(np.array([q.start for q in design.PARAMETERS]))

@@ -101,6 +101,7 @@ def test_midsection_channel_is_the_corrected_w1(prototype):
         assert err < 1e-6
 
 
+@pytest.mark.slow
 def test_rod_channel_displacement_at_the_midsection_is_the_midsection_output(prototype):
     exc = jaxhex.Excitation(drive=jaxhex.impulse(1, 2e-5, 5e-4, 1e-3))
     ts = jnp.arange(201) * 2.5e-4
@@ -125,6 +126,7 @@ def pulse_trajectory(prototype):
     return exc, ts, jaxhex.simulate_linear(prototype, exc, ts, outputs=("state",))
 
 
+@pytest.mark.slow
 def test_strain_is_the_slope_of_the_displacement_less_the_drive(prototype, pulse_trajectory):
     exc, ts, traj = pulse_trajectory
     length = float(prototype.rod_lengths[0])

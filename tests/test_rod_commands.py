@@ -123,6 +123,7 @@ def test_design_needs_a_linear_robot(work, capsys):
     assert not (work / "d.json").exists()
 
 
+@pytest.mark.slow
 def test_rodtest_of_a_shipped_record(work, capsys):
     # The shipped rod test (rod 1 tapped on the rig, lasers at x/l = 0.5 and 0.2), fitted
     # from E 15 % high and ξ = 0.004: E within 0.5 %, ξ_1 within 10 %, ξ_2 within 20 %,

@@ -66,6 +66,7 @@ def finite_prototype(prototype):
     return prototype.with_options(kinematics="finite")
 
 
+@pytest.mark.slow
 def test_order_of_convergence_finite_kinematics(finite_prototype):
     """log error vs log h: slope 4 (ETDRK4), on a nonlinear (finite-kinematics) model."""
     ts = np.linspace(0.0, 0.1, 201)
@@ -98,6 +99,7 @@ def test_static_correction_variant(prototype):
     assert err <= 1e-6
 
 
+@pytest.mark.slow
 def test_forward_mode_derivative_against_finite_differences(finite_prototype):
     ts = np.linspace(0.0, 0.05, 101)
     solver = jaxhex.SplitExponential(substeps=2)

@@ -129,6 +129,7 @@ def test_derived_constants():
     )
 
 
+@pytest.mark.slow
 def test_jit_vmap_grad():
     ts = jnp.linspace(0.0, 0.02, 50)
     xis = jnp.array([0.05, 0.1, 0.2, 0.3])

@@ -35,6 +35,7 @@ def _errors(res, record):
     return out
 
 
+@pytest.mark.slow
 def test_unobservable_damping_is_held_not_driven_to_a_bound(stiff_record):
     # Previously ξ went to its bound 1.0 with standard error 0 and "successful".
     model = jaxhex.record_model(stiff_record)
