@@ -13,10 +13,7 @@ listed in `Record.warnings`.
 
 from __future__ import annotations
 
-import csv
 import io
-import math
-import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -25,16 +22,22 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._csv import (
+    MEASURED,
+    TIME_TOLERANCE,
+    channel_kind,
+    check_ranges,
+    check_time,
+    decode,
+    match_tables,
+    parse_csv,
+)
 from ._errors import RecordError
 from ._excitation import Excitation
 from ._io import atomic_path
 from ._observation import POSE_CHANNELS, Observation, RodSensor, Sensor, observation
 from ._rig import AbstractSetup, RobotSetup
 from ._sidecar import (
-    BASE_CHANNELS,
-    DRIVE_CHANNELS,
-    ROD_SENSOR_NAME,
-    SENSOR_NAME,
     SIDECAR_KEYS,
     Sidecar,
     config_reference,
@@ -46,16 +49,6 @@ from ._sidecar import (
 )
 from ._toml import toml_dumps
 from ._validation import shorten
-
-# Uniform sampling: every step within this fraction of the median step (docs/records.md).
-TIME_TOLERANCE = 1e-6
-
-# Unambiguous, so matching is linear in the cell's length (`[0-9]+\.?[0-9]*` was not:
-# without the '.' both runs compete for the digits, quadratic on a long failing cell).
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
-_NON_FINITE = {"nan", "inf", "infinity"}
-_ALLOWED = "t, x, y, z, psi, theta, phi, s1…sK, r1…rK, d1…d6, u01…u06"
-_MEASURED = ("pose", "sensor", "rod")
 
 
 class Record(eqx.Module):
@@ -164,7 +157,7 @@ class Record(eqx.Module):
         pose_noise = {str(k): float(v) for k, v in (pose_noise or {}).items()}
         columns = []
         for c in names:
-            if _kind(c) not in _MEASURED:
+            if channel_kind(c) not in MEASURED:
                 raise RecordError(
                     f"{name}: channel {c!r} is not a measured channel (x, y, z, psi, theta, "
                     "phi, s1…sK, r1…rK)"
@@ -175,7 +168,7 @@ class Record(eqx.Module):
             if not np.all(np.isfinite(col)):
                 raise RecordError(f"{name}: channel {c!r} has non-finite values")
             table = {"sensor": (sensors, "Sensor"), "rod": (rod_sensors, "RodSensor")}
-            given, what = table.get(_kind(c), (None, ""))
+            given, what = table.get(channel_kind(c), (None, ""))
             if given is not None and (c not in given or given[c].name != c):
                 raise RecordError(f"{name}: channel {c!r} needs a {what} named {c!r}")
             columns.append(col)
@@ -236,207 +229,9 @@ class Record(eqx.Module):
 # --------------------------------------------------------------------------------------
 
 
-def _fail(source, line, column, problem) -> RecordError:
-    where = f"line {line}" if line is not None else ""
-    if column is not None:
-        column = shorten(column, 60)
-        where += f", column {column}" if where else f"column {column}"
-    return RecordError(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
-
-
-def _decode(raw: bytes, source) -> str:
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = raw[: e.start].count(b"\n") + 1
-        raise _fail(source, line, None, f"not valid UTF-8 ({e.reason})") from None
-
-
-def _kind(name: str) -> str | None:
-    if name in POSE_CHANNELS:
-        return "pose"
-    if SENSOR_NAME.fullmatch(name):
-        return "sensor"
-    if ROD_SENSOR_NAME.fullmatch(name):
-        return "rod"
-    if name in DRIVE_CHANNELS or name in BASE_CHANNELS:
-        return "input"
-    return None
-
-
-def _joined(header: list[str], limit: int = 120) -> str:
-    text = ",".join(header)
-    return text if len(text) <= limit else f"{text[: limit - 1]}… ({len(text)} characters)"
-
-
-def _parse_header(source, rows) -> list[str]:
-    if not rows:
-        raise _fail(source, 1, "t", f"the file is empty; expected a header row {_ALLOWED}")
-    line, cells = rows[0]
-    header = [c.strip() for c in cells]
-    for j, name in enumerate(header):
-        if not name:
-            raise _fail(
-                source, line, f"#{j + 1}", f"empty column name in the header {_joined(header)}"
-            )
-    seen = set()
-    for name in header:
-        if name in seen:
-            raise _fail(source, line, name, "duplicate column name")
-        seen.add(name)
-    if "t" not in header:
-        raise _fail(source, line, "t", f"missing time column 't' (header: {_joined(header)})")
-    if header[0] != "t":
-        raise _fail(
-            source,
-            line,
-            "t",
-            f"must be the first column, found at position {header.index('t') + 1}",
-        )
-    for name in header[1:]:
-        if _kind(name) is None:
-            raise _fail(source, line, name, f"unknown column; allowed: {_ALLOWED}")
-    if not any(_kind(n) in _MEASURED for n in header[1:]):
-        raise _fail(
-            source,
-            line,
-            header[-1],
-            "no measured channel: need one of x, y, z, psi, theta, phi, s1…sK or r1…rK "
-            f"(header: {_joined(header)})",
-        )
-    return header
-
-
-def _parse_cell(source, line, column, cell) -> float:
-    s = cell.strip()
-    if not s:
-        raise _fail(source, line, column, "empty cell")
-    if _NUMBER.fullmatch(s):
-        value = float(s)
-        if not math.isfinite(value):
-            raise _fail(source, line, column, f"{shorten(s)} overflows to inf")
-        return value
-    if s.lower().lstrip("+-") in _NON_FINITE:
-        raise _fail(source, line, column, f"{shorten(s)}: NaN and inf are not allowed")
-    raise _fail(source, line, column, f"{shorten(s)} is not a number")
-
-
-def _read_rows(source, text: str) -> list[tuple[int, list[str]]]:
-    reader = csv.reader(io.StringIO(text, newline=""), delimiter=",", quoting=csv.QUOTE_NONE)
-    rows = []
-    try:
-        for cells in reader:
-            rows.append((reader.line_num, cells))
-    except csv.Error as e:
-        raise _fail(source, reader.line_num + 1, None, f"unreadable CSV: {e}") from None
-    while rows and all(not c.strip() for c in rows[-1][1]):
-        rows.pop()  # trailing blank lines
-    return rows
-
-
-def _parse_csv(source, text: str):
-    rows = _read_rows(source, text)
-    header = _parse_header(source, rows)
-    width = len(header)
-    data = np.empty((len(rows) - 1, width))
-    lines = np.empty(len(rows) - 1, dtype=int)
-    for i, (line, cells) in enumerate(rows[1:]):
-        if all(not c.strip() for c in cells):
-            raise _fail(source, line, None, "empty row")
-        if len(cells) < width:
-            raise _fail(
-                source,
-                line,
-                header[len(cells)],
-                f"missing cell: the row has {len(cells)} cells, the header {width}",
-            )
-        if len(cells) > width:
-            raise _fail(
-                source,
-                line,
-                f"#{width + 1}",
-                f"extra cell after column {header[-1]!r}: the row has {len(cells)} cells, "
-                f"the header {width}",
-            )
-        lines[i] = line
-        for j, cell in enumerate(cells):
-            data[i, j] = _parse_cell(source, line, header[j], cell)
-    if data.shape[0] < 2:
-        line = int(rows[1][0]) + 1 if data.shape[0] == 1 else 2
-        raise _fail(source, line, "t", f"need at least 2 samples, got {data.shape[0]}")
-    return header, data, lines
-
-
-def _check_time(source, t: np.ndarray, lines: np.ndarray) -> None:
-    dts = np.diff(t)
-    bad = np.flatnonzero(~(dts > 0))
-    if bad.size:
-        i = int(bad[0])
-        raise _fail(
-            source,
-            int(lines[i + 1]),
-            "t",
-            f"time must increase strictly: t = {float(t[i + 1])!r} after t = {float(t[i])!r} "
-            f"(line {int(lines[i])})",
-        )
-    median = float(np.median(dts))
-    tol = TIME_TOLERANCE * median
-    bad = np.flatnonzero(np.abs(dts - median) > tol)
-    if bad.size:
-        i = int(bad[0])
-        raise _fail(
-            source,
-            int(lines[i + 1]),
-            "t",
-            f"non-uniform sampling: step Δt = {float(dts[i])!r} s from line {int(lines[i])} "
-            "differs "
-            f"from the median step {median!r} s by {abs(dts[i] - median):.3g} s "
-            f"> {TIME_TOLERANCE:g}·median",
-        )
-
-
-def _check_ranges(source, data, lines, header, ranges, sidecar_path) -> None:
-    """Every reading of a channel with a stated range lies in `[−range/2, +range/2]`."""
-    if not ranges:
-        return
-    names = list(ranges)
-    idx = [header.index(n) for n in names]
-    half = np.array([float(ranges[n][0]) / 2 for n in names])
-    outside = np.abs(data[:, idx]) > half
-    if outside.any():
-        row, col = (int(k) for k in np.argwhere(outside)[0])
-        name = names[col]
-        _, what, unit = ranges[name]
-        unit = "" if unit == "1" else f" {unit}"
-        raise _fail(
-            source,
-            int(lines[row]),
-            name,
-            f"reading {float(data[row, idx[col]])!r}{unit} is outside the {what}'s range "
-            f"±{float(half[col])!r}{unit} (range = {float(2 * half[col])!r}{unit} in "
-            f"{sidecar_path})",
-        )
-
-
-def _match_tables(source, side, path, header, key, tables, columns, what="a sensor") -> None:
-    """Each of `columns` has its `[[key]]` table in `tables` (of the sidecar `side` at
-    `path`), and each table its column."""
-    for name in columns:
-        if name not in tables:
-            where = f"no [[{key}]] table named {name!r} in {path}"
-            if side is None:
-                where = f"{what} channel needs a [[{key}]] table, and there is no {path}"
-            raise _fail(source, 1, name, where)
-    for name, (_, i) in tables.items():
-        if name not in header:
-            raise side.fail(
-                f"[[{key}]] #{i + 1} ({name}): {source} has no column {name!r}", (key, i), "name"
-            )
-
-
 def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: str | None):
     source = str(csv_path)
-    header, data, lines = _parse_csv(source, text)
+    header, data, lines = parse_csv(source, text)
     side = None if sidecar_text is None else Sidecar(sidecar_path, sidecar_text)
     if side is not None:
         unknown = sorted(set(side.data) - set(SIDECAR_KEYS))
@@ -448,16 +243,16 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
             if key in side.data and not isinstance(side.data[key], kind):
                 what = "a string" if kind is str else f"a table ([{key}])"
                 raise side.fail(f"{key} = {shorten(side.data[key])}: must be {what}", key=key)
-    _check_time(source, data[:, 0], lines)
+    check_time(source, data[:, 0], lines)
 
     sensors = {} if side is None else read_sensors(side)
-    sensor_cols = [n for n in header if _kind(n) == "sensor"]
-    _match_tables(source, side, sidecar_path, header, "sensor", sensors, sensor_cols)
+    sensor_cols = [n for n in header if channel_kind(n) == "sensor"]
+    match_tables(source, side, sidecar_path, header, "sensor", sensors, sensor_cols)
     rod_sensors = {} if side is None else read_rod_sensors(side)
-    rod_cols = [n for n in header if _kind(n) == "rod"]
-    _match_tables(source, side, sidecar_path, header, "rod_sensor", rod_sensors, rod_cols, "a rod")
+    rod_cols = [n for n in header if channel_kind(n) == "rod"]
+    match_tables(source, side, sidecar_path, header, "rod_sensor", rod_sensors, rod_cols, "a rod")
     pose = {} if side is None else read_pose_noise(side)
-    _match_tables(source, side, sidecar_path, header, "pose", pose, [])
+    match_tables(source, side, sidecar_path, header, "pose", pose, [])
     ranges = {n: (sensors[n][0].range, "sensor", "m") for n in sensor_cols}
     ranges |= {n: (rod_sensors[n][0].range, "rod sensor", rod_sensors[n][0].unit) for n in rod_cols}
     angles = POSE_CHANNELS[3:]
@@ -466,15 +261,15 @@ def _read_record(csv_path: Path, text: str, sidecar_path: Path, sidecar_text: st
         for n, (e, _) in pose.items()
         if "range" in e
     }
-    _check_ranges(source, data, lines, header, ranges, sidecar_path)
-    platform = [n for n in header if _kind(n) in ("pose", "sensor")]
+    check_ranges(source, data, lines, header, ranges, sidecar_path)
+    platform = [n for n in header if channel_kind(n) in ("pose", "sensor")]
     setup = read_setup(side, source, platform)
 
     warnings: list[str] = []
     excitation = read_excitation(side, source, header, data, warnings)
     config, config_origin = config_reference(side, warnings)
-    measured = [n for n in header[1:] if _kind(n) in _MEASURED]
-    inputs = [n for n in header[1:] if _kind(n) == "input"]
+    measured = [n for n in header[1:] if channel_kind(n) in MEASURED]
+    inputs = [n for n in header[1:] if channel_kind(n) == "input"]
     ts = data[:, 0]
     return Record(
         path=csv_path,
@@ -525,7 +320,7 @@ def load_record(csv_path: str | Path) -> Record:
         raise RecordError(f"{csv_path}: is a directory; give the record's CSV file") from None
     except OSError as e:
         raise RecordError(f"{csv_path}: cannot read the record: {e.strerror}") from None
-    text = _decode(raw, csv_path)
+    text = decode(raw, csv_path)
     sidecar_text = None
     if sidecar_path.exists():
         try:
@@ -534,7 +329,7 @@ def load_record(csv_path: str | Path) -> Record:
             raise RecordError(
                 f"{sidecar_path}: cannot read the record's sidecar: {e.strerror}"
             ) from None
-        sidecar_text = _decode(sidecar_raw, sidecar_path)
+        sidecar_text = decode(sidecar_raw, sidecar_path)
     return _read_record(csv_path, text, sidecar_path, sidecar_text)
 
 

@@ -17,12 +17,12 @@ import sys
 import traceback
 
 from ._commands import (
-    identify_command,
     join_processes,
     modes_command,
     simulate_command,
     sweep_command,
 )
+from ._identify_command import identify_command
 from ._rod_commands import design_command, rodtest_command
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
 
