@@ -28,7 +28,7 @@ OWN = {
     # the batched Levenberg–Marquardt solve (_least_squares).
     "_distributed_worker.py": {"_distributed", "_least_squares"},
 }
-MAX_LINES = 600  # one algorithm may need more: _discrete.py (the exact discretisation)
+MAX_LINES = 500  # one algorithm may need more: _discrete.py (the exact discretisation)
 LONG_ALLOWED = {"_discrete.py"}
 
 
