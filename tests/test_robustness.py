@@ -1,5 +1,5 @@
-"""A reduced robustness benchmark (experiments/robustness.py) for CI: fits of
-finite-element records on robots jaxhex's generator did not make, with
+"""A reduced robustness benchmark (experiments/robustness.py) for CI: a fit of a
+finite-element record on a robot jaxhex's generator did not make, with
 `jaxhex.identify`'s defaults from the manifest's start.
 
 `r02` is the hard linear case: stiff rods (first mode 2.1 kHz, above the 1 kHz Nyquist
@@ -7,27 +7,31 @@ rate, so ξ cannot be determined), a six-pulse packet whose spectrum start leads
 basin where `C → 0` (only a restart from the given start leaves it), and a robot TOML
 with finite kinematics whose small-angle twin is predicted to shift the estimates by
 < 0.1 SE (so the fit runs on the exact path).
+
+The benchmark runs in a fresh process, as `make robustness` does: inside the long slow
+session the same fit stalled once (all threads waiting, no CPU used), which a process of
+its own, as users run it, has not shown; the timeout turns any such stall into a
+failure instead of a hung CI.
 """
+
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
-from experiments import robustness
-
-
-@pytest.fixture(scope="module")
-def manifest():
-    return robustness.load_manifest()
-
-
-def _entry(manifest, name):
-    return next(e for e in manifest["record"] if e["name"].startswith(name))
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_stiff_rod_packet_record_converges_within_tolerance(manifest):
-    entry = _entry(manifest, "r02")
-    free_set = next(f for f in entry["free"] if f["set"] == "default")
-    row = robustness.run_one(entry, free_set, manifest["tolerance"])
+def test_stiff_rod_packet_record_converges_within_tolerance(tmp_path):
+    out = tmp_path / "r02.json"
+    cmd = [sys.executable, "-m", "experiments.robustness", "--only", "r02"]
+    cmd += ["--sets", "default", "--out", str(out)]
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
+    (row,) = json.loads(out.read_text())["rows"]
     print(f"\n{row['outcome']} in {row['wall_s']:.0f} s: {row['parameters']}")
     assert row["outcome"] == "converged", row["message"]
     assert row["held"] == ["xi"]  # every rod mode above Nyquist
