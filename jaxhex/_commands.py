@@ -38,6 +38,26 @@ def _record_path(record) -> Path:
     return example_record(record) if str(record).startswith(PREFIX) else Path(record)
 
 
+def _record_inputs(records) -> list[Path]:
+    """The records' CSV files, their sidecars and the robot files the sidecars name:
+    the inputs no output may overwrite."""
+    import tomllib
+
+    inputs = []
+    for record in records:
+        inputs.append(record)
+        sidecar = record.with_suffix(".toml")
+        if sidecar.is_file():
+            inputs.append(sidecar)
+            try:  # the robot a sidecar names is an input too (errors: the loader's job)
+                config = tomllib.loads(sidecar.read_bytes().decode("utf-8-sig")).get("config")
+            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+                config = None
+            if isinstance(config, str):
+                inputs.append(sidecar.parent / config)
+    return inputs
+
+
 def _check_figure(path) -> None:
     """Refuse an unsupported figure extension before any computation."""
     if path:

@@ -17,7 +17,7 @@ Two ways to split, both compiled once for all devices:
   to `jit`, which partitions the computation; the loops stay in lockstep through one
   all-reduce of the "all done?" flag per iteration. Used where `shard_map` does not
   trace: lineax's linear solves compare array structures that carry the manual mesh
-  inside `shard_map` (lineax issue #185, jax 0.10.2).
+  inside `shard_map`, and the comparison fails there (lineax 0.1.1, jax 0.10.2).
 
 Several processes (hosts) join through JAX's multi-process runtime
 (`jax.distributed.initialize`, before any computation); `jax.devices()` then lists the

@@ -11,6 +11,7 @@ from ._commands import (
     _check_figure,
     _check_out,
     _config_path,
+    _record_inputs,
     _record_path,
 )
 from ._io import check_outputs
@@ -26,7 +27,6 @@ def _check_identify_args(args) -> None:
     """Everything `identify` is given, checked before any record is fitted: the flags,
     and that no output is one of the inputs (records, their sidecars, configurations)
     and every output can be written."""
-    import tomllib
 
     parse_free_spec(args.free)
     parse_start(args.start)
@@ -34,19 +34,9 @@ def _check_identify_args(args) -> None:
     parse_priors(args.prior)
     check.integer(args.starts, "--starts", 1, 100_000, "the number of starts, e.g. 8")
     check.step_limit(args.max_steps)
-    inputs = [_record_path(r) for r in args.records]
+    inputs = _record_inputs([_record_path(r) for r in args.records])
     if args.config:
         inputs.append(_config_path(args.config))
-    for record in list(inputs[: len(args.records)]):
-        sidecar = record.with_suffix(".toml")
-        if sidecar.is_file():
-            inputs.append(sidecar)
-            try:  # the robot a sidecar names is an input too (errors: the loader's job)
-                config = tomllib.loads(sidecar.read_bytes().decode("utf-8-sig")).get("config")
-            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-                config = None
-            if isinstance(config, str):
-                inputs.append(sidecar.parent / config)
     outputs = {"--out": args.out, "--plot": args.plot}
     outputs["--save-config"] = getattr(args, "save_config", None)
     if args.plot:  # each --profile adds a figure beside the plot

@@ -6,33 +6,19 @@ from __future__ import annotations
 
 import re
 import sys
-from pathlib import Path
 
 from . import _validation as check
-from ._commands import _check_figure, _check_out, _config_path, _load_model, _record_path
+from ._commands import (
+    _check_figure,
+    _check_out,
+    _config_path,
+    _load_model,
+    _record_inputs,
+    _record_path,
+)
 from ._errors import InputError
 from ._io import atomic_path, check_outputs
 from ._specs import parse_bounds, parse_free_spec, parse_rod_channel, parse_start
-
-
-def _record_inputs(records) -> list[Path]:
-    """The records' CSV files, their sidecars and the robot files the sidecars name:
-    the inputs no output may overwrite."""
-    import tomllib
-
-    inputs = []
-    for record in records:
-        inputs.append(record)
-        sidecar = record.with_suffix(".toml")
-        if sidecar.is_file():
-            inputs.append(sidecar)
-            try:  # the robot a sidecar names is an input too (errors: the loader's job)
-                config = tomllib.loads(sidecar.read_bytes().decode("utf-8-sig")).get("config")
-            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-                config = None
-            if isinstance(config, str):
-                inputs.append(sidecar.parent / config)
-    return inputs
 
 
 def rodtest_command(args) -> int:
