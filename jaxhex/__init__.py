@@ -1,10 +1,17 @@
 """jaxhex: a hexapod on elastic rods as a differentiable, jit-compiled ODE.
 
 Importing jaxhex enables float64 in JAX (`jax_enable_x64`): the model's displacements
-(µm) and modal frequencies (kHz) need it.
+(µm) and modal frequencies (kHz) need it. On jaxlib 0.10.0–0.11.0 it also sets
+`PJRT_NPROC=1` (one XLA CPU worker thread) unless the environment gives a value: those
+releases can hang when batched matrix factorisations run side by side
+(`jaxhex._runtime`).
 """
 
-import jax as _jax
+from . import _runtime
+
+_runtime.configure_cpu_threads()  # before JAX starts its CPU client
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

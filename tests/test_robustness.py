@@ -8,10 +8,9 @@ basin where `C → 0` (only a restart from the given start leaves it), and a rob
 with finite kinematics whose small-angle twin is predicted to shift the estimates by
 < 0.1 SE (so the fit runs on the exact path).
 
-The benchmark runs in a fresh process, as `make robustness` does: inside the long slow
-session the same fit stalled once (all threads waiting, no CPU used), which a process of
-its own, as users run it, has not shown; the timeout turns any such stall into a
-failure instead of a hung CI.
+The benchmark runs in a fresh process, as `make robustness` does, with a timeout, so a
+hang is a failure instead of a hung CI. (This fit is the one that exposed the hang of
+batched LAPACK calls on jaxlib 0.10, `tests/test_runtime.py`.)
 """
 
 import json

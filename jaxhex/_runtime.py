@@ -1,0 +1,74 @@
+"""Process-wide JAX settings jaxhex applies once, at import.
+
+**One CPU worker thread on jaxlib 0.10.0–0.11.0.** These jaxlib releases split a
+batched LAPACK call (QR, SVD, LU, Cholesky, triangular solves of a stack of matrices)
+into chunks scheduled on XLA's CPU worker pool, and the calling worker, itself a pool
+thread, blocks until its chunks are done. When as many such calls run concurrently as
+the pool has threads (on a 2-core machine: two, e.g. the QR of a trust-region step
+beside the SVD of the stopping rule in a batch of fits) every worker waits for chunks
+that no free worker is left to run: the process hangs with no CPU in use. jaxlib
+0.11.1 no longer splits LAPACK batches in its public builds. With a pool of one thread
+the calls run their batch in place, so on the affected releases jaxhex sets
+`PJRT_NPROC=1` (XLA's CPU worker count) before JAX creates its CPU client. Measured on
+2 cores, the fits are no slower for it (XLA's own loops over small matrices gain
+little from a second worker).
+
+A value of `PJRT_NPROC` already in the environment is respected. If JAX's backend was
+initialised before jaxhex was imported the setting cannot take effect; a warning says
+so and how to avoid the hang.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import warnings
+
+import jaxlib
+
+# The releases whose CPU LAPACK kernels split a batch over the worker pool.
+AFFECTED = ((0, 10, 0), (0, 11, 1))
+
+
+def version_tuple(version: str) -> tuple[int, int, int]:
+    """`"0.10.2"` → `(0, 10, 2)`; suffixes such as `.dev2026` or `rc1` are ignored."""
+    parts = [int(m) for m in re.findall(r"\d+", version)[:3]]
+    return tuple(parts + [0] * (3 - len(parts)))  # type: ignore[return-value]
+
+
+def batched_lapack_can_deadlock(version: str) -> bool:
+    """Whether jaxlib `version` splits batched LAPACK calls over its worker pool."""
+    lo, hi = AFFECTED
+    return lo <= version_tuple(version) < hi
+
+
+def _backends_initialised() -> bool:
+    try:
+        from jax._src import xla_bridge
+    except ImportError:  # a JAX without the private module: assume not yet
+        return False
+    probe = getattr(xla_bridge, "backends_are_initialized", None)
+    return bool(probe()) if probe is not None else False
+
+
+def configure_cpu_threads(environ=os.environ, version: str | None = None) -> str | None:
+    """Set `PJRT_NPROC=1` where the jaxlib in use needs it (module docstring).
+
+    Returns the value set, or None when nothing was changed (not an affected release,
+    a value already given, or a backend already running — then with a warning).
+    """
+    version = jaxlib.__version__ if version is None else version
+    if "PJRT_NPROC" in environ or not batched_lapack_can_deadlock(version):
+        return None
+    if _backends_initialised():
+        warnings.warn(
+            f"JAX's CPU backend was started before jaxhex was imported, with jaxlib "
+            f"{version}: its batched LAPACK calls can hang batched fits and sweeps on "
+            "few cores. Import jaxhex before running any JAX computation, or set "
+            "PJRT_NPROC=1 in the environment.",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None
+    environ["PJRT_NPROC"] = "1"
+    return "1"

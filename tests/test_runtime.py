@@ -1,0 +1,86 @@
+"""The process-wide JAX settings of `jaxhex._runtime`: the CPU worker count on the jaxlib
+releases whose batched LAPACK calls can hang side by side."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jaxlib
+import pytest
+
+from jaxhex import _runtime
+
+# Two batched factorisations with no data dependence between them: XLA runs them side
+# by side, and on an affected jaxlib with two CPU workers each one blocks its worker
+# waiting for chunks that the other blocked worker would have to run.
+_SIDE_BY_SIDE = textwrap.dedent(
+    """
+    import os, sys
+    import jaxhex
+    import jax, jax.numpy as jnp
+
+    @jax.jit
+    def f(a, b):
+        q, r = jnp.linalg.qr(a)
+        s = jnp.linalg.svd(b, compute_uv=False)
+        return q.sum() + r.sum() + s.sum()
+
+    a = jax.random.normal(jax.random.PRNGKey(0), (16, 3000, 3))
+    for i in range(40):
+        f(a + i, a - i).block_until_ready()
+    print("PJRT_NPROC", os.environ.get("PJRT_NPROC"))
+    """
+)
+
+
+def _env_without_setting():
+    env = dict(os.environ)
+    env.pop("PJRT_NPROC", None)  # this process set it when it imported jaxhex
+    return env
+
+
+def test_the_affected_releases():
+    assert _runtime.version_tuple("0.10.2") == (0, 10, 2)
+    assert _runtime.version_tuple("0.11.0.dev20260701") == (0, 11, 0)
+    assert _runtime.version_tuple("1.0") == (1, 0, 0)
+    for v in ("0.10.0", "0.10.2", "0.11.0", "0.11.0rc1"):
+        assert _runtime.batched_lapack_can_deadlock(v), v
+    for v in ("0.9.2", "0.4.38", "0.11.1", "0.12.0", "1.0.0"):
+        assert not _runtime.batched_lapack_can_deadlock(v), v
+
+
+def test_the_setting_respects_the_environment_and_the_release(monkeypatch):
+    monkeypatch.setattr(_runtime, "_backends_initialised", lambda: False)
+    env = {}
+    assert _runtime.configure_cpu_threads(env, version="0.10.2") == "1"
+    assert env == {"PJRT_NPROC": "1"}
+    env = {"PJRT_NPROC": "4"}
+    assert _runtime.configure_cpu_threads(env, version="0.10.2") is None
+    assert env == {"PJRT_NPROC": "4"}
+    env = {}
+    assert _runtime.configure_cpu_threads(env, version="0.9.2") is None
+    assert env == {}
+
+
+def test_a_running_backend_is_reported_not_silently_left(monkeypatch):
+    monkeypatch.setattr(_runtime, "_backends_initialised", lambda: True)
+    env = {}
+    with pytest.warns(RuntimeWarning, match="PJRT_NPROC=1"):
+        assert _runtime.configure_cpu_threads(env, version="0.10.2") is None
+    assert env == {}
+
+
+def test_side_by_side_batched_factorisations_finish():
+    """On jaxlib 0.10.2 without the setting this program hangs at its first call (all
+    threads waiting, no CPU used); the timeout makes that a failure, not a hung run."""
+    res = subprocess.run(
+        [sys.executable, "-c", _SIDE_BY_SIDE],
+        env=_env_without_setting(),
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    expected = "1" if _runtime.batched_lapack_can_deadlock(jaxlib.__version__) else "None"
+    assert f"PJRT_NPROC {expected}" in res.stdout
