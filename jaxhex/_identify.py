@@ -400,8 +400,17 @@ def identify(
             grid = breakpoint_starts(fit_free, z_best, refs, traj.elongation)
             zr = np.vstack([z_best[None], grid]) if grid.size else zr
         restarts = int(zr.shape[0])
-        state_r = _stage(final, verbose, batch, zr, options.max_steps, history, progress, stream)
-        steps += int(np.max(np.asarray(state_r.steps)))
+        # Over the same growing windows as the first pass: a start that converges on
+        # the windows can stall on the whole record at once (a packet's later pulses).
+        for frac in windows if "window" in strategy else (1.0,):
+            problem = (
+                final if frac == 1.0 else problem_for(fit_free, fit_values, fit_model, (0.0, frac))
+            )
+            state_r = _stage(
+                problem, verbose, batch, zr, options.max_steps, history, progress, stream
+            )
+            steps += int(np.max(np.asarray(state_r.steps)))
+            zr = np.asarray(state_r.z)
         again = _finish(final, fit_free, state_r, options)
         if again["cost"] < result["cost"] or (
             again["outcome"] is Outcome.CONVERGED and result["outcome"] is not Outcome.CONVERGED

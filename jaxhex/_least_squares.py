@@ -5,7 +5,8 @@ optimum.
 The problem is `½ Σ r(z)²` with the weighted residuals `r` of a `Problem` (data in
 units of their noise σ, then prior residuals). It is solved by `optimistix.least_squares`
 with `LevenbergMarquardt` below: optimistix's damped Newton descent in a classical
-trust region, with its own stopping rule. The Jacobian comes from forward mode and is
+trust region, each step capped at `max_step` in the unconstrained coordinates
+(`CappedDescent`), with its own stopping rule. The Jacobian comes from forward mode and is
 materialised once per evaluated point (`weighted_residuals` carries it through a custom
 JVP), so the trust-region solves and the stopping rule reuse it.
 
@@ -28,6 +29,7 @@ and the correlation matrix.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from typing import Any
 
@@ -101,6 +103,52 @@ def _print_iteration(step, accepted, since, cost, gain_ratio, rms):
     )
 
 
+class CappedDescent(optx.AbstractDescent):
+    """optimistix's damped Newton descent inside a trust region of the unconstrained
+    coordinates: the step is shortened, direction kept, to at most
+    `max_step · step_size` in its largest coordinate (`step_size` ≤ 1 from
+    `CappedTrustRegion`).
+
+    optimistix's Levenberg–Marquardt damps with `λ = 1/step_size` on `JᵀJ`. With
+    residuals in units of their noise `JᵀJ` is of order 1e4–1e9, so a λ of order 1
+    barely damps: a Gauss–Newton step from far off can jump by orders of magnitude into a
+    basin where the model barely responds (a hinge stiffness of a few N/m: no motion
+    beats a wrong resonance), and a run of rejected trials hardly shortens the step, so
+    it stalls. Here the radius itself shrinks by the trust region's factor at each
+    rejected trial. In log coordinates a unit step is a factor e; steps shorter than the
+    radius are the damped Newton steps unchanged.
+    """
+
+    descent: optx.DampedNewtonDescent
+    max_step: Array
+
+    def init(self, y, f_info_struct):
+        return self.descent.init(y, f_info_struct)
+
+    def query(self, y, f_info, state):
+        return self.descent.query(y, f_info, state)
+
+    def step(self, step_size, state):
+        diff, result = self.descent.step(step_size, state)
+        radius = self.max_step * jnp.minimum(step_size, 1.0)
+        largest = optx.max_norm(diff)
+        scale = jnp.where(largest > radius, radius / largest, 1.0)
+        return jax.tree.map(lambda d: d * scale, diff), result
+
+
+class CappedTrustRegion(optx.ClassicalTrustRegion):
+    """optimistix's classical trust-region update with the step size kept ≤ 1, so that
+    after good steps the radius of `CappedDescent` is at most its `max_step` and the
+    first rejected trial shortens the step at once."""
+
+    def step(self, first_step, y, y_eval, f_info, f_eval_info, state):
+        size, accept, result, state = super().step(
+            first_step, y, y_eval, f_info, f_eval_info, state
+        )
+        size = jnp.minimum(size, 1.0)
+        return size, accept, result, dataclasses.replace(state, step_size=size)
+
+
 class LevenbergMarquardt(optx.AbstractGaussNewton):
     """optimistix's Levenberg–Marquardt (damped Newton descent, classical trust region)
     with the scale-free stopping rule of the module docstring.
@@ -112,8 +160,10 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
       the first evaluation (a probe of the start: its residuals and Jacobian).
     - `patience`: stop after this many rejected trials in a row (a stall).
     - `progress`: print one line per iteration to standard error (a host callback).
+    - `max_step`: the trust region's largest radius in the unconstrained coordinates
+      (default 1: a factor e in a log-transformed parameter; `CappedDescent`).
 
-    All three are array leaves, so solvers that differ in them share one compilation.
+    All four are array leaves, so solvers that differ in them share one compilation.
 
     Options (the `options` of `optimistix.least_squares`): `n_data` — the number of
     data residuals (default: all residuals); `noise_known` — whether the residuals are
@@ -123,19 +173,28 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
     rtol: float
     atol: float
     norm: Any
-    descent: optx.DampedNewtonDescent
-    search: optx.ClassicalTrustRegion
+    descent: CappedDescent
+    search: CappedTrustRegion
     verbose: Any
     gain_tol: Array
     patience: Array
     progress: Array
 
-    def __init__(self, gain_tol: float = 1e-3, patience: int = 12, progress: bool = False):
+    def __init__(
+        self,
+        gain_tol: float = 1e-3,
+        patience: int = 12,
+        progress: bool = False,
+        max_step: float = 1.0,
+    ):
         # optimistix's Cauchy test on accepted steps never fires with zero tolerances.
         self.rtol, self.atol = 0.0, 0.0
         self.norm = optx.max_norm
-        self.descent = optx.DampedNewtonDescent(linear_solver=lx.QR())
-        self.search = optx.ClassicalTrustRegion()
+        damped = optx.DampedNewtonDescent(linear_solver=lx.QR())
+        self.descent = CappedDescent(damped, jnp.asarray(max_step, dtype=float))
+        # Expand on a reduction ratio above 0.75 (Moré's), not optimistix's 0.99: with
+        # a radius that binds, a stricter rule would keep it small along a curved valley.
+        self.search = CappedTrustRegion(high_cutoff=0.75)
         self.verbose = _quiet
         self.gain_tol = jnp.asarray(gain_tol, dtype=float)
         self.patience = jnp.asarray(patience, dtype=int)

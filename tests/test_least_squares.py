@@ -112,3 +112,38 @@ def test_a_failing_member_costs_that_member_not_the_batch(linear):
     se = np.sqrt(np.diag(np.linalg.inv(np.asarray(linear.a).T @ np.asarray(linear.a))))
     for k in (0, 2):  # both within the test's ≈ 0.045 standard errors of the optimum
         assert np.all(np.abs(np.asarray(state.z)[k] - exact) / se <= np.sqrt(2e-3))
+
+
+class Exponential(eqx.Module):
+    """`r = eᶻ − 1000` (σ = 1): the optimum `ln 1000 ≈ 6.91`; from `z = 0` the
+    Gauss–Newton step is 999, which lands where `eᶻ` overflows."""
+
+    def residuals(self, z):
+        return jnp.exp(z) - 1000.0
+
+    def n_data(self):
+        return 1
+
+    @property
+    def noise_known(self) -> bool:
+        return True
+
+
+def test_steps_are_capped_in_the_unconstrained_coordinates():
+    solver = LevenbergMarquardt(gain_tol=1e-12, max_step=1.0)
+    moved = []
+    for k in (1, 2, 3, 4):  # k iterations (the first evaluates the start) move ≤ k units
+        state = solve(solver, jnp.zeros(1), Exponential(), k)
+        moved.append(float(state.z[0]))
+        assert 0.0 <= moved[-1] <= k + 1e-12
+    assert moved[-1] > 1.0  # and it does move, step by step, without overflowing
+    state = solve(solver, jnp.zeros(1), Exponential(), 60)
+    assert bool(state.converged(1e-12)) and not bool(state.max_steps_reached)
+    np.testing.assert_allclose(float(state.z[0]), np.log(1000.0), rtol=1e-10)
+    # Steps within the cap are the damped Newton steps themselves: on a problem whose
+    # optimum lies within one unit of the start every iterate is the uncapped one's.
+    problem = Linear(jnp.eye(2), jnp.array([0.6, -0.9]))
+    for k in (2, 3, 5):
+        capped = solve(solver, jnp.zeros(2), problem, k)
+        free = solve(LevenbergMarquardt(gain_tol=1e-12, max_step=np.inf), jnp.zeros(2), problem, k)
+        np.testing.assert_array_equal(np.asarray(capped.z), np.asarray(free.z))

@@ -38,3 +38,24 @@ def test_stiff_rod_packet_record_converges_within_tolerance(tmp_path):
     assert row["success"] and not row["dishonest"]
     for lab in ("C", "c_h"):
         assert abs(row["parameters"][lab]["error_in_se"]) < 3
+
+
+@pytest.mark.slow
+def test_a_harmonic_record_does_not_jump_into_the_no_response_basin(tmp_path):
+    """`r07`: round robot, stiff rods (2.1 kHz), harmonic drive at 39 Hz, started at
+    C −25 %, c_h −46 %. An uncapped first Gauss–Newton step jumped to C ≈ 1e10 and
+    c_h ≈ 45 N/m, where the platform barely moves (less wrong than a misplaced
+    resonance) and the cost is flat: every restart ended at the step limit, χ²/dof 65.
+    With the step cap the fit walks to the truth."""
+    out = tmp_path / "r07.json"
+    cmd = [sys.executable, "-m", "experiments.robustness", "--only", "r07"]
+    cmd += ["--sets", "default", "--out", str(out)]
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["outcome"] == "converged", row["message"]
+    assert row["held"] == ["xi"]
+    assert row["success"] and not row["dishonest"]
+    for lab, tol in (("C", 1.0), ("c_h", 5.0)):
+        p = row["parameters"][lab]
+        assert abs(p["error_in_se"]) < 3 and abs(p["error_percent"]) < tol, p
