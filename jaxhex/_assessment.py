@@ -8,10 +8,12 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._least_squares import Uncertainty, gain_and_scale, uncertainty
+from ._discrete import check_linear
+from ._least_squares import Uncertainty, gain_and_scale, probe, uncertainty
 from ._model import Hexapod
 from ._outcome import Outcome, classify, misfit_band
 from ._problem import Problem
+from ._starts import start_point
 
 BOUND_MARGIN = 1e-4  # a bounded parameter within this fraction of its range sits at the bound
 XI_HINT = (
@@ -243,3 +245,29 @@ def kinematic_bias(jac, r_finite, r_small) -> float:
     shift = vt.T @ ((u.T @ d) / s)
     se = np.sqrt(np.sum((vt.T / s) ** 2, axis=1))
     return float(np.max(np.abs(shift) / se))
+
+
+def small_angle_twin(model) -> Hexapod | None:
+    """`model` with small-angle kinematics, when that is all that keeps it off the exact
+    path (a `Hexapod` with finite kinematics, linear rods and a modal variant)."""
+    if type(model) is not Hexapod or model.kinematics != "finite":
+        return None
+    twin = model.with_options(kinematics="linear")
+    try:
+        check_linear(twin, "identify")
+    except ValueError:
+        return None
+    return twin
+
+
+def small_angle_bias(problem_for, free, values, finite, small, options) -> float:
+    """`kinematic_bias` at `values`: both models' whitened residuals there (one adaptive
+    and one exact evaluation) and the small-angle model's Jacobian."""
+    _, z = start_point(free, values)
+    z = jnp.asarray(z)
+    try:
+        lin = probe(z, problem_for(free, values, small, on="exact"), options.max_steps)
+    except ValueError:  # e.g. a record that is not uniformly sampled
+        return float("inf")
+    full = probe(z, problem_for(free, values, finite, on="adaptive"), options.max_steps)
+    return kinematic_bias(lin.jacobian, full.residuals, lin.residuals)

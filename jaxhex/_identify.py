@@ -43,8 +43,14 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._assessment import assess, kinematic_bias, undetermined, warnings_for
-from ._discrete import check_linear, choose_path
+from ._assessment import (
+    assess,
+    small_angle_bias,
+    small_angle_twin,
+    undetermined,
+    warnings_for,
+)
+from ._discrete import choose_path
 from ._identification import FitOptions, Identification
 from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
 from ._model import Hexapod
@@ -244,7 +250,7 @@ def identify(
         )
 
     finite_model, small_angle = None, None
-    twin = _small_angle_twin(model) if path == "adaptive" and options.path == "auto" else None
+    twin = small_angle_twin(model) if path == "adaptive" and options.path == "auto" else None
     if twin is not None and options.kinematic_bias > 0:
         if progress:
             print(
@@ -252,7 +258,7 @@ def identify(
                 file=stream,
                 flush=True,
             )
-        bias = _small_angle_bias(problem_for, free, values, model, twin, options)
+        bias = small_angle_bias(problem_for, free, values, model, twin, options)
         if progress:
             verdict = "fitted with small angles" if bias < options.kinematic_bias else "kept"
             print(
@@ -430,7 +436,7 @@ def identify(
             p = next(q for q in free if q.label == lab)
             finite_fit = p.apply(finite_fit, jnp.asarray(h["value"]))
         theta = [float(v) for v in unc.estimate]
-        at_end = _small_angle_bias(problem_for, fit_free, theta, finite_fit, fit_model, options)
+        at_end = small_angle_bias(problem_for, fit_free, theta, finite_fit, fit_model, options)
         small_angle["bias_se_estimate"] = at_end
         if not at_end < options.kinematic_bias:
             warns.append(
@@ -474,29 +480,3 @@ def identify(
         wall_time=time.perf_counter() - t_start,
         small_angle=small_angle,
     )
-
-
-def _small_angle_twin(model) -> Hexapod | None:
-    """`model` with small-angle kinematics, when that is all that keeps it off the exact
-    path (a `Hexapod` with finite kinematics, linear rods and a modal variant)."""
-    if type(model) is not Hexapod or model.kinematics != "finite":
-        return None
-    twin = model.with_options(kinematics="linear")
-    try:
-        check_linear(twin, "identify")
-    except ValueError:
-        return None
-    return twin
-
-
-def _small_angle_bias(problem_for, free, values, finite, small, options) -> float:
-    """`kinematic_bias` at `values`: both models' whitened residuals there (one adaptive
-    and one exact evaluation) and the small-angle model's Jacobian."""
-    _, z = start_point(free, values)
-    z = jnp.asarray(z)
-    try:
-        lin = probe(z, problem_for(free, values, small, on="exact"), options.max_steps)
-    except ValueError:  # e.g. a record that is not uniformly sampled
-        return float("inf")
-    full = probe(z, problem_for(free, values, finite, on="adaptive"), options.max_steps)
-    return kinematic_bias(lin.jacobian, full.residuals, lin.residuals)
