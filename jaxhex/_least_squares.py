@@ -5,10 +5,11 @@ optimum.
 The problem is `½ Σ r(z)²` with the weighted residuals `r` of a `Problem` (data in
 units of their noise σ, then prior residuals). It is solved by `optimistix.least_squares`
 with `LevenbergMarquardt` below: optimistix's damped Newton descent in a classical
-trust region, each step capped at `max_step` in the unconstrained coordinates
-(`CappedDescent`), with its own stopping rule. The Jacobian comes from forward mode and is
-materialised once per evaluated point (`weighted_residuals` carries it through a custom
-JVP), so the trust-region solves and the stopping rule reuse it.
+trust region whose radius, at most `max_step`, is measured in the unconstrained
+coordinates (`CappedDescent`, `CappedTrustRegion`), with its own stopping rule. The
+Jacobian comes from forward mode and is materialised once per evaluated point
+(`weighted_residuals` carries it through a custom JVP), so the trust-region solves and
+the stopping rule reuse it.
 
 **Stopping rule (scale-free, first order).** At the current point the Gauss–Newton
 model predicts that a full step lowers `½χ²` by `gain = ½‖P_J r‖²` (`P_J` the projection

@@ -23,14 +23,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.slow
-def test_stiff_rod_packet_record_converges_within_tolerance(tmp_path):
-    out = tmp_path / "r02.json"
-    cmd = [sys.executable, "-m", "experiments.robustness", "--only", "r02"]
+def _benchmark_row(tmp_path, record: str) -> dict:
+    """The benchmark's row for `record`'s default free set, run in a fresh process."""
+    out = tmp_path / f"{record}.json"
+    cmd = [sys.executable, "-m", "experiments.robustness", "--only", record]
     cmd += ["--sets", "default", "--out", str(out)]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
     (row,) = json.loads(out.read_text())["rows"]
+    return row
+
+
+@pytest.mark.slow
+def test_stiff_rod_packet_record_converges_within_tolerance(tmp_path):
+    row = _benchmark_row(tmp_path, "r02")
     print(f"\n{row['outcome']} in {row['wall_s']:.0f} s: {row['parameters']}")
     assert row["outcome"] == "converged", row["message"]
     assert row["held"] == ["xi"]  # every rod mode above Nyquist
@@ -46,13 +52,8 @@ def test_a_harmonic_record_does_not_jump_into_the_no_response_basin(tmp_path):
     C −25 %, c_h −46 %. An uncapped first Gauss–Newton step jumped to C ≈ 1e10 and
     c_h ≈ 45 N/m, where the platform barely moves (less wrong than a misplaced
     resonance) and the cost is flat: every restart ended at the step limit, χ²/dof 65.
-    With the step cap the fit walks to the truth."""
-    out = tmp_path / "r07.json"
-    cmd = [sys.executable, "-m", "experiments.robustness", "--only", "r07"]
-    cmd += ["--sets", "default", "--out", str(out)]
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
-    (row,) = json.loads(out.read_text())["rows"]
+    With the trust region in the unconstrained coordinates the fit reaches the truth."""
+    row = _benchmark_row(tmp_path, "r07")
     assert row["outcome"] == "converged", row["message"]
     assert row["held"] == ["xi"]
     assert row["success"] and not row["dishonest"]
