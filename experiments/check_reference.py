@@ -22,8 +22,8 @@ Usage: python -m experiments.check_reference [--skip-convergence] [--skip-jaxhex
    is not converged in the discretisation, neither the FE reference in `n_e` nor
    jaxhex in N (see `FUZZY_PULSE` in make_records.py).
 5. `--robustness`: the robustness benchmark's discretisation (`robustness_records.py`:
-   24 elements per rod, the RK4 step from `h·ω_max ≤ 1`) on records of its own robots:
-   elements 24 → 48 (each with its own step by the same rule) and the step halved, on
+   96 elements per rod, the RK4 step from `h·ω_max ≤ 2`) on records of its own robots:
+   elements n_e → 2 n_e (each with its own step by the same rule) and the step halved, on
    the noise-free readings; the amplitude pilot (6 elements) against the record; and,
    as in 3., jaxhex on the record's own robot TOML (N = 8 finite; as stated, N = 4
    finite; N = 4 linear), which also checks that both read the harmonic and step tables

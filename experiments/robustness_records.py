@@ -71,7 +71,7 @@ NYQUIST = 0.5 / mr.SAMPLE  # Hz
 SEED_BASE = 2000  # record i draws from default_rng([mr.SEED, SEED_BASE + i, purpose])
 ROBOT, SENSORS, EXCITATION, NOISE, STARTS = 0, 1, 2, 3, 10  # purposes of the seeds
 
-N_ELEMENTS = 24  # bar elements per rod (convergence: check_reference.py --robustness)
+N_ELEMENTS = 96  # bar elements per rod (24 made overtones 1.2 % stiff: check_reference.py)
 OMEGA_STEP = 2.0  # h·ω_max of the stiffest FE chain mode (RK4 bound 2.83), sets the step
 PILOT_ELEMENTS = 6  # coarse FE rods for the amplitude rule (not shipped)
 PILOT_SAMPLES = 1001  # pilot runs cover 0.5 s (one compilation), metrics on the prefix

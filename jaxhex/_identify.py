@@ -14,16 +14,20 @@ the model out of phase). The default strategy is, in order:
    ratio; for fuzzy rods, `C_a` from the early (large-amplitude) and `C_m` from the late
    (small-amplitude) part of the record, iterated; free breakpoints start at the best
    point of a grid over the rods' elongation amplitudes in the record;
-2. **determinacy** — from the Fisher information at the start, a parameter whose
+2. **peaks first** (`"peaks"`; free breakpoints) — before that grid, the other free
+   parameters are fitted with the breakpoints held at their start, so that the grid is
+   evaluated at fitted stiffness peaks (at peaks far from the truth the grid prefers
+   breakpoints that compensate them, e.g. below every amplitude of the record);
+3. **determinacy** — from the Fisher information at the start, a parameter whose
    predicted relative standard error exceeds `FitOptions.determinacy`, or the modal
    damping when every rod's first mode lies above the Nyquist frequency, is not
    determined by the record: it is held at its start value (or fitted with a prior)
    unless the caller insists;
-3. **window continuation** — the fit is first made on a short leading window of the
+4. **window continuation** — the fit is first made on a short leading window of the
    record (where phase errors are small), then on longer ones, ending on the whole;
-4. **smooth continuation** (optional, `"smooth"`; fuzzy rods with the crisp law) — the
+5. **smooth continuation** (optional, `"smooth"`; fuzzy rods with the crisp law) — the
    fit is made with the C² ramp between the breakpoints first, then with the crisp law;
-5. **restart** — when the outcome is not `converged`, eight starts drawn within ±50 % of
+6. **restart** — when the outcome is not `converged`, eight starts drawn within ±50 % of
    the start (with free breakpoints: the amplitude grid around the best point so far)
    are solved together and the best is kept if it is better.
 
@@ -68,8 +72,9 @@ from ._starts import (
 )
 from ._stiffness import FuzzyStiffness
 
-STRATEGIES = ("spectrum", "window", "smooth", "restart")
-DEFAULT_STRATEGY = ("spectrum", "window", "restart")
+STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+BREAKPOINTS = ("A_1", "A_2")
 RESTARTS = 8
 
 
@@ -131,6 +136,44 @@ def _breakpoint_start(problem_for, model, free, values, records, options):
     return [float(v) for v in problem.physical(jnp.asarray(best))]
 
 
+def _peaks_first(records, free, values, model, priors, insist, windows, options, path, stream):
+    """The other free parameters fitted with the breakpoints held at their start.
+
+    A breakpoint grid evaluated at stiffness peaks far from the truth picks the pair that
+    best compensates them (e.g. breakpoints below the record's amplitudes, so that the
+    large-amplitude peak plays the small one); fitted peaks make the grid meaningful.
+    Returns the values with the fitted ones in place, or `values` unchanged when that
+    fit fails (the start is then as good as it was).
+    """
+    brk = [j for j, p in enumerate(free) if p.name in BREAKPOINTS]
+    rest = [j for j, p in enumerate(free) if p.name not in BREAKPOINTS]
+    if not brk or not rest:
+        return values
+    held_model = _set_values(model, [free[j] for j in brk], [values[j] for j in brk])
+    sub_free = [free[j] for j in rest]
+    labels = {p.label for p in sub_free}
+    if stream is not None:
+        got = ", ".join(f"{free[j].label} {values[j]:.3g}" for j in brk)
+        print(f"  peaks first, breakpoints held ({got}):", file=stream, flush=True)
+    sub = identify(
+        records,
+        sub_free,
+        model=held_model,
+        start={free[j].label: values[j] for j in rest},
+        priors={k: v for k, v in priors.items() if k in labels},
+        insist=[k for k in insist if k in labels],
+        strategy=("window",),
+        windows=windows,
+        options=dataclasses.replace(options, path=path, kinematic_bias=0.0),
+        progress=stream is not None,
+        stream=stream,
+    )
+    fitted = sub.values()
+    if sub.outcome is Outcome.FAILED or not all(math.isfinite(v) for v in fitted.values()):
+        return values
+    return [float(fitted.get(p.label, v)) for p, v in zip(free, values)]
+
+
 def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dict:
     """The best start of the last stage (the whole record) assessed: uncertainty and
     outcome from the residuals and Jacobian the run ended with."""
@@ -187,8 +230,9 @@ def identify(
     - `starts`: number of starts; with more than one, the starts are drawn log-uniformly
       within ±`start_spread` (relative) of the start (seeded), solved together with
       `jax.vmap`, and the best kept.
-    - `strategy`: any of `"spectrum"`, `"window"` (over the fractions `windows`),
-      `"smooth"`, `"restart"` (module docstring); `()` fits the whole record once.
+    - `strategy`: any of `"spectrum"`, `"peaks"`, `"window"` (over the fractions
+      `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the whole
+      record once.
     - `options`: `FitOptions` (solver and simulation settings, the path).
     - `progress`: print the stages and one line per iteration to `stream` (stderr).
 
@@ -290,11 +334,25 @@ def identify(
             return np.asarray(d.values) + r[:n].reshape(d.values.shape) * sigma
 
         values = spectrum_start(predict, model, free, records[0], values, stream, progress)
-        if any(p.name in ("A_1", "A_2") for p in free):
+    if any(p.name in BREAKPOINTS for p in free) and ({"spectrum", "peaks"} & set(strategy)):
+        if "peaks" in strategy:
+            values = _peaks_first(
+                records,
+                free,
+                values,
+                model,
+                priors,
+                insist,
+                windows,
+                options,
+                path,
+                stream if progress else None,
+            )
+        if "spectrum" in strategy:
             values = _breakpoint_start(problem_for, model, free, values, records, options)
             if progress:
                 got = ", ".join(
-                    f"{p.label} {v:.3g}" for p, v in zip(free, values) if p.name in ("A_1", "A_2")
+                    f"{p.label} {v:.3g}" for p, v in zip(free, values) if p.name in BREAKPOINTS
                 )
                 print(f"  breakpoint start (grid over the rods' amplitudes): {got}", file=stream)
 

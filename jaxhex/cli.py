@@ -22,6 +22,7 @@ from ._commands import (
     simulate_command,
     sweep_command,
 )
+from ._identify import DEFAULT_STRATEGY, STRATEGIES
 from ._identify_command import identify_command
 from ._rod_commands import design_command, rodtest_command
 from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
@@ -183,9 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ide.add_argument(
         "--strategy",
-        default="spectrum,window,restart",
-        help="any of spectrum, window, smooth, restart, comma-separated (default "
-        "spectrum,window,restart), or 'none' (the whole record at once)",
+        default=",".join(DEFAULT_STRATEGY),
+        help=f"any of {', '.join(STRATEGIES)}, comma-separated (default "
+        f"{','.join(DEFAULT_STRATEGY)}), or 'none' (the whole record at once)",
     )
     ide.add_argument("--max-steps", type=int, default=60, help="LM steps per stage")
     ide.add_argument(

@@ -23,11 +23,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _benchmark_row(tmp_path, record: str) -> dict:
-    """The benchmark's row for `record`'s default free set, run in a fresh process."""
+def _benchmark_row(tmp_path, record: str, free_set: str = "default") -> dict:
+    """The benchmark's row for `record`'s `free_set`, run in a fresh process."""
     out = tmp_path / f"{record}.json"
     cmd = [sys.executable, "-m", "experiments.robustness", "--only", record]
-    cmd += ["--sets", "default", "--out", str(out)]
+    cmd += ["--sets", free_set, "--out", str(out)]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
     (row,) = json.loads(out.read_text())["rows"]
@@ -60,3 +60,33 @@ def test_a_harmonic_record_does_not_jump_into_the_no_response_basin(tmp_path):
     for lab, tol in (("C", 1.0), ("c_h", 5.0)):
         p = row["parameters"][lab]
         assert abs(p["error_in_se"]) < 3 and abs(p["error_percent"]) < tol, p
+
+
+@pytest.mark.slow
+def test_a_fuzzy_decay_from_a_third_off_reaches_the_truth(tmp_path):
+    """`r13`: prototype, fuzzy rods, an impulse whose decay passes through all three
+    regimes, started at C_m −36 %, C_a −37 %, A_1 −27 %, A_2 −14 %. The breakpoint grid
+    evaluated at those peaks chose A_1 0.42 µm, A_2 2.5 µm (below the record's
+    amplitudes, so that C_a played C_m) and the fit crawled at RMS/σ 7.8 for over 30 min.
+    Fitting the peaks first with the breakpoints held makes the grid meaningful."""
+    row = _benchmark_row(tmp_path, "r13", "fuzzy")
+    assert row["outcome"] == "converged", row["message"]
+    assert row["success"] and not row["dishonest"]
+    for lab, tol in (("C_m", 5.0), ("C_a", 5.0), ("A_1", 25.0), ("A_2", 25.0)):
+        p = row["parameters"][lab]
+        assert abs(p["error_in_se"]) < 3 and abs(p["error_percent"]) < tol, p
+
+
+@pytest.mark.slow
+def test_the_damping_of_a_record_with_aliased_overtones_is_within_its_interval(tmp_path):
+    """`r06`: round robot, rods' first mode 411 Hz with overtones at 0.8–1.7 kHz aliased
+    below Nyquist, the one linear record that determines ξ (predicted SE 2.7 %). On FE
+    records with 24 elements per rod (overtones up to 1.2 % stiff) ξ converged +8.5 %,
+    3.1 SE from the truth, with the residuals in the noise band; the reference was
+    wrong, not the fit (`tests/test_robustness_records.py`)."""
+    row = _benchmark_row(tmp_path, "r06")
+    assert row["outcome"] == "converged", row["message"]
+    assert row["held"] == []
+    assert row["success"] and not row["dishonest"]
+    for lab in ("C", "c_h", "xi"):
+        assert abs(row["parameters"][lab]["error_in_se"]) < 3, row["parameters"][lab]

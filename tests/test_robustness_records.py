@@ -184,3 +184,22 @@ def test_regenerating_a_record_reproduces_its_bytes(tmp_path):
         assert (tmp_path / rel).read_bytes() == (BENCH / rel).read_bytes(), rel
     shipped = next(e for e in ENTRIES if e["name"] == name)
     assert tomllib.loads(rr.mr.to_toml({"record": [entry]}))["record"][0] == shipped
+
+
+def test_fe_rods_resolve_the_overtones_a_fit_sees():
+    """The benchmark's FE rods carry the continuum's fixed–fixed frequencies `i·ω_1` to
+    within 0.1 % up to mode 4. Consistent-mass bar elements are too stiff by
+    ≈ (iπ/n_e)²/24: with 24 elements mode 4 was 1.1 % high, and on `r06` (overtones at
+    0.8–1.7 kHz, aliased below the 1 kHz Nyquist rate) a fit of C, c_h, ξ absorbed that
+    into ξ (+8.5 %, 3.1 SE) with the residuals inside the noise band."""
+    from experiments import make_records as mr
+    from experiments import robustness_records as rr
+
+    mass, stiff = mr.bar_chain(1.0, 0.3, rr.N_ELEMENTS)  # ω̂ scales out of the ratios
+    _, omega = mr.chain_modal_damping(mass, stiff, np.array([0.01]))
+    ratio = omega[:4] / (omega[0] * np.arange(1, 5))  # continuum: ω_i = i ω_1
+    assert np.all(np.abs(ratio - 1.0) < 1e-3), ratio
+    # The error is the element's: 24 elements miss the same bound at mode 4.
+    mass, stiff = mr.bar_chain(1.0, 0.3, 24)
+    _, coarse = mr.chain_modal_damping(mass, stiff, np.array([0.01]))
+    assert abs(coarse[3] / (4 * coarse[0]) - 1.0) > 5e-3
