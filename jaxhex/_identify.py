@@ -54,6 +54,7 @@ from ._assessment import (
     undetermined,
     warnings_for,
 )
+from ._breakpoints import BREAKPOINTS, breakpoint_start, peaks_first
 from ._discrete import choose_path
 from ._identification import FitOptions, Identification
 from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
@@ -74,7 +75,6 @@ from ._stiffness import FuzzyStiffness
 
 STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
-BREAKPOINTS = ("A_1", "A_2")
 RESTARTS = 8
 
 
@@ -98,80 +98,6 @@ def _stage(problem, solver_verbose, solver_batch, z, max_steps, history, progres
 def _expand(state: FitState) -> FitState:
     """A single run's state with a leading batch axis of 1 (NumPy)."""
     return FitState(*(np.asarray(getattr(state, f.name))[None] for f in dataclasses.fields(state)))
-
-
-def _set_values(model, free, values):
-    for p, v in zip(free, values):
-        if not p.is_nuisance:
-            model = p.apply(model, jnp.asarray(v))
-    return model
-
-
-def _breakpoint_start(problem_for, model, free, values, records, options):
-    """The fuzzy breakpoints' start: the best of a grid over the amplitudes the rods go
-    through in the record (the cost at every grid pair, evaluated together), the other
-    parameters at their start."""
-    r0 = records[0]
-    traj = simulate(
-        _set_values(model, free, values),
-        r0.excitation,
-        r0.ts,
-        outputs=("elongation",),
-        rtol=options.rtol,
-        atol=options.atol,
-        throw=False,
-    )
-    refs, z = start_point(free, values)
-    grid = breakpoint_starts(free, z, refs, traj.elongation)
-    if not grid.size:
-        return values
-    zs = np.vstack([z[None], grid])
-    problem = problem_for(free, values, model)
-    probe_all = LevenbergMarquardt(gain_tol=np.inf)  # evaluates each start once
-    state = solve_all(probe_all, jnp.asarray(zs), problem, options.max_steps)
-    cost = np.asarray(state.cost)
-    if not np.isfinite(cost).any():
-        return values
-    best = zs[int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))]
-    return [float(v) for v in problem.physical(jnp.asarray(best))]
-
-
-def _peaks_first(records, free, values, model, priors, insist, windows, options, path, stream):
-    """The other free parameters fitted with the breakpoints held at their start.
-
-    A breakpoint grid evaluated at stiffness peaks far from the truth picks the pair that
-    best compensates them (e.g. breakpoints below the record's amplitudes, so that the
-    large-amplitude peak plays the small one); fitted peaks make the grid meaningful.
-    Returns the values with the fitted ones in place, or `values` unchanged when that
-    fit fails (the start is then as good as it was).
-    """
-    brk = [j for j, p in enumerate(free) if p.name in BREAKPOINTS]
-    rest = [j for j, p in enumerate(free) if p.name not in BREAKPOINTS]
-    if not brk or not rest:
-        return values
-    held_model = _set_values(model, [free[j] for j in brk], [values[j] for j in brk])
-    sub_free = [free[j] for j in rest]
-    labels = {p.label for p in sub_free}
-    if stream is not None:
-        got = ", ".join(f"{free[j].label} {values[j]:.3g}" for j in brk)
-        print(f"  peaks first, breakpoints held ({got}):", file=stream, flush=True)
-    sub = identify(
-        records,
-        sub_free,
-        model=held_model,
-        start={free[j].label: values[j] for j in rest},
-        priors={k: v for k, v in priors.items() if k in labels},
-        insist=[k for k in insist if k in labels],
-        strategy=("window",),
-        windows=windows,
-        options=dataclasses.replace(options, path=path, kinematic_bias=0.0),
-        progress=stream is not None,
-        stream=stream,
-    )
-    fitted = sub.values()
-    if sub.outcome is Outcome.FAILED or not all(math.isfinite(v) for v in fitted.values()):
-        return values
-    return [float(fitted.get(p.label, v)) for p, v in zip(free, values)]
 
 
 def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dict:
@@ -336,7 +262,8 @@ def identify(
         values = spectrum_start(predict, model, free, records[0], values, stream, progress)
     if any(p.name in BREAKPOINTS for p in free) and ({"spectrum", "peaks"} & set(strategy)):
         if "peaks" in strategy:
-            values = _peaks_first(
+            values = peaks_first(
+                identify,
                 records,
                 free,
                 values,
@@ -349,7 +276,7 @@ def identify(
                 stream if progress else None,
             )
         if "spectrum" in strategy:
-            values = _breakpoint_start(problem_for, model, free, values, records, options)
+            values = breakpoint_start(problem_for, model, free, values, records, options)
             if progress:
                 got = ", ".join(
                     f"{p.label} {v:.3g}" for p, v in zip(free, values) if p.name in BREAKPOINTS
