@@ -36,6 +36,10 @@ def _nyquist_reason(model: Hexapod, records) -> str | None:
 
 
 def _relative_se(jac, z, physical, free) -> np.ndarray:
+    # The pseudo-inverse leaves out exact null directions at the start (a regime the start
+    # does not visit, a ratio of a stiffness and a breakpoint): holding both partners
+    # would freeze the combination the record does determine. Such parameters are fitted
+    # and judged at the estimate, where `uncertainty` gives them infinite errors.
     cov = np.linalg.pinv(np.asarray(jac).T @ np.asarray(jac), rcond=1e-14)
     theta = np.asarray(physical(jnp.asarray(z)))
     step = 1e-6
@@ -117,9 +121,17 @@ def pair_reason(a: str, b: str) -> str:
 def warnings_for(labels, unc: Uncertainty, noise_known, band, chi2_dof):
     out = []
     theta, se = unc.estimate, unc.standard_error
+    lost = [lab for j, lab in enumerate(labels) if np.isinf(se[j])]
     for j, lab in enumerate(labels):
-        if not np.isfinite(se[j]):
-            out.append(f"{lab}: the data cannot determine it (singular Jacobian)")
+        if np.isnan(se[j]):
+            out.append(f"{lab}: no standard error (no finite Jacobian at the estimate)")
+        elif np.isinf(se[j]):
+            others = [x for x in lost if x != lab]
+            partners = f"; only a combination with {', '.join(others)} is" if others else ""
+            out.append(
+                f"{lab}: not determined by this record (a null direction of the Jacobian at "
+                f"the estimate{partners}): its standard error is infinite"
+            )
         elif theta[j] != 0 and se[j] > 0.5 * abs(theta[j]):
             out.append(
                 f"{lab}: poorly determined (standard error {100 * se[j] / abs(theta[j]):.0f} % "
@@ -164,16 +176,28 @@ def _at_bound(free, theta) -> list[str]:
     return out
 
 
-def assess(problem: Problem, free, r, jac, z, *, max_steps_reached, rejected, options) -> dict:
+def assess(
+    problem: Problem, free, r, jac, z, *, max_steps_reached, rejected, options, check=True
+) -> dict:
     """The uncertainty and the outcome at the end point `z` of a run, from the residuals
-    `r` and Jacobian `jac` there (on the whole record)."""
+    `r` and Jacobian `jac` there (on the whole record). `check`: test the quadratic model
+    at ±2 SE where the first-order test holds (`uncertainty`; 2p evaluations)."""
     n_data = int(np.asarray(problem.n_data()))
     ok = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(jac)))
     gain, s2 = math.inf, math.nan
     if ok:
         g, s, _ = gain_and_scale(jnp.asarray(r), jnp.asarray(jac), n_data, problem.noise_known)
         gain, s2 = float(g), float(s)
-        unc = uncertainty(jac, r, z, problem.physical, n_data)
+
+        def chi2_at(z_try):  # the compiled run of the fit: no compilation of its own
+            cost = float(np.asarray(probe(jnp.asarray(z_try), problem, options.max_steps).cost))
+            return 2.0 * cost if math.isfinite(cost) else math.inf
+
+        # The quadratic model is checked where the first-order test holds (an optimum).
+        at_optimum = check and gain <= options.gain_tol * s2
+        unc = uncertainty(
+            jac, r, z, problem.physical, n_data, chi2_at=chi2_at if at_optimum else None
+        )
     else:
         p = len(free)
         unc = Uncertainty(

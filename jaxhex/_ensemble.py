@@ -262,6 +262,7 @@ def identify_ensemble(
                 max_steps_reached=bool(np.asarray(state.max_steps_reached)[k]),
                 rejected=int(np.asarray(state.rejected_in_a_row)[k]),
                 options=options,
+                check=False,  # members are vmapped runs: no compiled single run to probe
             )
         )
     unc = [row["uncertainty"] for row in rows]

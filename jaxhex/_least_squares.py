@@ -25,12 +25,15 @@ every trial there is rejected, a start there ends at once.
 **Uncertainty.** `(JᵀJ)⁻¹` at the optimum in the unconstrained space: nominal (σ as
 stated) and scaled by `s² = χ²/dof`; standard errors by the delta method, 95 % intervals
 mapped back from the unconstrained space (positive parameters keep positive intervals),
-and the correlation matrix.
+and the correlation matrix. The inverse is taken from the SVD of `J`; a direction with
+`σ ≤ 1e-8 σ_max` is not determined by the record, and every parameter with a share in
+it gets an infinite standard error and the whole of its domain as interval.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from typing import Any
 
@@ -45,6 +48,8 @@ from jaxtyping import Array, Float, Int
 from . import _distributed
 
 Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
+NULL_RATIO = 1e-8  # σ/σ_max of a Jacobian direction the record does not determine
+NULL_SHARE = 1e-6  # a parameter's component in such a direction that makes it undetermined
 
 
 @eqx.filter_custom_jvp
@@ -368,29 +373,52 @@ class Uncertainty(eqx.Module):
     dof: int
 
 
-def uncertainty(jac, r, z, physical, n_data: int) -> Uncertainty:
+def uncertainty(jac, r, z, physical, n_data: int, chi2_at=None) -> Uncertainty:
     """Gauss–Newton uncertainty at the optimum `z` (module docstring). `jac` (m, p), `r`
     (m,): the residuals' Jacobian and values (data rows first: `n_data` of them, then
-    priors), `physical` maps unconstrained coordinates to physical values."""
+    priors), `physical` maps unconstrained coordinates to physical values.
+
+    `chi2_at` (optional, `z → ‖r(z)‖²`) checks the quadratic model along every
+    direction of the SVD: at ±2 standard errors the cost must rise by 4; where it rises
+    by less (a kink of the stiffness law, the edge of the amplitudes a record reaches),
+    that direction's curvature is taken from the smaller rise, never from a larger one."""
     jac, r, z = np.asarray(jac), np.asarray(r), jnp.asarray(z)
     theta = np.asarray(physical(z))
     p = z.shape[0]
     chi2 = float(r[:n_data] @ r[:n_data])
     dof = max(int(n_data) - p, 1)
-    sv = np.linalg.svd(jac, compute_uv=False)
-    cov_z = np.linalg.pinv(jac.T @ jac, rcond=1e-14)
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    sv_jac = sv
+    # A direction with σ ≤ NULL_RATIO·σ_max is one the record does not determine: every
+    # parameter with a share in it has an infinite standard error. (Truncating it away,
+    # as a pseudo-inverse does, would report the smallest errors exactly where the data
+    # say nothing, e.g. a stiffness and a breakpoint that only enter as a ratio.)
+    null = sv <= NULL_RATIO * sv[0] if sv.size and sv[0] > 0 else np.ones(sv.shape, bool)
+    v = vt.T
+    if chi2_at is not None:
+        sv = sv.copy()
+        at = float(r @ r)
+        for i in np.flatnonzero(~null):
+            step = 2.0 / sv[i] * v[:, i]  # predicted rise of ‖r‖²: exactly 4
+            rises = [float(chi2_at(z + sign * step)) - at for sign in (1.0, -1.0)]
+            rise = min(x if np.isfinite(x) else np.inf for x in rises)
+            if rise < 4.0:
+                sv[i] *= math.sqrt(max(rise, 0.0) / 4.0)
+        null = null | (sv <= NULL_RATIO * np.max(sv))
+    cov_z = (v[:, ~null] / sv[~null] ** 2) @ v[:, ~null].T
+    undetermined = np.any(np.abs(v[:, null]) > NULL_SHARE, axis=1)
     dtheta = np.asarray(jax.jacfwd(physical)(z)).diagonal()
     d = np.sqrt(np.maximum(np.diag(cov_z), 1e-300))
     corr = cov_z / d[:, None] / d[None, :]
 
     def errors(scale):
-        cov = scale * cov_z
-        se_z = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        se = np.abs(dtheta) * se_z
+        se_z = np.sqrt(np.maximum(scale * np.diag(cov_z), 0.0))
+        se_z = np.where(undetermined, np.inf, se_z)
+        se = np.where(undetermined, np.inf, np.abs(dtheta) * se_z)
         lo = np.asarray(physical(z - Z95 * se_z))
         hi = np.asarray(physical(z + Z95 * se_z))
         return se, np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
 
     se, interval = errors(1.0)
     se_s, interval_s = errors(chi2 / dof)
-    return Uncertainty(theta, se, interval, se_s, interval_s, corr, sv, chi2, dof)
+    return Uncertainty(theta, se, interval, se_s, interval_s, corr, sv_jac, chi2, dof)

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxhex._assessment import warnings_for
 from jaxhex._least_squares import LevenbergMarquardt, solve, solve_all, uncertainty
 
 
@@ -90,6 +91,59 @@ def test_linear_least_squares_reaches_the_closed_form(linear):
     np.testing.assert_allclose(
         unc.interval[:, 1] - unc.interval[:, 0], 2 * 1.959964 * np.sqrt(np.diag(cov)), rtol=1e-9
     )
+
+
+def test_a_combination_the_data_cannot_separate_has_infinite_errors():
+    """Two columns that only enter as a sum (a stiffness and a breakpoint that only act
+    through the ramp's slope): a pseudo-inverse drops that direction and reported the
+    smallest standard errors for exactly those two (r23 of the robustness benchmark:
+    C_a +18 % at "151 SE"). The third parameter keeps its closed-form error given the
+    determined combination."""
+    rng = np.random.default_rng(3)
+    base = rng.standard_normal((40, 2))
+    jac = np.column_stack([base[:, 0], base[:, 1], 2.0 * base[:, 1]])  # z2, z3 only as z2+2 z3
+    jac[:, 2] *= 1.0 + 1e-12 * rng.standard_normal(40)  # AD-level noise, not information
+    r = rng.standard_normal(40)
+    z = jnp.asarray([0.1, 0.2, 0.3])
+    unc = uncertainty(jac, r, z, lambda z: jnp.exp(z), 40)
+    assert np.all(np.isinf(unc.standard_error[1:])) and np.all(
+        np.isinf(unc.standard_error_scaled[1:])
+    )
+    np.testing.assert_allclose(unc.interval[1:], [[0.0, np.inf], [0.0, np.inf]])  # the domain
+    # z1 is orthogonal to the null direction: its error is that of the reduced problem.
+    reduced = np.column_stack([base[:, 0], base[:, 1]])
+    se1 = np.sqrt(np.linalg.inv(reduced.T @ reduced)[0, 0]) * np.exp(0.1)
+    np.testing.assert_allclose(unc.standard_error[0], se1, rtol=1e-6)
+    # Named in the warnings, with its partner.
+    warns = warnings_for(("C_m", "C_a", "A_2"), unc, True, (0.5, 1.5), 1.0)
+    assert any(w.startswith("C_a: not determined") and "A_2" in w for w in warns), warns
+
+
+def test_the_quadratic_model_is_checked_at_two_standard_errors(linear):
+    """A linear problem passes the check unchanged; a cost that stops rising beyond the
+    optimum (a breakpoint at the edge of the amplitudes a record reaches) widens the
+    error of the direction that leaves the data, not the others."""
+    a = np.asarray(linear.a)
+    z = np.linalg.lstsq(a, np.asarray(linear.b), rcond=None)[0]
+    r = a @ z - np.asarray(linear.b)
+
+    def chi2(zz):
+        res = a @ np.asarray(zz) - np.asarray(linear.b)
+        return float(res @ res)
+
+    plain = uncertainty(a, r, z, lambda z: z, 50)
+    checked = uncertainty(a, r, z, lambda z: z, 50, chi2_at=chi2)
+    np.testing.assert_allclose(checked.standard_error, plain.standard_error, rtol=1e-9)
+
+    def flat_beyond(zz):  # z_0 past the optimum + 0.2 SE costs nothing more
+        zz = np.asarray(zz).copy()
+        edge = z[0] + 0.2 * plain.standard_error[0]
+        zz[0] = min(zz[0], edge)
+        return chi2(zz)
+
+    kinked = uncertainty(a, r, z, lambda z: z, 50, chi2_at=flat_beyond)
+    assert kinked.standard_error[0] > 3 * plain.standard_error[0]
+    assert np.all(kinked.standard_error >= plain.standard_error * (1 - 1e-9))
 
 
 def test_a_stall_is_not_convergence():

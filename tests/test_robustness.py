@@ -8,6 +8,10 @@ basin where `C → 0` (only a restart from the given start leaves it), and a rob
 with finite kinematics whose small-angle twin is predicted to shift the estimates by
 < 0.1 SE (so the fit runs on the exact path).
 
+`r06` is the one linear record that determines ξ, `r07` a harmonic record whose
+uncapped first step left for a basin without response, `r13` a fuzzy decay through all
+three regimes started a third off.
+
 The benchmark runs in a fresh process, as `make robustness` does, with a timeout, so a
 hang is a failure instead of a hung CI. (This fit is the one that exposed the hang of
 batched LAPACK calls on jaxlib 0.10, `tests/test_runtime.py`.)
