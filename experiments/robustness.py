@@ -134,6 +134,9 @@ def markdown(rows: list[dict], summary: dict) -> str:
         for lab, p in r.get("parameters", {}).items():
             if p.get("held"):
                 cells.append(f"{lab} held ({p['error_percent']:+.1f} %)")
+            elif p.get("standard_error") is None or not np.isfinite(p["standard_error"]):
+                # infinite (JSON null): a direction the record does not determine
+                cells.append(f"{lab} {p['error_percent']:+.2f} % / SE ∞")
             else:
                 se = p.get("error_in_se")
                 cells.append(
