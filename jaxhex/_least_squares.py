@@ -50,6 +50,9 @@ from . import _distributed
 Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 NULL_RATIO = 1e-8  # σ/σ_max of a Jacobian direction the record does not determine
 NULL_SHARE = 1e-6  # a parameter's component in such a direction that makes it undetermined
+# The quadratic check widens a direction's errors when the cost rises by less than this
+# fraction of the predicted 4 at ±2 SE (milder shortfalls are ordinary nonlinearity).
+QUADRATIC_SHORTFALL = 0.75
 
 
 @eqx.filter_custom_jvp
@@ -379,9 +382,9 @@ def uncertainty(jac, r, z, physical, n_data: int, chi2_at=None) -> Uncertainty:
     priors), `physical` maps unconstrained coordinates to physical values.
 
     `chi2_at` (optional, `z → ‖r(z)‖²`) checks the quadratic model along every
-    direction of the SVD: at ±2 standard errors the cost must rise by 4; where it rises
-    by less (a kink of the stiffness law, the edge of the amplitudes a record reaches),
-    that direction's curvature is taken from the smaller rise, never from a larger one."""
+    direction of the SVD: at ±2 standard errors the cost should rise by 4; where it rises
+    by less than 3 (a kink of the stiffness law, the edge of the amplitudes a record
+    reaches), that direction's curvature is taken from the smaller rise."""
     jac, r, z = np.asarray(jac), np.asarray(r), jnp.asarray(z)
     theta = np.asarray(physical(z))
     p = z.shape[0]
@@ -402,7 +405,7 @@ def uncertainty(jac, r, z, physical, n_data: int, chi2_at=None) -> Uncertainty:
             step = 2.0 / sv[i] * v[:, i]  # predicted rise of ‖r‖²: exactly 4
             rises = [float(chi2_at(z + sign * step)) - at for sign in (1.0, -1.0)]
             rise = min(x if np.isfinite(x) else np.inf for x in rises)
-            if rise < 4.0:
+            if rise < QUADRATIC_SHORTFALL * 4.0:
                 sv[i] *= math.sqrt(max(rise, 0.0) / 4.0)
         null = null | (sv <= NULL_RATIO * np.max(sv))
     cov_z = (v[:, ~null] / sv[~null] ** 2) @ v[:, ~null].T

@@ -1,6 +1,11 @@
-"""The assessment of a fit: the reasons given for strongly correlated pairs."""
+"""The assessment of a fit: the reasons given for strongly correlated pairs and the
+warnings for parameters the record does not determine."""
 
-from jaxhex._assessment import pair_reason
+import jax.numpy as jnp
+import numpy as np
+
+from jaxhex._assessment import pair_reason, warnings_for
+from jaxhex._least_squares import uncertainty
 
 
 def test_pair_reasons_name_the_pair():
@@ -33,3 +38,16 @@ def test_kinematic_bias_is_the_gauss_newton_shift_in_standard_errors():
     assert abs(got - np.max(np.abs(delta) / se)) <= 1e-9 * got
     assert kinematic_bias(jac, r_small + orthogonal, r_small) < 1e-9
     assert kinematic_bias(jac, r_small * np.nan, r_small) == float("inf")
+
+
+def test_a_null_direction_is_named_with_its_partners():
+    """Parameters with an infinite error (a direction of the Jacobian the record does not
+    determine) are named in the warnings together with their partners."""
+    rng = np.random.default_rng(3)
+    base = rng.standard_normal((40, 2))
+    jac = np.column_stack([base[:, 0], base[:, 1], 2.0 * base[:, 1]])  # only z2 + 2 z3 acts
+    unc = uncertainty(jac, rng.standard_normal(40), jnp.asarray([0.1, 0.2, 0.3]), jnp.exp, 40)
+    warns = warnings_for(("C_m", "C_a", "A_2"), unc, True, (0.5, 1.5), 1.0)
+    assert any(w.startswith("C_a: not determined") and "A_2" in w for w in warns), warns
+    assert any(w.startswith("A_2: not determined") and "C_a" in w for w in warns), warns
+    assert not any(w.startswith("C_m") for w in warns), warns

@@ -17,6 +17,7 @@ OWN = {
     "test_static_correction.py": {"_static_correction"},
     "test_least_squares.py": {"_least_squares"},
     "test_problem.py": {"_problem", "_least_squares"},  # the residuals' Jacobian
+    "test_assessment.py": {"_assessment", "_least_squares"},  # warnings on an uncertainty
     "test_damper.py": {"_damper"},
     "test_stop.py": {"_stop"},
     "test_sweep.py": {"_sweep", "_members"},

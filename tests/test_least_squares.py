@@ -7,7 +7,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxhex._assessment import warnings_for
 from jaxhex._least_squares import LevenbergMarquardt, solve, solve_all, uncertainty
 
 
@@ -114,9 +113,6 @@ def test_a_combination_the_data_cannot_separate_has_infinite_errors():
     reduced = np.column_stack([base[:, 0], base[:, 1]])
     se1 = np.sqrt(np.linalg.inv(reduced.T @ reduced)[0, 0]) * np.exp(0.1)
     np.testing.assert_allclose(unc.standard_error[0], se1, rtol=1e-6)
-    # Named in the warnings, with its partner.
-    warns = warnings_for(("C_m", "C_a", "A_2"), unc, True, (0.5, 1.5), 1.0)
-    assert any(w.startswith("C_a: not determined") and "A_2" in w for w in warns), warns
 
 
 def test_the_quadratic_model_is_checked_at_two_standard_errors(linear):
