@@ -13,7 +13,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import signal
 import sys
+import threading
 import traceback
 
 from ._commands import (
@@ -321,6 +323,15 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
         return e.code if isinstance(e.code, int) else 2
+    interrupted: list[bool] = []
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+
+        def on_sigint(signum, frame):  # an error raised after Ctrl-C is the interrupt's
+            interrupted.append(True)
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         if hasattr(args, "coordinator") and not join_processes(args):
             # The other processes of a multi-process run compute their share quietly.
@@ -334,6 +345,10 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as e:
         if getattr(args, "debug", False):
             traceback.print_exc()
+        if interrupted:
+            what = f"jaxhex {args.command}: interrupted; no output file was written"
+            print(what, file=sys.stderr)
+            return 130
         message = _user_error(e)
         if message is not None:
             print(f"jaxhex {args.command}: error: {message}", file=sys.stderr)
@@ -345,6 +360,9 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":
