@@ -33,10 +33,9 @@ def set_values(model, free, values):
     return model
 
 
-def breakpoint_start(problem_for, model, free, values, records, options):
-    """The fuzzy breakpoints' start: the best of a grid over the amplitudes the rods go
-    through in the record (the cost at every grid pair, evaluated together), the other
-    parameters at their start."""
+def amplitude_grid(model, free, values, z, refs, records, options) -> np.ndarray:
+    """Starts with the breakpoints on a grid over the rods' elongation amplitudes in
+    `records[0]`, simulated at `values`; the other coordinates as in `z`."""
     r0 = records[0]
     traj = simulate(
         set_values(model, free, values),
@@ -47,8 +46,15 @@ def breakpoint_start(problem_for, model, free, values, records, options):
         atol=options.atol,
         throw=False,
     )
+    return breakpoint_starts(free, z, refs, traj.elongation)
+
+
+def breakpoint_start(problem_for, model, free, values, records, options):
+    """The fuzzy breakpoints' start: the best of a grid over the amplitudes the rods go
+    through in the record (the cost at every grid pair, evaluated together), the other
+    parameters at their start."""
     refs, z = start_point(free, values)
-    grid = breakpoint_starts(free, z, refs, traj.elongation)
+    grid = amplitude_grid(model, free, values, z, refs, records, options)
     if not grid.size:
         return values
     zs = np.vstack([z[None], grid])
@@ -93,7 +99,8 @@ def peaks_first(
         insist=[k for k in insist if k in labels],
         strategy=("window",),
         windows=windows,
-        options=dataclasses.replace(options, path=path, kinematic_bias=0.0),
+        # only the values are kept: no small-angle comparison, no quadratic check
+        options=dataclasses.replace(options, path=path, kinematic_bias=0.0, quadratic_check=False),
         progress=stream is not None,
         stream=stream,
     )

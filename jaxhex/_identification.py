@@ -28,6 +28,9 @@ class FitOptions:
       change is predicted to move every free parameter by less than this many standard
       errors (`0` keeps the finite kinematics on the adaptive path).
     - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings.
+    - `quadratic_check`: at a converged fit, check the quadratic model at ±2 standard
+      errors along every direction and widen the errors where the cost rises less
+      (2p extra evaluations of the residuals).
     """
 
     max_steps: int = 60
@@ -39,6 +42,7 @@ class FitOptions:
     rtol: float = 1e-8
     atol: float = 1e-12
     sim_max_steps: int = 100_000
+    quadratic_check: bool = True
 
     def __post_init__(self):
         if self.path not in ("auto", "exact", "adaptive"):

@@ -54,7 +54,7 @@ from ._assessment import (
     undetermined,
     warnings_for,
 )
-from ._breakpoints import BREAKPOINTS, breakpoint_start, peaks_first
+from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
 from ._discrete import choose_path
 from ._identification import FitOptions, Identification
 from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
@@ -63,9 +63,7 @@ from ._outcome import Outcome, misfit_band
 from ._parameters import PARAMETERS
 from ._problem import FreeParameter, Problem, make_problem
 from ._records import Record
-from ._simulate import simulate
 from ._starts import (
-    breakpoint_starts,
     prior_arrays,
     random_starts,
     spectrum_start,
@@ -115,6 +113,7 @@ def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dic
         max_steps_reached=bool(np.asarray(state.max_steps_reached)[best]),
         rejected=int(np.asarray(state.rejected_in_a_row)[best]),
         options=options,
+        check=options.quadratic_check,
     )
     scale = max(1.0, out["scale"]) if np.isfinite(out["scale"]) else 1.0
     out["cost"] = float(costs[best])
@@ -377,18 +376,12 @@ def identify(
                 random_starts(fit_free, fit_values, refs, RESTARTS - 2, start_spread, rng),
             ]
         )
-        if any(p.name in ("A_1", "A_2") for p in fit_free):
+        if any(p.name in BREAKPOINTS for p in fit_free):
             # Breakpoints: a grid over the amplitudes the rods go through, from the best
             # point so far (the stiffness peaks are usually right by then).
             z_best = np.asarray(state.z)[int(np.nanargmin(np.asarray(state.cost)))]
-            best_model = fit_model
-            theta = np.asarray(final.physical(jnp.asarray(z_best)))
-            for p, v in zip(fit_free, theta):
-                if not p.is_nuisance:
-                    best_model = p.apply(best_model, jnp.asarray(v))
-            r0 = records[0]
-            traj = simulate(best_model, r0.excitation, r0.ts, outputs=("elongation",), throw=False)
-            grid = breakpoint_starts(fit_free, z_best, refs, traj.elongation)
+            theta = [float(v) for v in final.physical(jnp.asarray(z_best))]
+            grid = amplitude_grid(fit_model, fit_free, theta, z_best, refs, records, options)
             zr = np.vstack([z_best[None], grid]) if grid.size else zr
         restarts = int(zr.shape[0])
         # Over the same growing windows as the first pass: a start that converges on
