@@ -118,13 +118,18 @@ def pair_reason(a: str, b: str) -> str:
     return "the record determines mainly a combination of the two"
 
 
-def warnings_for(labels, unc: Uncertainty, noise_known, band, chi2_dof):
+def warnings_for(labels, unc: Uncertainty, noise_known, band, chi2_dof, reasons=None):
+    """The warnings of a fit, in words; `reasons`: label → the warning for a parameter
+    whose infinite standard error has a known cause (e.g. the reach test)."""
+    reasons = reasons or {}
     out = []
     theta, se = unc.estimate, unc.standard_error
     lost = [lab for j, lab in enumerate(labels) if np.isinf(se[j])]
     for j, lab in enumerate(labels):
         if np.isnan(se[j]):
             out.append(f"{lab}: no standard error (no finite Jacobian at the estimate)")
+        elif lab in reasons:
+            out.append(reasons[lab])
         elif np.isinf(se[j]):
             others = [x for x in lost if x != lab]
             partners = f"; only a combination with {', '.join(others)} is" if others else ""

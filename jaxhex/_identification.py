@@ -27,6 +27,9 @@ class FitOptions:
       kinematics is fitted with small-angle kinematics on the exact path when that
       change is predicted to move every free parameter by less than this many standard
       errors (`0` keeps the finite kinematics on the adaptive path).
+    - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
+      largest elongation its rods reach from above (one re-fit per such breakpoint with
+      it pinned beyond that elongation; `Identification.reach`).
     - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings.
     - `quadratic_check`: at a converged fit, check the quadratic model at ±2 standard
       errors along every direction and widen the errors where the cost rises less
@@ -43,6 +46,7 @@ class FitOptions:
     atol: float = 1e-12
     sim_max_steps: int = 100_000
     quadratic_check: bool = True
+    reach_check: bool = True
 
     def __post_init__(self):
         if self.path not in ("auto", "exact", "adaptive"):
@@ -74,7 +78,10 @@ class Identification(eqx.Module):
     - `path` ("exact" or "adaptive"); `small_angle`: None, or when finite kinematics
       were fitted with small-angle ones on the exact path (`FitOptions.kinematic_bias`),
       the predicted largest parameter shift of that change in standard errors,
-      `{"bias_se_start", "bias_se_estimate", "tolerance"}`; `steps`, `starts`, `starts_converged`,
+      `{"bias_se_start", "bias_se_estimate", "tolerance"}`; `reach`: the reach tests of
+      fuzzy breakpoints near the largest elongation (`FitOptions.reach_check`), one dict
+      each: `parameter`, `largest_elongation` (m), `pinned_at` (m), `delta_chi2`,
+      `threshold`, `bounded_above` (None: the re-fit failed); `steps`, `starts`, `starts_converged`,
       `starts_at_best`, `restarts`, `strategy`, `priors`, `warnings`, `wall_time`.
     """
 
@@ -111,6 +118,7 @@ class Identification(eqx.Module):
     warnings: tuple[str, ...]
     wall_time: float
     small_angle: dict | None = None
+    reach: tuple[dict, ...] = ()
 
     @property
     def converged(self) -> bool:
@@ -175,6 +183,7 @@ class Identification(eqx.Module):
             "n_residuals": self.n_residuals,
             "path": self.path,
             "small_angle_kinematics": self.small_angle,
+            "reach_tests": list(self.reach),
             "steps": self.steps,
             "starts": self.starts,
             "starts_converged": self.starts_converged,

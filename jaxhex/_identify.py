@@ -62,6 +62,7 @@ from ._model import Hexapod
 from ._outcome import Outcome, misfit_band
 from ._parameters import PARAMETERS
 from ._problem import FreeParameter, Problem, make_problem
+from ._reach import reach_tests
 from ._records import Record
 from ._starts import (
     prior_arrays,
@@ -116,6 +117,9 @@ def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dic
         check=options.quadratic_check,
     )
     scale = max(1.0, out["scale"]) if np.isfinite(out["scale"]) else 1.0
+    out["z"] = np.asarray(state.z)[best]
+    out["residuals"] = np.asarray(state.residuals)[best]
+    out["jacobian"] = np.asarray(state.jacobian)[best]
     out["cost"] = float(costs[best])
     out["n_converged"] = int(np.sum(state.converged(options.gain_tol)))
     out["n_at_best"] = int(np.sum(finite & (costs <= costs[best] + 0.5 * scale)))
@@ -404,10 +408,23 @@ def identify(
     if start_failed and progress:
         print("  the simulation failed at the start point", file=stream)
 
-    unc = result["uncertainty"]
+    unc, reasons, reach = result["uncertainty"], {}, []
+    if options.reach_check and result["outcome"] is not Outcome.FAILED:
+        unc, reasons, reach = reach_tests(
+            final,
+            fit_free,
+            result["z"],
+            result["residuals"],
+            result["jacobian"],
+            unc,
+            fit_model,
+            records,
+            options,
+            stream if progress else None,
+        )
     band = misfit_band(unc.dof)
     fit_labels = tuple(p.label for p in fit_free)
-    warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof)
+    warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof, reasons)
     if small_angle is not None:  # the same comparison at the estimate
         finite_fit = finite_model
         for lab, h in held.items():
@@ -457,4 +474,5 @@ def identify(
         warnings=tuple(warns),
         wall_time=time.perf_counter() - t_start,
         small_angle=small_angle,
+        reach=tuple(reach),
     )

@@ -19,6 +19,8 @@ OWN = {
     "test_problem.py": {"_problem", "_least_squares"},  # the residuals' Jacobian
     "test_assessment.py": {"_assessment", "_least_squares"},  # warnings on an uncertainty
     "test_damper.py": {"_damper"},
+    # the reach test at an estimate: its problem, residuals and Gauss–Newton errors
+    "test_reach.py": {"_reach", "_least_squares", "_problem", "_starts"},
     "test_stop.py": {"_stop"},
     "test_sweep.py": {"_sweep", "_members"},
     "test_commands.py": {"_commands"},

@@ -1,0 +1,226 @@
+"""Whether a record bounds a fitted fuzzy breakpoint from above: the reach test.
+
+The crisp law is `C_m` below `A_1`, a straight ramp up to `A_2`, `C_a` above. A record
+whose rods never pass `A_2` sees only the ramp: `C_m`, `A_1` and the slope
+`(C_a − C_m)/(A_2 − A_1)`. Near that edge the fit can end with `A_2` just below the
+largest elongation, where a handful of samples above it make the Jacobian regular and
+the Gauss–Newton errors of `C_a` and `A_2` small — and wrong, since `A_2` beyond every
+reached amplitude (with `C_a` on the same ramp) fits the record as well. The same holds
+for `A_1` near the largest elongation: then the record may see only `C_m`.
+
+A breakpoint fitted above `EDGE` times the largest elongation its rods reach is
+therefore tested: it is pinned at `REACH` times that elongation (or halfway to an upper
+bound that comes first; for `A_2` with the ramp kept), the other free parameters are
+re-fitted (a one-point profile likelihood, on the fit's own compiled solver: the pin is
+a stiff prior, which is data, not structure), and when `χ²` rises by less than its
+95 % level the breakpoint is bounded only from below: its standard error becomes
+infinite and its interval runs to the end of its domain, and so do those of the
+parameters that act only beyond it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._least_squares import LevenbergMarquardt, Uncertainty, solve
+from ._simulate import simulate
+
+EDGE = 0.7  # breakpoints above this share of the largest elongation are tested
+REACH = 1.5  # where the test pins them: beyond every amplitude the record reaches
+PIN = 1e3  # the pin's weight relative to the data's sensitivity to the coordinate
+CHI2_95_1DOF = 3.841459
+
+
+def largest_elongation(model, records, options) -> np.ndarray:
+    """Each rod's largest `|δ|` (m) over the samples of `records`, simulated with
+    `model` (shape (6,); NaN where a simulation fails)."""
+    peak = np.zeros(6)
+    for rec in records:
+        traj = simulate(
+            model,
+            rec.excitation,
+            rec.ts,
+            outputs=("elongation",),
+            rtol=options.rtol,
+            atol=options.atol,
+            throw=False,
+        )
+        elong = np.asarray(traj.elongation)
+        if not np.all(np.isfinite(elong)):
+            return np.full(6, np.nan)
+        peak = np.maximum(peak, np.max(np.abs(elong), axis=0))
+    return peak
+
+
+def _rod_index(p) -> list[int]:
+    return list(range(6)) if p.rods is None else [r - 1 for r in p.rods]
+
+
+def _find(free, name, rods):
+    return next((j for j, p in enumerate(free) if p.name == name and p.rods == rods), None)
+
+
+def _domain(p, reference) -> tuple[float, float]:
+    ends = (float(p.to_physical(jnp.asarray(s * jnp.inf), reference)) for s in (-1.0, 1.0))
+    return tuple(sorted(ends))
+
+
+def _pinned_refit(problem, z_pin, pinned, jac, options):
+    """½ of the re-fitted `Σ r²` (without the pins' own rows) with the coordinates
+    `pinned` held at `z_pin` by stiff priors; None when the refit is not finite."""
+    p = z_pin.shape[0]
+    mean, weight = np.array(problem.prior_mean), np.array(problem.prior_weight)
+    for j in pinned:
+        mean[j] = z_pin[j]
+        weight[j] = PIN * (float(np.linalg.norm(jac[:, j])) + 1.0)
+    pinned_problem = dataclasses.replace(
+        problem, prior_mean=jnp.asarray(mean), prior_weight=jnp.asarray(weight)
+    )
+    solver = LevenbergMarquardt(options.gain_tol, options.patience)
+    state = solve(solver, jnp.asarray(z_pin), pinned_problem, options.max_steps)
+    r = np.asarray(state.residuals)
+    keep = np.ones(r.shape[0], bool)
+    n_data = r.shape[0] - p
+    keep[[n_data + j for j in pinned]] = False
+    total = float(r[keep] @ r[keep])
+    return 0.5 * total if math.isfinite(total) else None
+
+
+def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, records, options, stream):
+    """The reach test of every free breakpoint (module docstring) at the estimate `z`
+    (residuals `r`, Jacobian `jac` of `problem`).
+
+    Returns `(unc, reasons, tests)`: the uncertainty with the errors of what the record
+    does not bound made infinite, label → the reason in words, and one dict per test
+    (`parameter`, `largest_elongation`, `pinned_at`, `delta_chi2`, `threshold`,
+    `bounded_above`: None when the refit failed).
+    """
+    names = [p.name for p in free]
+    if not {"A_1", "A_2"} & set(names):
+        return unc, {}, []
+    theta = np.asarray(unc.estimate, dtype=float)
+    refs = np.asarray(problem.references)
+    fitted = model
+    for p, v in zip(free, theta):
+        if not p.is_nuisance:
+            fitted = p.apply(fitted, jnp.asarray(v))
+    peak = largest_elongation(fitted, records, options)
+    law = fitted.rods.stiffness
+    s2 = unc.chi2 / unc.dof
+    threshold = CHI2_95_1DOF * (max(1.0, s2) if problem.noise_known else s2)
+    base = 0.5 * float(r @ r)
+    se, se_s = unc.standard_error.copy(), unc.standard_error_scaled.copy()
+    iv, iv_s = unc.interval.copy(), unc.interval_scaled.copy()
+    reasons, tests, unbounded = {}, [], set()
+
+    def lose(j, side):  # side: "up" (one-sided, up to the domain's end), "down", "both"
+        se[j] = se_s[j] = np.inf
+        lo, hi = _domain(free[j], refs[j])
+        for box in (iv, iv_s):
+            if side in ("down", "both"):
+                box[j, 0] = lo
+            if side in ("up", "both"):
+                box[j, 1] = hi
+
+    order = sorted((j for j, n in enumerate(names) if n in ("A_1", "A_2")), key=names.__getitem__)
+    for j in order:  # A_1 first: beyond the reach, it takes C_a and A_2 with it
+        p, name = free[j], names[j]
+        if p.label in unbounded:
+            continue
+        idx = _rod_index(p)
+        reach = float(np.max(peak[idx]))
+        if not (math.isfinite(reach) and reach > 0 and theta[j] >= EDGE * reach):
+            continue
+        i0 = idx[0]
+        c_m, c_a = float(law.C_m[i0]), float(law.C_a[i0])
+        a_1, a_2 = float(law.A_1[i0]), float(law.A_2[i0])
+        z_pin, pinned = np.array(z, dtype=float), [j]
+        # Beyond the reach, inside the domain (a user's upper bound may come first).
+        upper = _domain(p, refs[j])[1]
+        target = min(REACH * reach, 0.5 * (reach + upper))
+        if not target > 1.05 * reach:
+            continue
+        j_ca = _find(free, "C_a", p.rods)
+        j_a2 = _find(free, "A_2", p.rods)
+        try:  # a pin outside a partner's domain (a user's bounds): no test
+            if name == "A_2":
+                # the ramp kept: C_a moves with A_2 so the law is unchanged below A_2
+                new_ca = c_m + (c_a - c_m) * (target - a_1) / (a_2 - a_1)
+                if j_ca is not None:
+                    z_pin[j_ca] = free[j_ca].to_unconstrained(new_ca, refs[j_ca])
+                partners = [(j_ca, "up" if new_ca > c_a else "down")] if j_ca is not None else []
+            else:
+                new_a2 = max(a_2, target * a_2 / a_1)
+                if new_a2 != a_2:
+                    if j_a2 is None:
+                        continue  # A_1 cannot pass a held A_2
+                    pinned.append(j_a2)
+                    z_pin[j_a2] = free[j_a2].to_unconstrained(new_a2, refs[j_a2])
+                partners = [(k, "both") for k in (j_ca, j_a2) if k is not None]
+            z_pin[j] = p.to_unconstrained(max(target, theta[j]), refs[j])
+        except ValueError:
+            continue
+        if theta[j] >= target:
+            delta = 0.0  # already beyond every reached amplitude: the law there is the same
+        else:
+            refit = _pinned_refit(problem, z_pin, pinned, jac, options)
+            delta = None if refit is None else 2.0 * (refit - base)
+        bounded = None if delta is None else bool(delta >= threshold)
+        tests.append(
+            {
+                "parameter": p.label,
+                "largest_elongation": reach,
+                "pinned_at": target,
+                "delta_chi2": delta,
+                "threshold": threshold,
+                "bounded_above": bounded,
+            }
+        )
+        if stream is not None:
+            verdict = {None: "refit failed: not decided", True: "bounded", False: "not bounded"}
+            shown = "—" if delta is None else f"{delta:.3g}"
+            print(
+                f"  reach test: {p.label} = {theta[j] * 1e6:.3g} µm, the rods reach "
+                f"{reach * 1e6:.3g} µm; pinned at {target * 1e6:.3g} µm Δχ² {shown} "
+                f"(95 % level {threshold:.3g}): {verdict[bounded]} from above",
+                file=stream,
+                flush=True,
+            )
+        if bounded is not False:
+            continue
+        lose(j, "up")
+        unbounded.add(p.label)
+        if theta[j] >= target:
+            why = f"it lies beyond the largest elongation its rods reach ({reach * 1e6:.3g} µm)"
+        else:
+            why = (
+                f"its rods reach {reach * 1e6:.3g} µm, and with {p.label} pinned at "
+                f"{target * 1e6:.3g} µm the re-fitted χ² changes by {delta:+.3g} (95 % level "
+                f"{threshold:.3g})"
+            )
+        reasons[p.label] = (
+            f"{p.label}: bounded at most from below by this record: {why}; its standard "
+            "error is infinite and its interval runs to the end of its domain"
+        )
+        for k, side in partners:
+            lose(k, side)
+            unbounded.add(free[k].label)
+            what = (
+                "only the ramp (C_a − C_m)/(A_2 − A_1) acts below the largest elongation"
+                if name == "A_2"
+                else "the record may not reach the amplitudes where it acts"
+            )
+            reasons[free[k].label] = (
+                f"{free[k].label}: not determined by this record ({what}; {p.label} is bounded "
+                "at most from below): its standard error is infinite"
+            )
+    if not reasons:
+        return unc, {}, tests
+    unc = dataclasses.replace(
+        unc, standard_error=se, standard_error_scaled=se_s, interval=iv, interval_scaled=iv_s
+    )
+    return unc, reasons, tests
