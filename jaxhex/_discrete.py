@@ -417,59 +417,124 @@ def kinks(excitation: Excitation) -> Array:
 
 
 # --- pieces of a sample, for samples with kinks ---------------------------------------
+#
+# What a sample's inputs are and where its kinks split it depends on the excitation and
+# the sample times only, not on the model: `input_plan` evaluates it once, and
+# `propagate_planned` applies any member's discretisation to it (a sweep shares one
+# plan over all its members).
 
 
-def _walk(disc: LinearDiscretisation, excitation, t_start, length, x0, use_input):
-    """Advance `x0` over `[t_start, t_start + length·dt]` (`0 ≤ length ≤ 1`) by dyadic
-    pieces, the input weighted by `use_input` (0 or 1)."""
-    s = int(np.log2(disc.substeps))
-    j = disc.levels
+class _WalkPlan(eqx.Module):
+    """The inputs of one dyadic walk (`_walk_plan`), for any discretisation."""
+
+    active: Array  # (steps,) bool: which dyadic pieces the walk takes
+    w: Array  # (steps, degree + 1, 18): the input at each piece's nodes
+    rest: Array  # the remainder below the finest level (fraction of a sample)
+    w_rest: Array  # (18,): the input of the remainder step
+
+
+def _step_levels(substeps: int, levels: int) -> np.ndarray:
+    # Steps: `substeps` pieces of level s (dt/S each), then one of each finer level.
+    s = int(np.log2(substeps))
+    return np.concatenate([np.zeros(substeps, int), np.arange(1, levels - s + 1)])
+
+
+def _walk_plan(excitation, t_start, length, dt, use_input, degree, substeps, levels):
+    """The pieces of `[t_start, t_start + length·dt]` (`0 ≤ length ≤ 1`) and their
+    inputs, weighted by `use_input` (0 or 1)."""
+    s = int(np.log2(substeps))
+    j = levels
     count = jnp.floor(length * 2.0**j)
     rest = length - count * 2.0**-j
     count = count.astype(jnp.int64)
-    # Steps: `substeps` pieces of level s (dt/S each), then one of each finer level.
-    step_level = np.concatenate([np.zeros(disc.substeps, int), np.arange(1, j - s + 1)])
     full = count >> (j - s)
     active = jnp.concatenate(
         [
-            jnp.arange(disc.substeps) < full,
+            jnp.arange(substeps) < full,
             ((count >> (j - s - np.arange(1, j - s + 1))) & 1) == 1,
         ]
     )
-    c = jnp.asarray(_gauss_nodes(disc.degree))
-    dt = disc.dt
+    c = jnp.asarray(_gauss_nodes(degree))
 
-    def step(carry, item):
-        x, pos = carry
+    def step(pos, item):
         level, on = item
         size = 2.0 ** -(level + s)
         w = _inputs(excitation, t_start + (pos + c * size) * dt, dt) * use_input
-        new = disc.level_phi[level] @ x + jnp.einsum("qij,qj->i", disc.level_gamma[level], w)
-        return (jnp.where(on, new, x), pos + jnp.where(on, size, 0.0)), None
+        return pos + jnp.where(on, size, 0.0), w
 
-    (x, pos), _ = jax.lax.scan(step, (x0, jnp.zeros(())), (jnp.asarray(step_level), active))
-    # Remainder below the finest level, at the end of the walk: third-order Taylor step,
-    # input at its midpoint but at least 2^-(levels+10) before the end. A walk ends at a
-    # kink or a sample time; the input there is one-sided, and d(walk)/d(length) must
-    # see the value before it even when the remainder is empty (a kink on a sample).
-    a = disc.a * rest
+    levels_ = jnp.asarray(_step_levels(substeps, levels))
+    pos, w = jax.lax.scan(step, jnp.zeros(()), (levels_, active))
+    # Remainder below the finest level, at the end of the walk: input at its midpoint but
+    # at least 2^-(levels+10) before the end. A walk ends at a kink or a sample time; the
+    # input there is one-sided, and d(walk)/d(length) must see the value before it even
+    # when the remainder is empty (a kink on a sample).
     back = jnp.maximum(0.5 * rest, 2.0 ** -(j + 10))
-    w = _inputs(excitation, t_start + (pos + rest - back) * dt, dt) * use_input
+    w_rest = _inputs(excitation, t_start + (pos + rest - back) * dt, dt) * use_input
+    return _WalkPlan(active, w, rest, w_rest)
+
+
+def _walk(disc: LinearDiscretisation, plan: _WalkPlan, x0):
+    """Advance `x0` over the pieces of a walk (`_walk_plan`)."""
+
+    def step(x, item):
+        level, on, w = item
+        new = disc.level_phi[level] @ x + jnp.einsum("qij,qj->i", disc.level_gamma[level], w)
+        return jnp.where(on, new, x), None
+
+    levels_ = jnp.asarray(_step_levels(disc.substeps, disc.levels))
+    x, _ = jax.lax.scan(step, x0, (levels_, plan.active, plan.w))
+    # The remainder (`< dt/2^levels`): a third-order Taylor step.
+    a = disc.a * plan.rest
     ax = a @ x
     a2x = a @ ax
-    bw = disc.b @ w
+    bw = disc.b @ plan.w_rest
     abw = a @ bw
-    x = x + ax + a2x / 2 + a @ a2x / 6 + rest * (bw + abw / 2 + a @ abw / 6)
-    return x
+    return x + ax + a2x / 2 + a @ a2x / 6 + plan.rest * (bw + abw / 2 + a @ abw / 6)
 
 
-def _kink_corrections(disc, excitation, t0, n_samples):
-    """Contributions of the samples that contain kinks, and which samples they are."""
-    dt = disc.dt
+class InputPlan(eqx.Module):
+    """The excitation on a uniform time grid, as `propagate_planned` consumes it:
+    independent of the model, so one plan serves every member of a sweep
+    (`input_plan`).
+
+    - `w`: `(n − 1, Q, 18)` dimensionless inputs `w̃` at each sample's nodes.
+    - `head`, `tail`: per kink, the walks from the sample start (or the previous kink in
+      that sample) to the kink and from the kink to the sample's end (leading axis: kinks).
+    - `where`, `valid`: the sample each kink lies in, and whether it lies in the record.
+    - `mask`: `(n − 1,)`, 1 on samples that contain a kink (their input is the walks').
+    """
+
+    w: Array
+    head: _WalkPlan | None
+    tail: _WalkPlan | None
+    where: Array
+    valid: Array
+    mask: Array
+
+
+def input_plan(
+    excitation: Excitation,
+    ts,
+    degree: int = 5,
+    substeps: int = 1,
+    levels: int = 12,
+    dt=None,
+) -> InputPlan:
+    """The model-independent part of `propagate` for uniform `ts`: the inputs at the
+    nodes of every sample and the pieces of the samples that contain kinks, for a
+    discretisation of that `degree`, `substeps` and `levels` (static) and interval `dt`
+    (default the spacing of `ts`; it places the pieces of the kink samples)."""
+    n_samples = ts.shape[0] - 1
+    t0, h = ts[0], (ts[-1] - ts[0]) / n_samples
+    dt = h if dt is None else dt
+    c = _gauss_nodes(degree)
+    nodes = jnp.asarray(np.concatenate([(r + c) / substeps for r in range(substeps)]))
+    starts = t0 + h * jnp.arange(n_samples)
+    w = _inputs(excitation, starts[:, None] + nodes[None, :] * h, h)
     times = jnp.sort(kinks(excitation))
-    size = disc.phi.shape[0]
     if times.shape[0] == 0:
-        return jnp.zeros((n_samples, size)), jnp.zeros(n_samples)
+        none = jnp.zeros((0,), dtype=bool)
+        return InputPlan(w, None, None, jnp.zeros((0,), jnp.int64), none, jnp.zeros(n_samples))
     u = (times - t0) / dt
     index = jnp.floor(u)
     valid = (index >= 0) & (index < n_samples)
@@ -480,29 +545,79 @@ def _kink_corrections(disc, excitation, t0, n_samples):
     last = jnp.concatenate([index[1:] != index[:-1], jnp.array([True])])
     start_frac = jnp.where(same_prev, jnp.concatenate([jnp.zeros(1), frac[:-1]]), 0.0)
     sample_t0 = t0 + index * dt
+    config = (degree, substeps, levels)
 
-    def one(ts0, f0, f1, is_last):
-        head = _walk(disc, excitation, ts0 + f0 * dt, f1 - f0, jnp.zeros(size), 1.0)
-        return _walk(disc, excitation, ts0 + f1 * dt, 1.0 - f1, head, is_last * 1.0)
+    def walks(ts0, f0, f1, is_last):
+        head = _walk_plan(excitation, ts0 + f0 * dt, f1 - f0, dt, 1.0, *config)
+        tail = _walk_plan(excitation, ts0 + f1 * dt, 1.0 - f1, dt, is_last * 1.0, *config)
+        return head, tail
 
-    contrib = jax.vmap(one)(sample_t0, start_frac, frac, last)
+    head, tail = jax.vmap(walks)(sample_t0, start_frac, frac, last)
     where = jnp.clip(index, 0, n_samples - 1).astype(jnp.int64)
-    contrib = contrib * valid[:, None]
-    total = jnp.zeros((n_samples, size)).at[where].add(contrib)
     mask = jnp.zeros(n_samples).at[where].max(valid * 1.0)
-    return total, mask
+    return InputPlan(w, head, tail, where, valid, mask)
 
 
-def propagate(disc: LinearDiscretisation, excitation, ts, x0):
-    """The states `(z, ż)` at every `ts` (uniform, spacing `disc.dt`) from `x0` at
-    `ts[0]`, shape `(n, 2m)`."""
-    n_samples = ts.shape[0] - 1
-    t0, dt = ts[0], (ts[-1] - ts[0]) / n_samples
-    starts = t0 + dt * jnp.arange(n_samples)
-    w = _inputs(excitation, starts[:, None] + disc.nodes[None, :] * dt, dt)
-    drive = jnp.einsum("nqj,qij->ni", w, disc.gamma)
-    fix, mask = _kink_corrections(disc, excitation, t0, n_samples)
-    drive = drive * (1.0 - mask[:, None]) + fix
+def compact_plan(plan: InputPlan) -> tuple[InputPlan, tuple[int, ...]]:
+    """A concrete `plan` (outside `jit`) without the work that contributes exactly zero.
+
+    Dropped: the kinks whose walks start from zero with zero input (a kink repeated at
+    the same time, e.g. the start of a pulse listed for every rod, a kink outside the
+    record), and the input channels (of the 18 of `w̃`) that are zero at every node.
+    Returns the plan and the kept channels: discretise with `B̃[:, channels]`
+    (`discretise_balanced`) to propagate it; the result equals the full plan's up to
+    the order of summation.
+    """
+    walks = [] if plan.head is None else [plan.head, plan.tail]
+    arrays = [plan.w] + [a for walk in walks for a in (walk.w, walk.w_rest)]
+    used = np.zeros(plan.w.shape[-1], dtype=bool)
+    for a in arrays:
+        used |= np.any(np.asarray(a) != 0, axis=tuple(range(np.ndim(a) - 1)))
+    channels = tuple(int(c) for c in np.flatnonzero(used)) or (0,)
+    cols = np.asarray(channels)
+    if plan.head is None:
+        return eqx.tree_at(lambda p: p.w, plan, plan.w[..., cols]), channels
+    head, tail = plan.head, plan.tail
+    empty_head = ~np.asarray(head.active).any(axis=1) & (np.asarray(head.rest) == 0)
+
+    def silent(a):  # zero at every node of each kink's walk
+        a = np.asarray(a)
+        return ~np.any(a != 0, axis=tuple(range(1, a.ndim)))
+
+    silent_tail = silent(tail.w) & silent(tail.w_rest)
+    keep = np.flatnonzero(np.asarray(plan.valid) & ~(empty_head & silent_tail))
+
+    def walk(p: _WalkPlan) -> _WalkPlan:
+        return _WalkPlan(
+            p.active[keep], p.w[keep][..., cols], p.rest[keep], p.w_rest[keep][:, cols]
+        )
+
+    compact = InputPlan(
+        plan.w[..., cols], walk(head), walk(tail), plan.where[keep], plan.valid[keep], plan.mask
+    )
+    return compact, channels
+
+
+def _kink_corrections(disc, plan: InputPlan):
+    """Contributions of the samples that contain kinks, `(n − 1, 2m)`."""
+    size = disc.phi.shape[0]
+    n_samples = plan.w.shape[0]
+    if plan.head is None:
+        return jnp.zeros((n_samples, size))
+
+    def one(head, tail):
+        return _walk(disc, tail, _walk(disc, head, jnp.zeros(size)))
+
+    contrib = jax.vmap(one)(plan.head, plan.tail) * plan.valid[:, None]
+    return jnp.zeros((n_samples, size)).at[plan.where].add(contrib)
+
+
+def propagate_planned(disc: LinearDiscretisation, plan: InputPlan, x0):
+    """`propagate` with the inputs of an `input_plan` (of the same `ts`, and of
+    `disc`'s `degree`, `substeps`, `levels`)."""
+    drive = jnp.einsum("nqj,qij->ni", plan.w, disc.gamma)
+    fix = _kink_corrections(disc, plan)
+    drive = drive * (1.0 - plan.mask[:, None]) + fix
 
     def step(x, g):
         new = disc.phi @ x + g
@@ -511,6 +626,35 @@ def propagate(disc: LinearDiscretisation, excitation, ts, x0):
     x0 = disc.to_balanced @ x0
     _, xs = jax.lax.scan(step, x0, drive)
     return jnp.concatenate([x0[None], xs]) @ disc.from_balanced.T
+
+
+def propagate(disc: LinearDiscretisation, excitation, ts, x0):
+    """The states `(z, ż)` at every `ts` (uniform, spacing `disc.dt`) from `x0` at
+    `ts[0]`, shape `(n, 2m)`."""
+    plan = input_plan(excitation, ts, disc.degree, disc.substeps, disc.levels, disc.dt)
+    return propagate_planned(disc, plan, x0)
+
+
+def simulate_planned(
+    model: Hexapod,
+    excitation: Excitation,
+    ts,
+    plan: InputPlan,
+    channels: Sequence[int] | None = None,
+    *,
+    throw: bool = True,
+) -> Trajectory:
+    """`simulate_linear` from the rest state at the defaults (`degree=5`, `substeps=1`,
+    `levels=12`), with the inputs of `plan = input_plan(excitation, ts)`, or of a
+    `compact_plan` and its `channels`: for many models on one excitation (a sweep),
+    which share the plan. Not jitted."""
+    dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
+    a, b, to_bal, from_bal = _balanced_system(model, dt)
+    if channels is not None:  # only the input channels the excitation uses
+        b = b[:, np.asarray(channels)]
+    disc = discretise_balanced(a, b, to_bal, from_bal, dt, 5, 1, 12, throw)
+    xs = propagate_planned(disc, plan, state_to_vector(model.rest_state()))
+    return _trajectory(model, excitation, ts, xs, ())
 
 
 @eqx.filter_jit

@@ -25,7 +25,7 @@ from jaxtyping import Array
 
 from . import _distributed
 from . import _validation as check
-from ._discrete import choose_path, simulate_linear
+from ._discrete import check_linear, choose_path, compact_plan, input_plan, simulate_planned
 from ._errors import InputError
 from ._excitation import Excitation
 from ._fuzzy import TriangularFuzzyNumber
@@ -127,21 +127,33 @@ def _pose(trajectory):
 
 
 @eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
-def _member_outputs(values, model, excitation, ts, params, output, rtol, atol, max_steps, path):
+def _member_outputs(
+    values, model, excitation, ts, params, output, rtol, atol, max_steps, path, plan, channels
+):
     if path not in ("exact", "adaptive"):
         raise ValueError(f"_member_outputs: path must be 'exact' or 'adaptive', got {path!r}")
+    if path == "exact":  # the linear model's exact sample-rate discretisation
 
-    def one(v):
+        def exact(v):
+            member = apply_parameters(model, params, v)
+            traj = simulate_planned(member, excitation, ts, plan, channels, throw=False)
+            return output(traj), traj.ok
+
+        # One member at a time: XLA:CPU's batched 72×72 products and exponentials cost
+        # about twice as much per member as unbatched ones (measured).
+        return jax.lax.map(exact, values)
+
+    def adaptive(v):
         member = apply_parameters(model, params, v)
-        if path == "exact":  # the linear model's exact sample-rate discretisation
-            traj = simulate_linear(member, excitation, ts, throw=False)
-        else:
-            traj = simulate(
-                member, excitation, ts, rtol=rtol, atol=atol, max_steps=max_steps, throw=False
-            )
+        traj = simulate(
+            member, excitation, ts, rtol=rtol, atol=atol, max_steps=max_steps, throw=False
+        )
         return output(traj), traj.ok
 
-    return jax.vmap(one)(values)
+    return jax.vmap(adaptive)(values)
+
+
+_plan = eqx.filter_jit(input_plan)
 
 
 _members_batched = _distributed.batch_map(_member_outputs)
@@ -227,6 +239,12 @@ def evaluate_members(
         path = "adaptive"
     chunk = max(1, min(int(chunk), n_members))
     n_chunks = -(-n_members // chunk)
+    plan, channels = None, None
+    if path == "exact":
+        # The excitation's inputs and kink pieces do not depend on the members: computed
+        # once, without the kinks and input channels that contribute exactly zero.
+        check_linear(model, "the exact path")
+        plan, channels = compact_plan(_plan(excitation, ts))
 
     # Members split over all devices (and processes); one device: a plain jitted vmap.
     # Module-level and cached by shape: a second sweep of the same structure reuses it.
@@ -242,6 +260,8 @@ def evaluate_members(
             jnp.asarray(atol, dtype=float),
             int(max_steps),
             path,
+            plan,
+            channels,
         )
 
     main = _distributed.is_main_process()  # only process 0 writes files and prints

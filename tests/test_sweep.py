@@ -1,6 +1,7 @@
 """Fuzzy sweeps: containment, the vertex method's blind spot, influence, resume."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -9,6 +10,8 @@ import jaxhex
 import jaxhex._members as members_module
 import jaxhex._sweep as sweep_module
 from jaxhex import FuzzyParameter
+from jaxhex._discrete import compact_plan, input_plan
+from jaxhex._parameters import apply_parameters
 
 TS = jnp.linspace(0.0, 0.04, 81)  # s
 EXC = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))
@@ -92,6 +95,25 @@ def test_exact_path_members_are_the_exact_discretisation(prototype, sweeps):
     for row, got in zip(members, out):
         ref = jaxhex.simulate_linear(jaxhex.set_parameter(prototype, "C", None, row[0]), EXC, TS).X
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+def test_exact_members_one_at_a_time_equal_the_vmapped_simulation(prototype):
+    # The exact path maps members one at a time over a shared, compacted input plan
+    # (repeated kinks and unused input channels dropped). It must equal the vmapped
+    # simulate_linear of every member: here pulses in two rods, off the sample grid and
+    # inside the record (kinks split samples; a kink listed for all six rods repeats).
+    exc = jaxhex.Excitation(jaxhex.HalfSine(np.array([10e-6, 0, 0, -4e-6, 0, 0]), 1.13e-3, 0.37e-3))
+    params = [C_FUZZY, FuzzyParameter("c_h", 2.4e6, 3e6, 3.6e6)]
+    rows = np.array([[0.8e6, 2.5e6], [1.0e6, 3.0e6], [1.2e6, 3.5e6], [0.9e6, 2.4e6]])
+    out, _ = jaxhex.evaluate_members(prototype, exc, TS, params, rows, chunk=4, progress=False)
+
+    def one(v):
+        return jaxhex.simulate_linear(apply_parameters(prototype, params, v), exc, TS).X
+
+    ref = np.asarray(eqx.filter_jit(jax.vmap(one))(jnp.asarray(rows)))
+    plan, channels = compact_plan(input_plan(exc, TS))
+    assert channels == (0, 3, 6, 9) and plan.head.active.shape[0] == 2  # 12 kinks, 2 kept
+    assert np.max(np.abs(out - ref)) <= 1e-12 * np.max(np.abs(ref))
 
 
 def test_second_sweep_call_does_not_recompile(prototype, sweeps):
