@@ -345,9 +345,13 @@ def discretise_balanced(a, b, to_bal, from_bal, dt, degree, substeps, levels, th
     def double(carry, _):
         return _double(*carry), carry
 
-    # Levels `levels`, …, s, coarsest first in the stacks (index 0 ↔ level s).
-    _, (level_phi, level_psi) = jax.lax.scan(double, (phi, psi), None, length=levels - s + 1)
-    level_phi, level_psi = level_phi[::-1], level_psi[::-1]
+    # Levels `levels`, …, s, coarsest first in the stacks (index 0 ↔ level s); the last
+    # carry is level s, so no doubling beyond it is computed.
+    (phi_s, psi_s), (finer_phi, finer_psi) = jax.lax.scan(
+        double, (phi, psi), None, length=levels - s
+    )
+    level_phi = jnp.concatenate([phi_s[None], finer_phi[::-1]])
+    level_psi = jnp.concatenate([psi_s[None], finer_psi[::-1]])
     level_gamma = jnp.einsum("jkim,kq->jqim", level_psi, jnp.asarray(_node_weights_map(degree)))
     # One sample = `substeps` sub-steps of level s: Γ of sub-step r carries Φ_s^{S−1−r}.
     phi_s, gamma_s = level_phi[0], level_gamma[0]
@@ -481,6 +485,8 @@ def _walk(disc: LinearDiscretisation, plan: _WalkPlan, x0):
         new = disc.level_phi[level] @ x + jnp.einsum("qij,qj->i", disc.level_gamma[level], w)
         return jnp.where(on, new, x), None
 
+    # A scan, not unrolled: unrolling halves the sweep's kink cost (0.2 → 0.07 ms per
+    # member) but adds 1–3 s to compiling every program with a linear simulation.
     levels_ = jnp.asarray(_step_levels(disc.substeps, disc.levels))
     x, _ = jax.lax.scan(step, x0, (levels_, plan.active, plan.w))
     # The remainder (`< dt/2^levels`): a third-order Taylor step.
@@ -615,6 +621,11 @@ def _kink_corrections(disc, plan: InputPlan):
 def propagate_planned(disc: LinearDiscretisation, plan: InputPlan, x0):
     """`propagate` with the inputs of an `input_plan` (of the same `ts`, and of
     `disc`'s `degree`, `substeps`, `levels`)."""
+    return _propagate_balanced(disc, plan, x0) @ disc.from_balanced.T
+
+
+def _propagate_balanced(disc, plan, x0):
+    """`propagate_planned` in the balanced coordinates `x̃` (`x0` physical)."""
     drive = jnp.einsum("nqj,qij->ni", plan.w, disc.gamma)
     fix = _kink_corrections(disc, plan)
     drive = drive * (1.0 - plan.mask[:, None]) + fix
@@ -625,7 +636,7 @@ def propagate_planned(disc: LinearDiscretisation, plan: InputPlan, x0):
 
     x0 = disc.to_balanced @ x0
     _, xs = jax.lax.scan(step, x0, drive)
-    return jnp.concatenate([x0[None], xs]) @ disc.from_balanced.T
+    return jnp.concatenate([x0[None], xs])
 
 
 def propagate(disc: LinearDiscretisation, excitation, ts, x0):
@@ -647,14 +658,28 @@ def simulate_planned(
     """`simulate_linear` from the rest state at the defaults (`degree=5`, `substeps=1`,
     `levels=12`), with the inputs of `plan = input_plan(excitation, ts)`, or of a
     `compact_plan` and its `channels`: for many models on one excitation (a sweep),
-    which share the plan. Not jitted."""
+    which share the plan. The `Trajectory` has the pose `X` only. Not jitted."""
     dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
     a, b, to_bal, from_bal = _balanced_system(model, dt)
     if channels is not None:  # only the input channels the excitation uses
         b = b[:, np.asarray(channels)]
     disc = discretise_balanced(a, b, to_bal, from_bal, dt, 5, 1, 12, throw)
-    xs = propagate_planned(disc, plan, state_to_vector(model.rest_state()))
-    return _trajectory(model, excitation, ts, xs, ())
+    balanced = _propagate_balanced(disc, plan, state_to_vector(model.rest_state()))
+    # Only the pose is returned: transform its 6 rows, not all 2m (finite balanced
+    # states and rows give a finite pose, so `ok` is judged on them).
+    pose_rows = disc.from_balanced[:6]
+    return Trajectory(
+        ts=ts,
+        X=balanced @ pose_rows.T,
+        hinge_force=None,
+        midsection=None,
+        elongation=None,
+        state=None,
+        result=diffrax.RESULTS.successful,
+        ok=jnp.all(jnp.isfinite(balanced)) & jnp.all(jnp.isfinite(pose_rows)),
+        num_steps=jnp.asarray(ts.shape[0] - 1),
+        num_rejected=jnp.asarray(0),
+    )
 
 
 @eqx.filter_jit
