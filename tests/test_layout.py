@@ -22,7 +22,7 @@ OWN = {
     # the reach test at an estimate: its problem, residuals and Gauss–Newton errors
     "test_reach.py": {"_reach", "_least_squares", "_problem", "_starts"},
     "test_stop.py": {"_stop"},
-    "test_sweep.py": {"_sweep", "_members"},
+    "test_sweep.py": {"_sweep", "_members", "_discrete"},  # the exact path's input plan
     "test_commands.py": {"_commands"},
     "test_validation.py": {"_validation"},
     "test_toml.py": {"_toml"},

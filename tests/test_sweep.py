@@ -11,7 +11,6 @@ import jaxhex._members as members_module
 import jaxhex._sweep as sweep_module
 from jaxhex import FuzzyParameter
 from jaxhex._discrete import compact_plan, input_plan
-from jaxhex._parameters import apply_parameters
 
 TS = jnp.linspace(0.0, 0.04, 81)  # s
 EXC = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))
@@ -108,7 +107,7 @@ def test_exact_members_one_at_a_time_equal_the_vmapped_simulation(prototype):
     out, _ = jaxhex.evaluate_members(prototype, exc, TS, params, rows, chunk=4, progress=False)
 
     def one(v):
-        return jaxhex.simulate_linear(apply_parameters(prototype, params, v), exc, TS).X
+        return jaxhex.simulate_linear(jaxhex.apply_parameters(prototype, params, v), exc, TS).X
 
     ref = np.asarray(eqx.filter_jit(jax.vmap(one))(jnp.asarray(rows)))
     plan, channels = compact_plan(input_plan(exc, TS))
