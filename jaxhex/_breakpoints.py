@@ -33,20 +33,26 @@ def set_values(model, free, values):
     return model
 
 
-def amplitude_grid(model, free, values, z, refs, records, options) -> np.ndarray:
-    """Starts with the breakpoints on a grid over the rods' elongation amplitudes in
-    `records[0]`, simulated at `values`; the other coordinates as in `z`."""
-    r0 = records[0]
+def elongation(model, record, options) -> np.ndarray:
+    """The rods' elongations `δ` (m, (n, 6)) at `record`'s samples, simulated with
+    `model` at the fit's tolerances (non-finite where the simulation fails)."""
     traj = simulate(
-        set_values(model, free, values),
-        r0.excitation,
-        r0.ts,
+        model,
+        record.excitation,
+        record.ts,
         outputs=("elongation",),
         rtol=options.rtol,
         atol=options.atol,
         throw=False,
     )
-    return breakpoint_starts(free, z, refs, traj.elongation)
+    return np.asarray(traj.elongation)
+
+
+def amplitude_grid(model, free, values, z, refs, records, options) -> np.ndarray:
+    """Starts with the breakpoints on a grid over the rods' elongation amplitudes in
+    `records[0]`, simulated at `values`; the other coordinates as in `z`."""
+    elong = elongation(set_values(model, free, values), records[0], options)
+    return breakpoint_starts(free, z, refs, elong)
 
 
 def breakpoint_start(problem_for, model, free, values, records, options):

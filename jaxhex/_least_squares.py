@@ -48,6 +48,7 @@ from jaxtyping import Array, Float, Int
 from . import _distributed
 
 Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
+CHI2_95_1DOF = 3.841459  # 95 % quantile of χ² with one degree of freedom
 NULL_RATIO = 1e-8  # σ/σ_max of a Jacobian direction the record does not determine
 NULL_SHARE = 1e-6  # a parameter's component in such a direction that makes it undetermined
 # The quadratic check widens a direction's errors when the cost rises by less than this
@@ -354,6 +355,13 @@ def evaluate_members(zs, dyn, static):
         return residuals_and_jacobian(z, eqx.combine(d, static))
 
     return jax.vmap(one)(zs, dyn)
+
+
+def profile_threshold(chi2: float, dof: int, noise_known: bool) -> float:
+    """The rise of `χ²` that bounds a one-parameter 95 % profile interval:
+    `3.84 s²`, `s² = max(1, χ²/dof)` with a stated noise, `χ²/dof` without."""
+    s2 = chi2 / dof
+    return CHI2_95_1DOF * (max(1.0, s2) if noise_known else s2)
 
 
 class Uncertainty(eqx.Module):

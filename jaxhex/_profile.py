@@ -20,13 +20,11 @@ import numpy as np
 
 from ._discrete import choose_path
 from ._identification import FitOptions, Identification
-from ._least_squares import LevenbergMarquardt, solve_members
+from ._least_squares import LevenbergMarquardt, profile_threshold, solve_members
 from ._model import Hexapod
 from ._problem import FreeParameter, make_problem
 from ._records import Record
 from ._starts import prior_arrays, start_point
-
-CHI2_95_1DOF = 3.841459
 
 
 class Profile(eqx.Module):
@@ -156,9 +154,7 @@ def profile(
         raise ValueError(f"profile {label}: no grid point could be simulated")
     best = float(np.min(cost[finite]))
     delta = np.where(finite, 2.0 * (cost - best), np.inf)
-    s2 = result.chi2 / result.dof
-    scale = max(1.0, s2) if result.error_basis == "nominal" else s2
-    threshold = CHI2_95_1DOF * scale
+    threshold = profile_threshold(result.chi2, result.dof, result.error_basis == "nominal")
     k0 = int(np.argmin(delta))
     lower = _crossing(grid, delta, threshold, k0, -1)
     upper = _crossing(grid, delta, threshold, k0, +1)

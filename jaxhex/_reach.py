@@ -26,13 +26,12 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._least_squares import LevenbergMarquardt, Uncertainty, solve
-from ._simulate import simulate
+from ._breakpoints import BREAKPOINTS, elongation, set_values
+from ._least_squares import LevenbergMarquardt, Uncertainty, profile_threshold, solve
 
 EDGE = 0.7  # breakpoints above this share of the largest elongation are tested
 REACH = 1.5  # where the test pins them: beyond every amplitude the record reaches
 PIN = 1e3  # the pin's weight relative to the data's sensitivity to the coordinate
-CHI2_95_1DOF = 3.841459
 
 
 def largest_elongation(model, records, options) -> np.ndarray:
@@ -40,16 +39,7 @@ def largest_elongation(model, records, options) -> np.ndarray:
     `model` (shape (6,); NaN where a simulation fails)."""
     peak = np.zeros(6)
     for rec in records:
-        traj = simulate(
-            model,
-            rec.excitation,
-            rec.ts,
-            outputs=("elongation",),
-            rtol=options.rtol,
-            atol=options.atol,
-            throw=False,
-        )
-        elong = np.asarray(traj.elongation)
+        elong = elongation(model, rec, options)
         if not np.all(np.isfinite(elong)):
             return np.full(6, np.nan)
         peak = np.maximum(peak, np.max(np.abs(elong), axis=0))
@@ -100,18 +90,14 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, records, opti
     `bounded_above`: None when the refit failed).
     """
     names = [p.name for p in free]
-    if not {"A_1", "A_2"} & set(names):
+    if not set(BREAKPOINTS) & set(names):
         return unc, {}, []
     theta = np.asarray(unc.estimate, dtype=float)
     refs = np.asarray(problem.references)
-    fitted = model
-    for p, v in zip(free, theta):
-        if not p.is_nuisance:
-            fitted = p.apply(fitted, jnp.asarray(v))
+    fitted = set_values(model, free, theta)
     peak = largest_elongation(fitted, records, options)
     law = fitted.rods.stiffness
-    s2 = unc.chi2 / unc.dof
-    threshold = CHI2_95_1DOF * (max(1.0, s2) if problem.noise_known else s2)
+    threshold = profile_threshold(unc.chi2, unc.dof, problem.noise_known)
     base = 0.5 * float(r @ r)
     se, se_s = unc.standard_error.copy(), unc.standard_error_scaled.copy()
     iv, iv_s = unc.interval.copy(), unc.interval_scaled.copy()
@@ -126,7 +112,7 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, records, opti
             if side in ("up", "both"):
                 box[j, 1] = hi
 
-    order = sorted((j for j, n in enumerate(names) if n in ("A_1", "A_2")), key=names.__getitem__)
+    order = sorted((j for j, n in enumerate(names) if n in BREAKPOINTS), key=names.__getitem__)
     for j in order:  # A_1 first: beyond the reach, it takes C_a and A_2 with it
         p, name = free[j], names[j]
         if p.label in unbounded:
