@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -23,9 +24,14 @@ XI_HINT = (
 )
 
 
+@eqx.filter_jit
+def _rod_frequencies(model: Hexapod):
+    return model.rod_frequencies()  # one small program, not one per operation
+
+
 def _nyquist_reason(model: Hexapod, records) -> str | None:
     nyquist = 0.5 / min(float(r.dt) for r in records)
-    first = float(np.min(np.asarray(model.rod_frequencies())[:, 0])) / (2 * np.pi)
+    first = float(np.min(np.asarray(_rod_frequencies(model))[:, 0])) / (2 * np.pi)
     if first > nyquist:
         return (
             f"every rod's first mode ({first:.0f} Hz and up) lies above the Nyquist "
@@ -41,13 +47,13 @@ def _relative_se(jac, z, physical, free) -> np.ndarray:
     # would freeze the combination the record does determine. Such parameters are fitted
     # and judged at the estimate, where `uncertainty` gives them infinite errors.
     cov = np.linalg.pinv(np.asarray(jac).T @ np.asarray(jac), rcond=1e-14)
-    theta = np.asarray(physical(jnp.asarray(z)))
+    theta = np.asarray(physical(np.asarray(z)))
     step = 1e-6
     rel = np.empty(len(free))
     for j in range(len(free)):
         dz = np.zeros(len(free))
         dz[j] = step
-        dtheta = (np.asarray(physical(jnp.asarray(z + dz)))[j] - theta[j]) / step
+        dtheta = (np.asarray(physical(np.asarray(z + dz)))[j] - theta[j]) / step
         se = abs(dtheta) * math.sqrt(max(cov[j, j], 0.0))
         rel[j] = se / abs(theta[j]) if theta[j] != 0 else (np.inf if se > 0 else 0.0)
     return rel
@@ -191,7 +197,7 @@ def assess(
     ok = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(jac)))
     gain, s2 = math.inf, math.nan
     if ok:
-        g, s, _ = gain_and_scale(jnp.asarray(r), jnp.asarray(jac), n_data, problem.noise_known)
+        g, s, _ = gain_and_scale(np.asarray(r), np.asarray(jac), n_data, problem.noise_known, np)
         gain, s2 = float(g), float(s)
 
         def chi2_at(z_try):  # the compiled run of the fit: no compilation of its own
@@ -201,12 +207,18 @@ def assess(
         # The quadratic model is checked where the first-order test holds (an optimum).
         at_optimum = check and gain <= options.gain_tol * s2
         unc = uncertainty(
-            jac, r, z, problem.physical, n_data, chi2_at=chi2_at if at_optimum else None
+            jac,
+            r,
+            z,
+            problem.physical,
+            n_data,
+            chi2_at=chi2_at if at_optimum else None,
+            slopes=problem.physical_slopes,
         )
     else:
         p = len(free)
         unc = Uncertainty(
-            estimate=np.asarray(problem.physical(jnp.asarray(z))),
+            estimate=np.asarray(problem.physical(np.asarray(z))),
             standard_error=np.full(p, np.nan),
             interval=np.full((p, 2), np.nan),
             standard_error_scaled=np.full(p, np.nan),

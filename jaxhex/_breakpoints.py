@@ -71,7 +71,7 @@ def breakpoint_start(problem_for, model, free, values, records, options):
     if not np.isfinite(cost).any():
         return values
     best = zs[int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))]
-    return [float(v) for v in problem.physical(jnp.asarray(best))]
+    return [float(v) for v in problem.physical(np.asarray(best))]
 
 
 def peaks_first(

@@ -384,7 +384,7 @@ def identify(
             # Breakpoints: a grid over the amplitudes the rods go through, from the best
             # point so far (the stiffness peaks are usually right by then).
             z_best = np.asarray(state.z)[int(np.nanargmin(np.asarray(state.cost)))]
-            theta = [float(v) for v in final.physical(jnp.asarray(z_best))]
+            theta = [float(v) for v in final.physical(np.asarray(z_best))]
             grid = amplitude_grid(fit_model, fit_free, theta, z_best, refs, records, options)
             zr = np.vstack([z_best[None], grid]) if grid.size else zr
         restarts = int(zr.shape[0])
@@ -439,7 +439,7 @@ def identify(
                 f"{at_end:.3g} SE (more than {options.kinematic_bias:g}): refit with "
                 "path='adaptive' (--path adaptive) for the finite kinematics"
             )
-    start_theta = np.asarray(final.physical(jnp.asarray(z0)))
+    start_theta = np.asarray(final.physical(np.asarray(z0)))
     return Identification(
         outcome=result["outcome"],
         message=result["message"],

@@ -77,19 +77,20 @@ def residuals_and_jacobian(z, problem) -> tuple[Float[Array, " m"], Float[Array,
 
 
 def gain_and_scale(
-    r: Float[Array, " m"], jac: Float[Array, "m p"], n_data, noise_known: bool
+    r: Float[Array, " m"], jac: Float[Array, "m p"], n_data, noise_known: bool, xp=jnp
 ) -> tuple[Array, Array, Array]:
     """`(gain, s², χ²)`: the Gauss–Newton model's predicted reduction of `½χ²`, the
-    variance scale of one standard error (module docstring) and `χ² = Σ r²`."""
-    u, sv, _ = jnp.linalg.svd(jac, full_matrices=False)
-    keep = sv > 1e-12 * jnp.max(sv)
+    variance scale of one standard error (module docstring) and `χ² = Σ r²`. `xp`:
+    `jax.numpy` (in the solver) or `numpy` (on the host, after a run)."""
+    u, sv, _ = xp.linalg.svd(jac, full_matrices=False)
+    keep = sv > 1e-12 * xp.max(sv)
     proj = (u.T @ r) * keep
-    gain = 0.5 * jnp.sum(proj**2)
-    chi2 = jnp.sum(r**2)
-    dof = jnp.maximum(n_data - jac.shape[1], 1)
+    gain = 0.5 * xp.sum(proj**2)
+    chi2 = xp.sum(r**2)
+    dof = xp.maximum(n_data - jac.shape[1], 1)
     s2 = chi2 / dof
     if noise_known:
-        s2 = jnp.maximum(s2, 1.0)
+        s2 = xp.maximum(s2, 1.0)
     return gain, s2, chi2
 
 
@@ -384,16 +385,17 @@ class Uncertainty(eqx.Module):
     dof: int
 
 
-def uncertainty(jac, r, z, physical, n_data: int, chi2_at=None) -> Uncertainty:
+def uncertainty(jac, r, z, physical, n_data: int, chi2_at=None, slopes=None) -> Uncertainty:
     """Gauss–Newton uncertainty at the optimum `z` (module docstring). `jac` (m, p), `r`
     (m,): the residuals' Jacobian and values (data rows first: `n_data` of them, then
-    priors), `physical` maps unconstrained coordinates to physical values.
+    priors), `physical` maps unconstrained coordinates to physical values elementwise
+    (`slopes`, optional: its derivatives `dθ_j/dz_j`; by default from `jax.jacfwd`).
 
     `chi2_at` (optional, `z → ‖r(z)‖²`) checks the quadratic model along every
     direction of the SVD: at ±2 standard errors the cost should rise by 4; where it rises
     by less than 3 (a kink of the stiffness law, the edge of the amplitudes a record
     reaches), that direction's curvature is taken from the smaller rise."""
-    jac, r, z = np.asarray(jac), np.asarray(r), jnp.asarray(z)
+    jac, r, z = np.asarray(jac), np.asarray(r), np.asarray(z)
     theta = np.asarray(physical(z))
     p = z.shape[0]
     chi2 = float(r[:n_data] @ r[:n_data])
@@ -418,7 +420,10 @@ def uncertainty(jac, r, z, physical, n_data: int, chi2_at=None) -> Uncertainty:
         null = null | (sv <= NULL_RATIO * np.max(sv))
     cov_z = (v[:, ~null] / sv[~null] ** 2) @ v[:, ~null].T
     undetermined = np.any(np.abs(v[:, null]) > NULL_SHARE, axis=1)
-    dtheta = np.asarray(jax.jacfwd(physical)(z)).diagonal()
+    if slopes is None:
+        dtheta = np.asarray(jax.jacfwd(physical)(jnp.asarray(z))).diagonal()
+    else:
+        dtheta = np.asarray(slopes(z))
     d = np.sqrt(np.maximum(np.diag(cov_z), 1e-300))
     corr = cov_z / d[:, None] / d[None, :]
 

@@ -29,6 +29,13 @@ from ._rig import AbstractSetup, RobotSetup
 TRANSFORMS = ("log", "bounded", "none")
 
 
+def _namespace(*xs):
+    """`jax.numpy` when any of `xs` is traced, else NumPy: host-side bookkeeping on
+    concrete values (starts, uncertainty, reports) should not compile one XLA program
+    per elementary operation."""
+    return jnp if any(isinstance(x, jax.core.Tracer) for x in xs) else np
+
+
 class FreeParameter(eqx.Module):
     """A parameter to identify.
 
@@ -102,12 +109,25 @@ class FreeParameter(eqx.Module):
         return self.name if self.rods is None else f"{self.name}@{'/'.join(map(str, self.rods))}"
 
     def to_physical(self, z, reference):
-        """Unconstrained `z` → parameter value; `reference` is the start value (scale)."""
+        """Unconstrained `z` → parameter value; `reference` is the start value (scale).
+
+        NumPy in, NumPy out (host-side bookkeeping compiles nothing); JAX arrays and
+        tracers go through `jax.numpy`."""
+        xp = _namespace(z, reference)
         if self.transform == "log":
-            return reference * jnp.exp(z)
-        if self.transform == "bounded":
-            return self.lower + (self.upper - self.lower) * jax.nn.sigmoid(z)
+            return reference * xp.exp(z)
+        if self.transform == "bounded":  # the logistic map, as tanh: stable for any z
+            return self.lower + (self.upper - self.lower) * 0.5 * (1.0 + xp.tanh(0.5 * z))
         return reference + NUISANCE[self.name][1] * z
+
+    def physical_slope(self, z, reference):
+        """`d value / d z` of `to_physical` at `z` (same namespaces)."""
+        xp = _namespace(z, reference)
+        if self.transform == "log":
+            return reference * xp.exp(z)
+        if self.transform == "bounded":
+            return (self.upper - self.lower) * 0.25 / xp.cosh(0.5 * z) ** 2  # no cancellation
+        return NUISANCE[self.name][1] + 0.0 * z
 
     def to_unconstrained(self, value, reference):
         value = float(value)
@@ -228,8 +248,17 @@ class Problem(eqx.Module):
             raise ValueError(f"path must be one of {PATHS}, got {self.path!r}")
 
     def physical(self, z: Float[Array, " p"]) -> Float[Array, " p"]:
-        """Unconstrained coordinates → parameter values (physical units)."""
-        return jnp.stack([p.to_physical(z[j], self.references[j]) for j, p in enumerate(self.free)])
+        """Unconstrained coordinates → parameter values (physical units); NumPy for a
+        NumPy `z` (no compilation), else `jax.numpy`."""
+        xp = _namespace(z)
+        refs = self.references if xp is jnp else np.asarray(self.references)
+        return xp.stack([p.to_physical(z[j], refs[j]) for j, p in enumerate(self.free)])
+
+    def physical_slopes(self, z: Float[Array, " p"]) -> Float[Array, " p"]:
+        """`d physical_j / d z_j` (the map is diagonal), in `physical`'s namespaces."""
+        xp = _namespace(z)
+        refs = self.references if xp is jnp else np.asarray(self.references)
+        return xp.stack([p.physical_slope(z[j], refs[j]) for j, p in enumerate(self.free)])
 
     def predict_values(self, theta: Float[Array, " p"], k: int) -> Float[Array, "n c"]:
         """The channels of record `k` with the free parameters at `theta` (physical
@@ -279,8 +308,10 @@ class Problem(eqx.Module):
         return jnp.concatenate([self.data_residuals(z), prior])
 
     def n_data(self) -> Array:
-        """Number of data residuals in the current windows."""
-        return sum(jnp.sum(d.mask) * d.values.shape[1] for d in self.data)
+        """Number of data residuals in the current windows (a NumPy integer outside a
+        trace, so host code compiles nothing for it)."""
+        xp = _namespace(*(d.mask for d in self.data))
+        return sum(xp.sum(xp.asarray(d.mask)) * d.values.shape[1] for d in self.data)
 
     @property
     def noise_known(self) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -27,16 +28,17 @@ def _dominant_frequency(ts, values) -> float:
     return float(freqs[np.argmax(power)])
 
 
+@eqx.filter_jit
+def _inputs(exc, ts):
+    """Drive length changes plus base motion (m) at the times `ts`, shape `(n, 6)`."""
+    return jax.vmap(lambda t: exc.drive(t) + exc.base(t))(ts)
+
+
 def _excitation_frequency(record) -> float:
     """The dominant frequency (Hz) of the record's inputs (drive length changes and base
     motion) over its samples: a packet's repetition or a harmonic drive's frequency."""
-    exc = record.excitation
-
-    def inputs(t):
-        return exc.drive.derivatives(t)[0] + exc.base.derivatives(t)[0]
-
     ts = np.asarray(record.ts)
-    return _dominant_frequency(ts, np.asarray(jax.vmap(inputs)(jnp.asarray(ts))))
+    return _dominant_frequency(ts, np.asarray(_inputs(record.excitation, jnp.asarray(ts))))
 
 
 def _ratio(f_meas: float, f_model: float) -> float:
@@ -152,13 +154,7 @@ def prior_arrays(free, refs, priors: Mapping[str, tuple[float, float]]):
         if not (math.isfinite(mu) and math.isfinite(sd) and sd > 0):
             raise ValueError(f"prior {p.label}: need a finite mean and sd > 0, got {mu}±{sd}")
         z = p.to_unconstrained(mu, float(refs[j]))
-        dtheta_dz = (
-            float(
-                p.to_physical(jnp.asarray(z + 1e-6), refs[j])
-                - p.to_physical(jnp.asarray(z - 1e-6), refs[j])
-            )
-            / 2e-6
-        )
+        dtheta_dz = float(p.physical_slope(np.float64(z), float(refs[j])))
         mean[j], weight[j] = z, abs(dtheta_dz) / sd
     return mean, weight
 

@@ -33,6 +33,35 @@ def test_transform_round_trip(param, value):
             assert param.lower <= v <= param.upper
 
 
+@pytest.mark.parametrize(
+    "param, ref",
+    [
+        (FreeParameter("C"), 1.0e6),
+        (FreeParameter("A_1", lower=1e-7, upper=1e-5), 2e-6),
+        (FreeParameter("delay"), 1e-4),
+    ],
+)
+def test_transform_numpy_equals_jax_and_slope_is_its_derivative(param, ref):
+    # Host code maps NumPy coordinates with NumPy (no compilation); traced code with
+    # jax.numpy. Both must be one map, and `physical_slope` its derivative.
+    import jax
+
+    for z in (-30.0, -1.3, 0.0, 0.7, 30.0):
+        host = param.to_physical(np.float64(z), ref)
+        assert isinstance(host, np.floating)
+        traced = jax.jit(lambda zz: param.to_physical(zz, ref))(jnp.asarray(z))
+        assert math.isclose(float(host), float(traced), rel_tol=1e-14, abs_tol=1e-300)
+        got = float(param.physical_slope(np.float64(z), ref))
+        if abs(z) < 10:
+            slope = float(jax.grad(lambda zz: param.to_physical(zz, ref))(jnp.asarray(z)))
+        elif param.transform == "bounded":  # autodiff of the map cancels out here
+            e = math.exp(-abs(z))
+            slope = (param.upper - param.lower) * e / (1.0 + e) ** 2
+        else:
+            continue
+        assert math.isclose(got, slope, rel_tol=1e-12, abs_tol=1e-300)
+
+
 def test_parse_free_and_errors():
     ps = parse_free("E,c_h@1/2,xi[0.001:0.05],offset:s3,delay")
     assert [p.label for p in ps] == ["E", "c_h@1/2", "xi", "offset:s3", "delay"]
