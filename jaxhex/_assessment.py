@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._discrete import check_linear
-from ._least_squares import Uncertainty, gain_and_scale, probe, uncertainty
+from ._least_squares import Uncertainty, gain_and_scale, probe, residuals_at, uncertainty
 from ._model import Hexapod
 from ._outcome import Outcome, classify, misfit_band
 from ._problem import Problem
@@ -200,9 +200,10 @@ def assess(
         g, s, _ = gain_and_scale(np.asarray(r), np.asarray(jac), n_data, problem.noise_known, np)
         gain, s2 = float(g), float(s)
 
-        def chi2_at(z_try):  # the compiled run of the fit: no compilation of its own
-            cost = float(np.asarray(probe(jnp.asarray(z_try), problem, options.max_steps).cost))
-            return 2.0 * cost if math.isfinite(cost) else math.inf
+        def chi2_at(z_try):
+            r_try = residuals_at(z_try, problem, options.max_steps)
+            chi2 = float(r_try @ r_try)
+            return chi2 if math.isfinite(chi2) else math.inf
 
         # The quadratic model is checked where the first-order test holds (an optimum).
         at_optimum = check and gain <= options.gain_tol * s2

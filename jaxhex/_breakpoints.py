@@ -17,12 +17,15 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._least_squares import LevenbergMarquardt, solve_all
+from ._least_squares import residuals_at
 from ._outcome import Outcome
 from ._simulate import simulate
 from ._starts import breakpoint_starts, start_point
 
 BREAKPOINTS = ("A_1", "A_2")
+# The relative prior sd that holds the breakpoints in the peaks-first fit: about 1e-6 of
+# the value, far below anything a record resolves, far above float64's resolution.
+PIN_SD = 1e-6
 
 
 def set_values(model, free, values):
@@ -65,9 +68,11 @@ def breakpoint_start(problem_for, model, free, values, records, options):
         return values
     zs = np.vstack([z[None], grid])
     problem = problem_for(free, values, model)
-    probe_all = LevenbergMarquardt(gain_tol=np.inf)  # evaluates each start once
-    state = solve_all(probe_all, jnp.asarray(zs), problem, options.max_steps)
-    cost = np.asarray(state.cost)
+    # One at a time on a program the fit has or reuses: a batched one would be a
+    # compilation of its own, as long as evaluating the whole grid.
+    cost = np.array(
+        [0.5 * float(r @ r) for r in (residuals_at(zz, problem, options.max_steps) for zz in zs)]
+    )
     if not np.isfinite(cost).any():
         return values
     best = zs[int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))]
@@ -90,27 +95,32 @@ def peaks_first(
     rest = [j for j, p in enumerate(free) if p.name not in BREAKPOINTS]
     if not brk or not rest:
         return values
-    held_model = set_values(model, [free[j] for j in brk], [values[j] for j in brk])
-    sub_free = [free[j] for j in rest]
-    labels = {p.label for p in sub_free}
+    # The breakpoints are held by stiff priors at their start rather than left out: the
+    # problem keeps the whole fit's structure, so this fit runs on the program the whole
+    # fit compiles (priors are data) instead of compiling one of its own.
+    pins = {free[j].label: (values[j], PIN_SD * abs(values[j])) for j in brk}
     if stream is not None:
         got = ", ".join(f"{free[j].label} {values[j]:.3g}" for j in brk)
         print(f"  peaks first, breakpoints held ({got}):", file=stream, flush=True)
     sub = identify(
         records,
-        sub_free,
-        model=held_model,
-        start={free[j].label: values[j] for j in rest},
-        priors={k: v for k, v in priors.items() if k in labels},
-        insist=[k for k in insist if k in labels],
+        free,
+        model=model,
+        start={p.label: v for p, v in zip(free, values)},
+        priors={**{k: v for k, v in priors.items() if k not in pins}, **pins},
+        insist=list(insist),
         strategy=("window",),
         windows=windows,
-        # only the values are kept: no small-angle comparison, no quadratic check
-        options=dataclasses.replace(options, path=path, kinematic_bias=0.0, quadratic_check=False),
+        # only the values are kept: no small-angle comparison, no quadratic or reach check
+        options=dataclasses.replace(
+            options, path=path, kinematic_bias=0.0, quadratic_check=False, reach_check=False
+        ),
         progress=stream is not None,
         stream=stream,
     )
     fitted = sub.values()
     if sub.outcome is Outcome.FAILED or not all(math.isfinite(v) for v in fitted.values()):
         return values
-    return [float(fitted.get(p.label, v)) for p, v in zip(free, values)]
+    return [
+        values[j] if j in brk else float(fitted.get(p.label, values[j])) for j, p in enumerate(free)
+    ]

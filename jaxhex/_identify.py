@@ -57,7 +57,14 @@ from ._assessment import (
 from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
 from ._discrete import choose_path
 from ._identification import FitOptions, Identification
-from ._least_squares import FitState, LevenbergMarquardt, probe, solve, solve_all
+from ._least_squares import (
+    FitState,
+    LevenbergMarquardt,
+    probe,
+    residuals_at,
+    solve,
+    solve_all,
+)
 from ._model import Hexapod
 from ._outcome import Outcome, misfit_band
 from ._parameters import PARAMETERS
@@ -253,10 +260,9 @@ def identify(
         not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free
     ):
 
-        def predict(vals):  # record 0's channels from the residuals (no other compile)
+        def predict(vals):  # record 0's channels from the residuals
             problem = problem_for(free, vals, model)
-            z_vals = jnp.asarray(start_point(free, vals)[1])
-            r = np.asarray(probe(z_vals, problem, options.max_steps).residuals)
+            r = residuals_at(start_point(free, vals)[1], problem, options.max_steps)
             d = problem.data[0]
             n = d.values.size
             sigma = np.asarray(d.observation.sigma)

@@ -308,6 +308,25 @@ def probe(z0, problem, max_steps: int) -> FitState:
     return solve(LevenbergMarquardt(gain_tol=np.inf), z0, problem, max_steps)
 
 
+@eqx.filter_jit
+def _residuals_only(z, problem):
+    return problem.residuals(z)
+
+
+def residuals_at(z, problem, max_steps: int) -> np.ndarray:
+    """The weighted residuals at `z` (NumPy; `inf` where the simulation fails), for
+    evaluations without a Jacobian (start grids, the quadratic check, predictions).
+
+    On the exact path they come from the fit's compiled run (`probe`): the exact
+    residuals and Jacobian take milliseconds, and a program of their own would cost more
+    to compile than it saves. On the adaptive path from a residual-only program: one
+    evaluation there costs about a quarter of one with the forward-mode Jacobian, so its
+    compilation pays for itself after a few evaluations."""
+    if problem.path == "exact":
+        return np.asarray(probe(jnp.asarray(z), problem, max_steps).residuals)
+    return np.asarray(_residuals_only(jnp.asarray(z), problem))
+
+
 def _solve_batch(zs, solver, problem, max_steps):
     return jax.vmap(lambda z0: _run(solver, z0, problem, max_steps))(zs)
 
