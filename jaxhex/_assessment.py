@@ -63,7 +63,9 @@ def undetermined(problem, r, jac, z0, free, model, records, options, insist, pri
     """Parameters the record does not determine, from the Fisher information `jacᵀjac`
     at the start `z0` (residuals `r`): label → `{"reason", "predicted_relative_se"}`."""
     rel = _relative_se(jac, z0, problem.physical, free) if problem.noise_known else None
-    nyq = _nyquist_reason(model, records)
+    # only the modal damping has a Nyquist reason (and its rod frequencies a compile)
+    xi_free = any(p.name.partition("_")[0] == "xi" for p in free)
+    nyq = _nyquist_reason(model, records) if xi_free else None
     # records without rod channels: say where ξ can be measured instead
     hint = "" if any(getattr(r, "rod_sensors", ()) for r in records) else XI_HINT
     out = {}
