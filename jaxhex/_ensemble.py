@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._assessment import assess
+from ._breakpoints import BREAKPOINTS
 from ._discrete import choose_path
 from ._fuzzy import MembershipFit, fit_membership
 from ._identification import FitOptions
@@ -33,6 +34,7 @@ from ._model import Hexapod
 from ._outcome import Outcome
 from ._parameters import parameter_unit, truth_value
 from ._problem import FreeParameter, Problem, make_problem
+from ._reach import reach_tests
 from ._records import Record
 from ._starts import start_point
 
@@ -46,6 +48,10 @@ class EnsembleIdentification(eqx.Module):
     - `outcomes`, `messages` `(m,)`: each record's `Outcome` and what happened;
       `converged` `(m,)` is `outcome == Outcome.CONVERGED`; `steps` `(m,)`.
     - `path`: "exact" or "adaptive"; `wall_time`: seconds, compile included.
+    - `reach`, `warnings` `(m,)`: each record's reach tests of free fuzzy breakpoints
+      (as `Identification.reach`) and the reasons the tests gave (a breakpoint the
+      record bounds only from below has an infinite standard error, and so do the
+      parameters that act only beyond it).
     """
 
     labels: tuple[str, ...]
@@ -60,6 +66,8 @@ class EnsembleIdentification(eqx.Module):
     steps: np.ndarray
     path: str
     wall_time: float
+    reach: tuple[tuple[dict, ...], ...] = ()
+    warnings: tuple[tuple[str, ...], ...] = ()
 
     @property
     def converged(self) -> np.ndarray:
@@ -82,6 +90,7 @@ class EnsembleIdentification(eqx.Module):
                 for j in range(len(self.labels))
             )
             rows.append(f"  {name:<14}{cells} {self.cost[i]:>10.4g} {bool(self.converged[i])}")
+            rows.extend(f"    {name}: {w}" for w in (self.warnings[i] if self.warnings else ()))
         rows.append(f"  {len(self.names)} records in {self.wall_time:.1f} s")
         return "\n".join(rows)
 
@@ -101,6 +110,8 @@ class EnsembleIdentification(eqx.Module):
                 "converged": bool(self.converged[i]),
                 "steps": int(self.steps[i]),
                 "parameters": {},
+                "reach_tests": [dict(t) for t in (self.reach[i] if self.reach else ())],
+                "warnings": list(self.warnings[i] if self.warnings else ()),
             }
             for j, lab in enumerate(self.labels):
                 lo, hi = self.interval[i, j]
@@ -266,6 +277,25 @@ def identify_ensemble(
             )
         )
     unc = [row["uncertainty"] for row in rows]
+    reach, warns = [()] * len(records), [()] * len(records)
+    if options.reach_check and any(p.name in BREAKPOINTS for p in free):
+        for k, row in enumerate(rows):
+            if row["outcome"] is Outcome.FAILED:
+                continue
+            member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
+            unc[k], reasons, tests = reach_tests(
+                member,
+                free,
+                z[k],
+                res[k],
+                jac[k],
+                unc[k],
+                models[k],
+                [records[k]],
+                options,
+                stream if progress else None,
+            )
+            reach[k], warns[k] = tuple(tests), tuple(reasons.values())
     return EnsembleIdentification(
         labels=tuple(labels),
         names=names,
@@ -279,6 +309,8 @@ def identify_ensemble(
         steps=steps,
         path=path,
         wall_time=time.perf_counter() - t_start,
+        reach=tuple(reach),
+        warnings=tuple(warns),
     )
 
 

@@ -219,6 +219,9 @@ def _identify_each(args, records, models, free, start, strategy, options) -> int
             )
             cells.append(f"{e['estimate']:.5g} ± {e['standard_error']:.2g}{err}")
         print(f"  {row['record']:<14} {row['outcome']:<10}" + "".join(f" {c:>26}" for c in cells))
+    for row in report["records"]:
+        for w in row["warnings"]:
+            print(f"  warning ({row['record']}): {w}")
     for lab, f in report.get("fuzzy_numbers", {}).items():
         print(
             f"  fuzzy number {lab}: tri({f['support'][0]:.5g}, {f['peak']:.5g}, "

@@ -128,3 +128,37 @@ def test_a_1_near_the_reach_with_a_linear_record_takes_c_a_and_a_2_with_it(tmp_p
     for j in (1, 3):  # C_a and A_2 act only beyond the reach: their whole domain
         assert after.interval[j, 0] == 0.0 and after.interval[j, 1] == np.inf
     assert set(reasons) == {"C_a", "A_1", "A_2"}
+
+
+@pytest.mark.slow
+def test_an_ensemble_member_gets_the_reach_test(tmp_path, reach0):
+    # Each record of an ensemble fitted alone gets the same test as a single fit: on
+    # records that stay linear (C_m throughout), A_1 started near the largest elongation
+    # is bounded only from below, and C_a and A_2 go with it — so the member falls out of
+    # the amplitude class of C_a in `ensemble_fuzzy_numbers`.
+    truth = _law(2 * reach0, 3 * reach0)
+    records = [
+        make_record(
+            tmp_path / f"e{seed}.csv",
+            prototype_config(**truth),
+            PULSE,
+            duration=0.1,
+            seed=seed,
+            exact=False,
+        )
+        for seed in (0, 1)
+    ]
+    models = [jaxhex.record_model(r) for r in records]
+    start = {"C_m": C_M, "C_a": C_A, "A_1": 0.9 * reach0, "A_2": 3 * reach0}
+    res = jaxhex.identify_ensemble(
+        records, FREE, model=models, start=start, windows=(1.0,), progress=False
+    )
+    print(res.summary())
+    for k in range(2):
+        (test,) = res.reach[k]
+        assert test["parameter"] == "A_1" and test["bounded_above"] is False
+        assert np.isinf(res.standard_error[k, 1:]).all()
+        assert np.isfinite(res.standard_error[k, 0])
+        assert any("bounded at most from below" in w for w in res.warnings[k])
+    row = res.to_dict()["records"][0]
+    assert row["reach_tests"][0]["parameter"] == "A_1" and row["warnings"]
