@@ -41,28 +41,23 @@ def _nyquist_reason(model: Hexapod, records) -> str | None:
     return None
 
 
-def _relative_se(jac, z, physical, free) -> np.ndarray:
+def _relative_se(jac, z, problem) -> np.ndarray:
     # The pseudo-inverse leaves out exact null directions at the start (a regime the start
     # does not visit, a ratio of a stiffness and a breakpoint): holding both partners
     # would freeze the combination the record does determine. Such parameters are fitted
     # and judged at the estimate, where `uncertainty` gives them infinite errors.
     cov = np.linalg.pinv(np.asarray(jac).T @ np.asarray(jac), rcond=1e-14)
-    theta = np.asarray(physical(np.asarray(z)))
-    step = 1e-6
-    rel = np.empty(len(free))
-    for j in range(len(free)):
-        dz = np.zeros(len(free))
-        dz[j] = step
-        dtheta = (np.asarray(physical(np.asarray(z + dz)))[j] - theta[j]) / step
-        se = abs(dtheta) * math.sqrt(max(cov[j, j], 0.0))
-        rel[j] = se / abs(theta[j]) if theta[j] != 0 else (np.inf if se > 0 else 0.0)
-    return rel
+    z = np.asarray(z)
+    theta, slope = np.asarray(problem.physical(z)), np.asarray(problem.physical_slopes(z))
+    se = np.abs(slope) * np.sqrt(np.maximum(np.diag(cov), 0.0))
+    zero = theta == 0
+    return np.where(zero, np.where(se > 0, np.inf, 0.0), se / np.where(zero, 1.0, np.abs(theta)))
 
 
 def undetermined(problem, r, jac, z0, free, model, records, options, insist, priors):
     """Parameters the record does not determine, from the Fisher information `jacᵀjac`
     at the start `z0` (residuals `r`): label → `{"reason", "predicted_relative_se"}`."""
-    rel = _relative_se(jac, z0, problem.physical, free) if problem.noise_known else None
+    rel = _relative_se(jac, z0, problem) if problem.noise_known else None
     # only the modal damping has a Nyquist reason (and its rod frequencies a compile)
     xi_free = any(p.name.partition("_")[0] == "xi" for p in free)
     nyq = _nyquist_reason(model, records) if xi_free else None

@@ -25,7 +25,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._assessment import assess
-from ._breakpoints import BREAKPOINTS
 from ._discrete import choose_path
 from ._fuzzy import MembershipFit, fit_membership
 from ._identification import FitOptions
@@ -278,7 +277,7 @@ def identify_ensemble(
         )
     unc = [row["uncertainty"] for row in rows]
     reach, warns = [()] * len(records), [()] * len(records)
-    if options.reach_check and any(p.name in BREAKPOINTS for p in free):
+    if options.reach_check:  # a no-op without free breakpoints
         for k, row in enumerate(rows):
             if row["outcome"] is Outcome.FAILED:
                 continue

@@ -116,7 +116,7 @@ def profile(
             se = se_phys / abs(est)
     width = span if span is not None else max(4.0 * (se or 0.0), math.log(10.0))
     grid_z = z_t[0] + np.linspace(-width, width, int(points))
-    grid = np.array([float(target.to_physical(jnp.asarray(zz), ref_t[0])) for zz in grid_z])
+    grid = np.asarray(target.to_physical(grid_z, float(ref_t[0])), dtype=float)
     start_values = [values[p.label] for p in others]
     refs, z0 = start_point(others, start_values)
     path = choose_path(options.path, model)

@@ -55,7 +55,7 @@ def _find(free, name, rods):
 
 
 def _domain(p, reference) -> tuple[float, float]:
-    ends = (float(p.to_physical(jnp.asarray(s * jnp.inf), reference)) for s in (-1.0, 1.0))
+    ends = (float(p.to_physical(np.float64(s * np.inf), float(reference))) for s in (-1.0, 1.0))
     return tuple(sorted(ends))
 
 
