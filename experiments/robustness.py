@@ -66,6 +66,7 @@ def run_one(entry: dict, free_set: dict, tolerance: dict, directory: Path = RECO
     row["held"] = sorted(res.held)
     row["path"] = res.path
     row["chi2_per_dof"] = res.chi2 / res.dof
+    row["tolerance_check"] = res.tolerance
     truth = free_set["truth"]
     params = {}
     for lab, value in res.values().items():
@@ -106,6 +107,10 @@ def summarise(rows: list[dict]) -> dict:
         p["covered"] for r in rows for p in r.get("parameters", {}).values() if "covered" in p
     ]
     success = sum(r.get("success", False) for r in rows)
+    checks = [r["tolerance_check"] for r in rows if r.get("tolerance_check")]
+    shifts = [
+        c["shift_se"] for c in checks if c["shift_se"] is not None and np.isfinite(c["shift_se"])
+    ]
     return {
         "fits": n,
         "outcomes": outcomes,
@@ -115,6 +120,9 @@ def summarise(rows: list[dict]) -> dict:
         "exceptions": outcomes.get("exception", 0),
         "interval_coverage": float(np.mean(covered)) if covered else None,
         "wall_s_total": sum(r["wall_s"] for r in rows),
+        "tolerance_checks": len(checks),
+        "tolerance_refits": sum(bool(c["refit"]) for c in checks),
+        "tolerance_shift_se_max": max(shifts) if shifts else None,
         "criteria_met": bool(
             n
             and success / n >= 0.9
@@ -122,6 +130,10 @@ def summarise(rows: list[dict]) -> dict:
             and outcomes.get("exception", 0) == 0
         ),
     }
+
+
+def _se(x) -> str:
+    return "—" if x is None else f"{x:.2g} SE"
 
 
 def markdown(rows: list[dict], summary: dict) -> str:
@@ -158,6 +170,10 @@ def markdown(rows: list[dict], summary: dict) -> str:
         f"off: {s['converged_but_more_than_3_se_off']}; exceptions: {s['exceptions']}; "
         f"interval coverage {100 * (s['interval_coverage'] or 0):.0f} %; "
         f"{s['wall_s_total']:.0f} s in all. Criteria met: {s['criteria_met']}.",
+        "",
+        f"Tolerance check of the {s['tolerance_checks']} adaptive fits: largest predicted "
+        f"shift of an estimate by the solver tolerances {_se(s['tolerance_shift_se_max'])}; "
+        f"{s['tolerance_refits']} fitted again at 1/100 of them.",
     ]
     return "\n".join(lines) + "\n"
 

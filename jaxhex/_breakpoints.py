@@ -17,9 +17,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._least_squares import residuals_at
+from ._least_squares import elongations_at, residuals_at
 from ._outcome import Outcome
-from ._simulate import simulate
 from ._starts import breakpoint_starts, start_point
 
 BREAKPOINTS = ("A_1", "A_2")
@@ -36,38 +35,23 @@ def set_values(model, free, values):
     return model
 
 
-def elongation(model, record, options) -> np.ndarray:
-    """The rods' elongations `δ` (m, (n, 6)) at `record`'s samples, simulated with
-    `model` at the fit's tolerances (non-finite where the simulation fails)."""
-    traj = simulate(
-        model,
-        record.excitation,
-        record.ts,
-        outputs=("elongation",),
-        rtol=options.rtol,
-        atol=options.atol,
-        throw=False,
-    )
-    return np.asarray(traj.elongation)
-
-
-def amplitude_grid(model, free, values, z, refs, records, options) -> np.ndarray:
-    """Starts with the breakpoints on a grid over the rods' elongation amplitudes in
-    `records[0]`, simulated at `values`; the other coordinates as in `z`."""
-    elong = elongation(set_values(model, free, values), records[0], options)
+def amplitude_grid(problem, free, z, refs) -> np.ndarray:
+    """Starts with the breakpoints on a grid over the rods' elongation amplitudes in the
+    first record of `problem`, simulated at `z`; the other coordinates as in `z`."""
+    elong = elongations_at(z, problem)[0]
     return breakpoint_starts(free, z, refs, elong)
 
 
-def breakpoint_start(problem_for, model, free, values, records, options):
+def breakpoint_start(problem_for, model, free, values, options):
     """The fuzzy breakpoints' start: the best of a grid over the amplitudes the rods go
     through in the record (the cost at every grid pair, evaluated together), the other
     parameters at their start."""
     refs, z = start_point(free, values)
-    grid = amplitude_grid(model, free, values, z, refs, records, options)
+    problem = problem_for(free, values, model)
+    grid = amplitude_grid(problem, free, z, refs)
     if not grid.size:
         return values
     zs = np.vstack([z[None], grid])
-    problem = problem_for(free, values, model)
     # One at a time on a program the fit has or reuses: a batched one would be a
     # compilation of its own, as long as evaluating the whole grid.
     cost = np.array(
@@ -111,9 +95,15 @@ def peaks_first(
         insist=list(insist),
         strategy=("window",),
         windows=windows,
-        # only the values are kept: no small-angle comparison, no quadratic or reach check
+        # only the values are kept: no small-angle comparison, no quadratic, reach or
+        # tolerance check
         options=dataclasses.replace(
-            options, path=path, kinematic_bias=0.0, quadratic_check=False, reach_check=False
+            options,
+            path=path,
+            kinematic_bias=0.0,
+            quadratic_check=False,
+            reach_check=False,
+            tolerance_check=False,
         ),
         progress=stream is not None,
         stream=stream,

@@ -36,6 +36,7 @@ from ._problem import FreeParameter, Problem, make_problem
 from ._reach import reach_tests
 from ._records import Record
 from ._starts import start_point
+from ._tolerance import SHIFT_LIMIT, tolerance_shift
 
 
 class EnsembleIdentification(eqx.Module):
@@ -50,7 +51,11 @@ class EnsembleIdentification(eqx.Module):
     - `reach`, `warnings` `(m,)`: each record's reach tests of free fuzzy breakpoints
       (as `Identification.reach`) and the reasons the tests gave (a breakpoint the
       record bounds only from below has an infinite standard error, and so do the
-      parameters that act only beyond it).
+      parameters that act only beyond it; a member whose solver tolerances shift its
+      estimate by more than 0.05 standard errors).
+    - `tolerance` `(m,)`: on the adaptive path each record's tolerance check (as
+      `Identification.tolerance`, with `refit` always false: members are not fitted
+      again, their warning says so); empty on the exact path.
     """
 
     labels: tuple[str, ...]
@@ -67,6 +72,7 @@ class EnsembleIdentification(eqx.Module):
     wall_time: float
     reach: tuple[tuple[dict, ...], ...] = ()
     warnings: tuple[tuple[str, ...], ...] = ()
+    tolerance: tuple[dict | None, ...] = ()
 
     @property
     def converged(self) -> np.ndarray:
@@ -111,6 +117,7 @@ class EnsembleIdentification(eqx.Module):
                 "parameters": {},
                 "reach_tests": [dict(t) for t in (self.reach[i] if self.reach else ())],
                 "warnings": list(self.warnings[i] if self.warnings else ()),
+                "tolerance_check": self.tolerance[i] if self.tolerance else None,
             }
             for j, lab in enumerate(self.labels):
                 lo, hi = self.interval[i, j]
@@ -290,11 +297,25 @@ def identify_ensemble(
                 jac[k],
                 unc[k],
                 models[k],
-                [records[k]],
                 options,
                 stream if progress else None,
             )
             reach[k], warns[k] = tuple(tests), tuple(reasons.values())
+    tolerance = [None] * len(records)
+    if path == "adaptive" and options.tolerance_check:
+        for k, row in enumerate(rows):
+            if row["outcome"] is Outcome.FAILED:
+                continue
+            member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
+            check = tolerance_shift(member, z[k], res[k], jac[k], int(options.max_steps))
+            tolerance[k] = check | {"refit": False}
+            if check["shift_se"] > SHIFT_LIMIT:
+                warns[k] = (
+                    *warns[k],
+                    f"the solver tolerances (rtol {check['rtol']:g}, atol {check['atol']:g}) "
+                    f"shift this record's estimate by {check['shift_se']:.3g} SE (more than "
+                    f"{SHIFT_LIMIT:g}); fit it again with tighter FitOptions.rtol/atol",
+                )
     return EnsembleIdentification(
         labels=tuple(labels),
         names=names,
@@ -310,6 +331,7 @@ def identify_ensemble(
         wall_time=time.perf_counter() - t_start,
         reach=tuple(reach),
         warnings=tuple(warns),
+        tolerance=tuple(tolerance) if path == "adaptive" else (),
     )
 
 

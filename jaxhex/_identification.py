@@ -30,7 +30,12 @@ class FitOptions:
     - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
       largest elongation its rods reach from above (one re-fit per such breakpoint with
       it pinned beyond that elongation; `Identification.reach`).
-    - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings.
+    - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings. `atol`
+      (1e-10: m for positions, √kg·m for modal coordinates) is far below a laser
+      sensor's noise; `tolerance_check` verifies that at every adaptive fit.
+    - `tolerance_check`: after an adaptive fit, predict the shift of the estimate when
+      the residuals come from a solve at 1/100 of both tolerances; above 0.05 standard
+      errors the last stage is fitted again there (`Identification.tolerance`).
     - `quadratic_check`: at a converged fit, check the quadratic model at ±2 standard
       errors along every direction and widen the errors where the cost rises less
       (2p extra evaluations of the residuals).
@@ -43,10 +48,11 @@ class FitOptions:
     path: str = "auto"
     kinematic_bias: float = 0.1
     rtol: float = 1e-8
-    atol: float = 1e-12
+    atol: float = 1e-10
     sim_max_steps: int = 100_000
     quadratic_check: bool = True
     reach_check: bool = True
+    tolerance_check: bool = True
 
     def __post_init__(self):
         if self.path not in ("auto", "exact", "adaptive"):
@@ -81,7 +87,12 @@ class Identification(eqx.Module):
       `{"bias_se_start", "bias_se_estimate", "tolerance"}`; `reach`: the reach tests of
       fuzzy breakpoints near the largest elongation (`FitOptions.reach_check`), one dict
       each: `parameter`, `largest_elongation` (m), `pinned_at` (m), `delta_chi2`,
-      `threshold`, `bounded_above` (None: the re-fit failed); `steps`, `starts`, `starts_converged`,
+      `threshold`, `bounded_above` (None: the re-fit failed); `tolerance`: None (exact
+      path, or the check is off), else the tolerance check (`FitOptions.tolerance_check`):
+      `rtol`, `atol` of the fit, `rtol_check`, `atol_check`, `shift_se` (the predicted
+      largest shift at the check's tolerances, standard errors), `refit` (the last stage
+      was fitted again at the check's tolerances, which the estimate then belongs to);
+      `steps`, `starts`, `starts_converged`,
       `starts_at_best`, `restarts`, `strategy`, `priors`, `warnings`, `wall_time`.
     """
 
@@ -119,6 +130,7 @@ class Identification(eqx.Module):
     wall_time: float
     small_angle: dict | None = None
     reach: tuple[dict, ...] = ()
+    tolerance: dict | None = None
 
     @property
     def converged(self) -> bool:
@@ -184,6 +196,7 @@ class Identification(eqx.Module):
             "path": self.path,
             "small_angle_kinematics": self.small_angle,
             "reach_tests": list(self.reach),
+            "tolerance_check": self.tolerance,
             "steps": self.steps,
             "starts": self.starts,
             "starts_converged": self.starts_converged,
@@ -231,6 +244,13 @@ class Identification(eqx.Module):
                 "  finite kinematics fitted with small angles (exact path): predicted shift "
                 f"≤ {a['bias_se_start']:.3g} SE at the start, {a['bias_se_estimate']:.3g} SE at "
                 f"the estimate (tolerance {a['tolerance']:g} SE)"
+            )
+        if self.tolerance is not None and self.tolerance["refit"]:
+            t = self.tolerance
+            rows.append(
+                f"  solver tolerances: rtol {t['rtol']:g}, atol {t['atol']:g} would shift the "
+                f"estimate by {t['shift_se']:.3g} SE; fitted again at rtol "
+                f"{t['rtol_check']:g}, atol {t['atol_check']:g}"
             )
         rows += [f"  warning: {w}" for w in self.warnings]
         return "\n".join(rows)

@@ -78,6 +78,7 @@ from ._starts import (
     start_point,
 )
 from ._stiffness import FuzzyStiffness
+from ._tolerance import tightened, tolerance_check
 
 STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
@@ -285,7 +286,7 @@ def identify(
                 stream if progress else None,
             )
         if "spectrum" in strategy:
-            values = breakpoint_start(problem_for, model, free, values, records, options)
+            values = breakpoint_start(problem_for, model, free, values, options)
             if progress:
                 got = ", ".join(
                     f"{p.label} {v:.3g}" for p, v in zip(free, values) if p.name in BREAKPOINTS
@@ -390,8 +391,7 @@ def identify(
             # Breakpoints: a grid over the amplitudes the rods go through, from the best
             # point so far (the stiffness peaks are usually right by then).
             z_best = np.asarray(state.z)[int(np.nanargmin(np.asarray(state.cost)))]
-            theta = [float(v) for v in final.physical(np.asarray(z_best))]
-            grid = amplitude_grid(fit_model, fit_free, theta, z_best, refs, records, options)
+            grid = amplitude_grid(final, fit_free, z_best, refs)
             zr = np.vstack([z_best[None], grid]) if grid.size else zr
         restarts = int(zr.shape[0])
         # Over the same growing windows as the first pass: a start that converges on
@@ -414,6 +414,18 @@ def identify(
     if start_failed and progress:
         print("  the simulation failed at the start point", file=stream)
 
+    tolerance = None
+    if path == "adaptive" and options.tolerance_check and result["outcome"] is not Outcome.FAILED:
+        tolerance = tolerance_check(final, result, options.max_steps, stream if progress else None)
+        if tolerance["refit"]:
+            final = tightened(final)
+            z_end = np.asarray(result["z"])[None]
+            state = _stage(
+                final, verbose, batch, z_end, options.max_steps, history, progress, stream
+            )
+            steps += int(np.max(np.asarray(state.steps)))
+            result = _finish(final, fit_free, state, options)
+
     unc, reasons, reach = result["uncertainty"], {}, []
     if options.reach_check and result["outcome"] is not Outcome.FAILED:
         unc, reasons, reach = reach_tests(
@@ -424,7 +436,6 @@ def identify(
             result["jacobian"],
             unc,
             fit_model,
-            records,
             options,
             stream if progress else None,
         )
@@ -481,4 +492,5 @@ def identify(
         wall_time=time.perf_counter() - t_start,
         small_angle=small_angle,
         reach=tuple(reach),
+        tolerance=tolerance,
     )

@@ -310,7 +310,13 @@ def probe(z0, problem, max_steps: int) -> FitState:
 
 @eqx.filter_jit
 def _residuals_only(z, problem):
-    return problem.residuals(z)
+    # The elongations ride along: the breakpoints' grid and reach test need them, and a
+    # program of their own would be a third compilation of the solve.
+    return problem.residuals_and_elongations(z)
+
+
+def _adaptive(problem):
+    return problem if problem.path == "adaptive" else dataclasses.replace(problem, path="adaptive")
 
 
 def residuals_at(z, problem, max_steps: int) -> np.ndarray:
@@ -324,7 +330,14 @@ def residuals_at(z, problem, max_steps: int) -> np.ndarray:
     compilation pays for itself after a few evaluations."""
     if problem.path == "exact":
         return np.asarray(probe(jnp.asarray(z), problem, max_steps).residuals)
-    return np.asarray(_residuals_only(jnp.asarray(z), problem))
+    return np.asarray(_residuals_only(jnp.asarray(z), problem)[0])
+
+
+def elongations_at(z, problem) -> list[np.ndarray]:
+    """Each record's rod elongations `δ` (m, (n, 6), NaN where its simulation fails) at
+    `z`, simulated by its setup (the robot, or its rods on the rig) on the adaptive
+    path: from the residual-only program the fit's grids use anyway."""
+    return [np.asarray(e) for e in _residuals_only(jnp.asarray(z), _adaptive(problem))[1]]
 
 
 def _solve_batch(zs, solver, problem, max_steps):

@@ -215,6 +215,10 @@ def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> Rec
     )
 
 
+def _as_float(x) -> Array:
+    return jnp.asarray(x, dtype=float)
+
+
 class Problem(eqx.Module):
     """The weighted least-squares problem of one identification.
 
@@ -226,7 +230,8 @@ class Problem(eqx.Module):
       `(z − mean)·weight` appended to the residuals (weight 0: no prior).
     - `path` (static): `"exact"` — the linear model's exact sample-rate discretisation
       (`simulate_linear`) — or `"adaptive"` (`simulate`, diffrax, forward mode).
-    - `rtol`, `atol`, `max_steps` (static): the adaptive solve's settings.
+    - `rtol`, `atol`: the adaptive solve's tolerances (arrays: a new value does not
+      recompile); `max_steps` (static): its step limit.
 
     The residuals of a failed simulation (step limit, non-finite state) are `inf`: a
     trial step there is rejected, a start there is a failed start — never an exception.
@@ -239,8 +244,8 @@ class Problem(eqx.Module):
     prior_mean: Float[Array, " p"]
     prior_weight: Float[Array, " p"]
     path: str = eqx.field(static=True, default="adaptive")
-    rtol: float = eqx.field(static=True, default=1e-8)
-    atol: float = eqx.field(static=True, default=1e-12)
+    rtol: Float[Array, ""] = eqx.field(default=1e-8, converter=_as_float)
+    atol: Float[Array, ""] = eqx.field(default=1e-12, converter=_as_float)
     max_steps: int = eqx.field(static=True, default=100_000)
 
     def __check_init__(self):
@@ -260,9 +265,10 @@ class Problem(eqx.Module):
         refs = self.references if xp is jnp else np.asarray(self.references)
         return xp.stack([p.physical_slope(z[j], refs[j]) for j, p in enumerate(self.free)])
 
-    def predict_values(self, theta: Float[Array, " p"], k: int) -> Float[Array, "n c"]:
-        """The channels of record `k` with the free parameters at `theta` (physical
-        units); `inf` where the simulation failed."""
+    def _simulate(self, theta, k: int, elongation: bool):
+        """Record `k`'s prediction at `theta` (physical units; `inf` where the
+        simulation failed) and, if asked, the rods' elongations `δ` (m, (n, 6)) from the
+        same solve of its setup (else None)."""
         model = self.model
         delay, offsets = jnp.zeros(()), {}
         for j, p in enumerate(self.free):
@@ -276,36 +282,65 @@ class Problem(eqx.Module):
         exc = d.excitation
         if any(p.name == "delay" and p.record == k for p in self.free):
             exc = Excitation(Delayed(exc.drive, delay), Delayed(exc.base, delay))
+        ts = d.ts
+        if self.path == "adaptive":
+            # The adaptive solve ends at the window's last sample: the outputs after it
+            # are masked, so they repeat the state there instead of costing steps (a
+            # quarter-record window costs a quarter of a solve). `ts` stays data, so a
+            # new window does not recompile.
+            ts = jnp.minimum(ts, jnp.max(jnp.where(d.mask > 0, ts, ts[0])))
+        outputs = ("state",) if d.observation.needs_state else ()
         system, traj = d.setup.simulate(
             model,
             exc,
-            d.ts,
+            ts,
             path=self.path,
-            outputs=("state",) if d.observation.needs_state else (),
+            outputs=outputs + (("elongation",) if elongation else ()),
             rtol=self.rtol,
             atol=self.atol,
             max_steps=self.max_steps,
         )
         pred = d.observation.predict_trajectory(system, exc, traj)
         shift = jnp.array([offsets.get(c, 0.0) for c in d.observation.channels])
-        return jnp.where(traj.ok, pred + shift, jnp.inf)
+        pred = jnp.where(traj.ok, pred + shift, jnp.inf)
+        if not elongation:
+            return pred, None
+        return pred, jnp.where(traj.ok, traj.elongation, jnp.nan)
+
+    def predict_values(self, theta: Float[Array, " p"], k: int) -> Float[Array, "n c"]:
+        """The channels of record `k` with the free parameters at `theta` (physical
+        units); `inf` where the simulation failed."""
+        return self._simulate(theta, k, elongation=False)[0]
 
     def predict(self, z: Float[Array, " p"], k: int) -> Float[Array, "n c"]:
         """The channels of record `k` at the unconstrained coordinates `z`."""
         return self.predict_values(self.physical(z), k)
 
+    def _residuals(self, z, elongation: bool):
+        theta = self.physical(z)
+        parts, elongations = [], []
+        for k, d in enumerate(self.data):
+            pred, elong = self._simulate(theta, k, elongation)
+            r = (pred - d.values) / d.observation.sigma * d.mask[:, None]
+            parts.append(r.reshape(-1))
+            elongations.append(elong)
+        prior = (z - self.prior_mean) * self.prior_weight
+        return jnp.concatenate([*parts, prior]), tuple(elongations)
+
     def data_residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
         """`(prediction − measurement)/σ` of every record, window-masked, flattened."""
-        parts = []
-        for k, d in enumerate(self.data):
-            r = (self.predict(z, k) - d.values) / d.observation.sigma * d.mask[:, None]
-            parts.append(r.reshape(-1))
-        return jnp.concatenate(parts)
+        r = self._residuals(z, elongation=False)[0]
+        return r[: r.shape[0] - len(self.free)]
 
     def residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
         """The data residuals, then one prior residual per parameter."""
-        prior = (z - self.prior_mean) * self.prior_weight
-        return jnp.concatenate([self.data_residuals(z), prior])
+        return self._residuals(z, elongation=False)[0]
+
+    def residuals_and_elongations(self, z: Float[Array, " p"]):
+        """`residuals(z)` and, from the same solves, each record's rod elongations `δ`
+        (m, (n, 6) per record, NaN where its simulation failed; over the window's
+        samples on the adaptive path, the state at its end after it)."""
+        return self._residuals(z, elongation=True)
 
     def n_data(self) -> Array:
         """Number of data residuals in the current windows (a NumPy integer outside a

@@ -26,20 +26,25 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._breakpoints import BREAKPOINTS, elongation, set_values
-from ._least_squares import LevenbergMarquardt, Uncertainty, profile_threshold, solve
+from ._breakpoints import BREAKPOINTS, set_values
+from ._least_squares import (
+    LevenbergMarquardt,
+    Uncertainty,
+    elongations_at,
+    profile_threshold,
+    solve,
+)
 
 EDGE = 0.7  # breakpoints above this share of the largest elongation are tested
 REACH = 1.5  # where the test pins them: beyond every amplitude the record reaches
 PIN = 1e3  # the pin's weight relative to the data's sensitivity to the coordinate
 
 
-def largest_elongation(model, records, options) -> np.ndarray:
-    """Each rod's largest `|δ|` (m) over the samples of `records`, simulated with
-    `model` (shape (6,); NaN where a simulation fails)."""
+def largest_elongation(problem, z) -> np.ndarray:
+    """Each rod's largest `|δ|` (m) over the samples of `problem`'s records, simulated
+    at `z` by each record's setup (shape (6,); NaN where a simulation fails)."""
     peak = np.zeros(6)
-    for rec in records:
-        elong = elongation(model, rec, options)
+    for elong in elongations_at(z, problem):
         if not np.all(np.isfinite(elong)):
             return np.full(6, np.nan)
         peak = np.maximum(peak, np.max(np.abs(elong), axis=0))
@@ -80,7 +85,7 @@ def _pinned_refit(problem, z_pin, pinned, jac, options):
     return 0.5 * total if math.isfinite(total) else None
 
 
-def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, records, options, stream):
+def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stream):
     """The reach test of every free breakpoint (module docstring) at the estimate `z`
     (residuals `r`, Jacobian `jac` of `problem`).
 
@@ -95,7 +100,7 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, records, opti
     theta = np.asarray(unc.estimate, dtype=float)
     refs = np.asarray(problem.references)
     fitted = set_values(model, free, theta)
-    peak = largest_elongation(fitted, records, options)
+    peak = largest_elongation(problem, z)
     law = fitted.rods.stiffness
     threshold = profile_threshold(unc.chi2, unc.dof, problem.noise_known)
     base = 0.5 * float(r @ r)

@@ -37,15 +37,18 @@ def _law(a_1, a_2, c_a=C_A):
     }
 
 
-class _Samples:
-    """The two fields of a record that `largest_elongation` reads."""
-
-    excitation = jaxhex.excitation_from_dicts(PULSE)
-    ts = jnp.asarray(np.arange(201) * 5e-4)
-
-
 def _reach(config) -> float:
-    return float(np.max(largest_elongation(jaxhex.config_from_dict(config), [_Samples], OPTIONS)))
+    # Independently of the reach test's own path (the fit's residual program): a plain
+    # simulation of the pulse's rod elongations.
+    traj = jaxhex.simulate(
+        jaxhex.config_from_dict(config),
+        jaxhex.excitation_from_dicts(PULSE),
+        np.arange(201) * 5e-4,
+        outputs=("elongation",),
+        rtol=OPTIONS.rtol,
+        atol=OPTIONS.atol,
+    )
+    return float(np.max(np.abs(traj.elongation)))
 
 
 @pytest.fixture(scope="module")
@@ -81,9 +84,7 @@ def test_a_2_near_the_reach_with_the_truth_beyond_is_bounded_only_below(tmp_path
     assert np.all(np.isfinite(unc.standard_error))  # the few samples above A_2 suffice
     gn_error = (unc.estimate[3] - a_2) / unc.standard_error[3]
     print(f"reach {reach:.4g} m; Gauss–Newton: A_2 {gn_error:+.1f} SE from the truth")
-    after, reasons, tests = reach_tests(
-        problem, FREE, z, r, jac, unc, model, [record], OPTIONS, None
-    )
+    after, reasons, tests = reach_tests(problem, FREE, z, r, jac, unc, model, OPTIONS, None)
     print(tests, reasons)
     (test,) = tests
     assert test["parameter"] == "A_2" and test["bounded_above"] is False
@@ -102,9 +103,11 @@ def test_a_2_inside_the_reach_stays_bounded(tmp_path, reach0):
     record, model, problem, z, r, jac, unc = _assessed(
         tmp_path, truth, [C_M, C_A, 0.3 * reach0, 0.65 * reach0]
     )
-    after, reasons, tests = reach_tests(
-        problem, FREE, z, r, jac, unc, model, [record], OPTIONS, None
-    )
+    # The reach comes from the fit's residual program: the same elongations as a
+    # simulation of its own (the estimate is the truth here).
+    peak = largest_elongation(problem, z)
+    assert np.max(peak) == pytest.approx(_reach(prototype_config(**truth)), rel=1e-6)
+    after, reasons, tests = reach_tests(problem, FREE, z, r, jac, unc, model, OPTIONS, None)
     print(tests)
     (test,) = tests
     assert EDGE * test["largest_elongation"] <= 0.65 * reach0 < test["largest_elongation"]
@@ -117,9 +120,7 @@ def test_a_1_near_the_reach_with_a_linear_record_takes_c_a_and_a_2_with_it(tmp_p
     record, model, problem, z, r, jac, unc = _assessed(
         tmp_path, truth, [C_M, C_A, 0.9 * reach0, 3 * reach0]
     )
-    after, reasons, tests = reach_tests(
-        problem, FREE, z, r, jac, unc, model, [record], OPTIONS, None
-    )
+    after, reasons, tests = reach_tests(problem, FREE, z, r, jac, unc, model, OPTIONS, None)
     print(tests, reasons)
     (test,) = tests  # A_2 goes with A_1: not tested again
     assert test["parameter"] == "A_1" and test["bounded_above"] is False

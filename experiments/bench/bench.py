@@ -198,7 +198,46 @@ def section_forward(cfg):
             "error_vs_reference": _rel_diff(Xs, ref),
             "speedup_of_jaxhex": statistics.median(walls) / statistics.median(runs),
         }
+    out["equal_accuracy"] = _equal_accuracy(model, exc, ts, ref, out, cfg)
     return out
+
+
+def _equal_accuracy(model, exc, ts, ref, out, cfg):
+    """Work against precision: jaxhex at looser tolerances (one compiled program, the
+    tolerances are data), and the loosest whose error is at most SciPy DOP853's at the
+    common settings — the two at equal accuracy."""
+    import jax.numpy as jnp
+
+    import jaxhex
+
+    def forward(m, rtol, atol):
+        traj = jaxhex.simulate(m, exc, ts, rtol=rtol, atol=atol)
+        return traj.X, traj.num_steps
+
+    compiled, _ = _compile(forward, model, jnp.asarray(RTOL), jnp.asarray(ATOL))
+    rows = []
+    for rtol, atol in ((1e-8, 1e-12), (1e-7, 1e-11), (1e-6, 1e-10), (1e-5, 1e-9)):
+        args = (model, jnp.asarray(rtol), jnp.asarray(atol))
+        X, n = compiled(*args)
+        runs = _run_times(compiled, *args, reps=cfg["reps"])
+        rows.append(
+            {
+                "rtol": rtol,
+                "atol": atol,
+                **_stats(runs),
+                "steps": int(n),
+                "error_vs_reference": _rel_diff(np.asarray(X), ref),
+            }
+        )
+    scipy = out["scipy_DOP853"]
+    ok = [r for r in rows if r["error_vs_reference"] <= scipy["error_vs_reference"]]
+    best = min(ok, key=lambda r: r["median_s"]) if ok else None
+    return {
+        "jaxhex": rows,
+        "scipy_DOP853_error": scipy["error_vs_reference"],
+        "fastest_at_most_that_error": best,
+        "speedup_of_jaxhex": None if best is None else scipy["median_s"] / best["median_s"],
+    }
 
 
 # --- 2. gradients ---------------------------------------------------------------------
@@ -635,7 +674,10 @@ def targets(r: dict) -> list[tuple[str, str, float | None, bool | None]]:
     f = r.get("forward")
     if f and "scipy_DOP853" in f:
         s = f["scipy_DOP853"]["speedup_of_jaxhex"]
-        add("forward ≥ 30× faster than SciPy DOP853", s, s >= 30, "{:.1f}×")
+        add("forward ≥ 30× faster than SciPy DOP853 (same rtol, atol)", s, s >= 30, "{:.1f}×")
+        e = (f.get("equal_accuracy") or {}).get("speedup_of_jaxhex")
+        if e is not None:
+            add("forward ≥ 30× faster than SciPy DOP853 (equal accuracy)", e, e >= 30, "{:.1f}×")
         c = f["jaxhex"]["compile_s"]
         add("compile of the forward solve ≤ 20 s", c, c <= 20, "{:.1f} s")
     g = r.get("gradients")

@@ -1,0 +1,74 @@
+"""The tolerance check of an adaptive fit: does the solver's error move the estimate?
+
+The adaptive path predicts the record with an error-controlled solve (`rtol`, `atol`).
+Its error is systematic, so it biases the estimate; the fit's default tolerances are
+chosen for speed, well below any sensor's noise. After the fit the residuals are
+evaluated once more at the estimate with both tolerances divided by `TIGHTER`. Their
+change `Δr` shifts the Gauss–Newton estimate by `δz = −J⁺ Δr`; in standard errors
+(`σ_j = s √((JᵀJ)⁻¹_jj)`, `s²` the variance scale of the fit) that is the bias the
+tolerances cause, to first order. Above `SHIFT_LIMIT` the last stage is fitted again at
+the tighter tolerances (on the same compiled program: the tolerances are data).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import numpy as np
+
+from ._least_squares import gain_and_scale, residuals_at
+from ._problem import Problem
+
+TIGHTER = 100.0  # the check's tolerances are the fit's divided by this
+SHIFT_LIMIT = 0.05  # standard errors: a bias below this is negligible beside the noise
+
+
+def tightened(problem: Problem, factor: float = TIGHTER) -> Problem:
+    """`problem` with its solver tolerances divided by `factor`."""
+    return eqx.tree_at(
+        lambda p: (p.rtol, p.atol), problem, (problem.rtol / factor, problem.atol / factor)
+    )
+
+
+def tolerance_shift(problem: Problem, z, r, jac, max_steps: int) -> dict:
+    """The largest shift (standard errors) of the estimate at `z` (residuals `r`,
+    Jacobian `jac`) when the residuals come from a solve at tolerances divided by
+    `TIGHTER`: `{"rtol", "atol", "rtol_check", "atol_check", "shift_se"}` (`shift_se`
+    infinite when that solve fails)."""
+    tight = tightened(problem)
+    out = {
+        "rtol": float(problem.rtol),
+        "atol": float(problem.atol),
+        "rtol_check": float(tight.rtol),
+        "atol_check": float(tight.atol),
+    }
+    r_tight = residuals_at(np.asarray(z), tight, max_steps)
+    r, jac = np.asarray(r), np.asarray(jac)
+    if not (np.all(np.isfinite(r_tight)) and np.all(np.isfinite(jac))):
+        return out | {"shift_se": float("inf")}
+    u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    keep = sv > 1e-12 * np.max(sv)
+    inv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+    dz = -(vt.T * inv) @ (u.T @ (r_tight - r))
+    _, s2, _ = gain_and_scale(r, jac, problem.n_data(), problem.noise_known, xp=np)
+    se = np.sqrt(float(s2) * np.sum((vt.T * inv) ** 2, axis=1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(se > 0, np.abs(dz) / se, 0.0)
+    return out | {"shift_se": float(np.max(shift))}
+
+
+def tolerance_check(problem: Problem, result: dict, max_steps: int, stream=None) -> dict:
+    """`tolerance_shift` at the end of a fit (`result`: its `z`, `residuals`,
+    `jacobian`) with `refit`: whether the shift calls for fitting the last stage again
+    at the tighter tolerances (above `SHIFT_LIMIT`; not when the check's own solve
+    failed — the fit's solve succeeded). Prints a line to `stream` if given."""
+    out = tolerance_shift(problem, result["z"], result["residuals"], result["jacobian"], max_steps)
+    out["refit"] = bool(SHIFT_LIMIT < out["shift_se"] < np.inf)
+    if stream is not None:
+        print(
+            f"  tolerance check: rtol {out['rtol']:g}, atol {out['atol']:g} shift the estimate "
+            f"by ≤ {out['shift_se']:.3g} SE against 1/{TIGHTER:g} of them"
+            + ("; fitting again there" if out["refit"] else ""),
+            file=stream,
+            flush=True,
+        )
+    return out
