@@ -36,7 +36,7 @@ from ._problem import FreeParameter, Problem, make_problem
 from ._reach import reach_tests
 from ._records import Record
 from ._starts import start_point
-from ._tolerance import SHIFT_LIMIT, tolerance_shift
+from ._tolerance import tolerance_shift, tolerance_warnings
 
 
 class EnsembleIdentification(eqx.Module):
@@ -309,13 +309,7 @@ def identify_ensemble(
             member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
             check = tolerance_shift(member, z[k], res[k], jac[k], int(options.max_steps))
             tolerance[k] = check | {"refit": False}
-            if check["shift_se"] > SHIFT_LIMIT:
-                warns[k] = (
-                    *warns[k],
-                    f"the solver tolerances (rtol {check['rtol']:g}, atol {check['atol']:g}) "
-                    f"shift this record's estimate by {check['shift_se']:.3g} SE (more than "
-                    f"{SHIFT_LIMIT:g}); fit it again with tighter FitOptions.rtol/atol",
-                )
+            warns[k] = (*warns[k], *tolerance_warnings(check, refits=False))
     return EnsembleIdentification(
         labels=tuple(labels),
         names=names,

@@ -78,7 +78,7 @@ from ._starts import (
     start_point,
 )
 from ._stiffness import FuzzyStiffness
-from ._tolerance import tightened, tolerance_check
+from ._tolerance import tightened, tolerance_check, tolerance_warnings
 
 STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
@@ -442,6 +442,7 @@ def identify(
     band = misfit_band(unc.dof)
     fit_labels = tuple(p.label for p in fit_free)
     warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof, reasons)
+    warns += tolerance_warnings(tolerance, refits=True)
     if small_angle is not None:  # the same comparison at the estimate
         finite_fit = finite_model
         for lab, h in held.items():

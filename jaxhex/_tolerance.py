@@ -72,3 +72,23 @@ def tolerance_check(problem: Problem, result: dict, max_steps: int, stream=None)
             flush=True,
         )
     return out
+
+
+def tolerance_warnings(check: dict | None, refits: bool) -> list[str]:
+    """What a tolerance check leaves for the user to act on: its own solve failed (the
+    bias is unchecked), or — where the fit is not done again (`refits` false: ensemble
+    members) — a shift above `SHIFT_LIMIT`."""
+    if check is None:
+        return []
+    if not np.isfinite(check["shift_se"]):
+        return [
+            f"the tolerance check's solve (rtol {check['rtol_check']:g}, atol "
+            f"{check['atol_check']:g}) failed: the solver's bias on the estimate is unchecked"
+        ]
+    if not refits and check["shift_se"] > SHIFT_LIMIT:
+        return [
+            f"the solver tolerances (rtol {check['rtol']:g}, atol {check['atol']:g}) shift the "
+            f"estimate by {check['shift_se']:.3g} SE (more than {SHIFT_LIMIT:g}); fit it "
+            "again with tighter FitOptions.rtol/atol"
+        ]
+    return []

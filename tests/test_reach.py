@@ -163,3 +163,7 @@ def test_an_ensemble_member_gets_the_reach_test(tmp_path, reach0):
         assert any("bounded at most from below" in w for w in res.warnings[k])
     row = res.to_dict()["records"][0]
     assert row["reach_tests"][0]["parameter"] == "A_1" and row["warnings"]
+    # Each member's solver tolerances are checked too (reported, never refitted).
+    for check in res.tolerance:
+        assert 0.0 <= check["shift_se"] < 0.05 and check["refit"] is False
+    assert row["tolerance_check"]["atol"] == jaxhex.FitOptions().atol

@@ -82,3 +82,19 @@ def test_default_tolerances_pass_the_check(short_record, prototype):
         [short_record], jaxhex.parse_free("C"), model=prototype, strategy=(), options=exact
     )
     assert res.tolerance is None and res.to_dict()["tolerance_check"] is None
+
+
+def test_what_a_check_leaves_to_the_user_is_a_warning():
+    from jaxhex._tolerance import SHIFT_LIMIT, tolerance_warnings
+
+    base = {"rtol": 1e-8, "atol": 1e-10, "rtol_check": 1e-10, "atol_check": 1e-12}
+    assert tolerance_warnings(None, refits=True) == []
+    assert tolerance_warnings(base | {"shift_se": 0.5 * SHIFT_LIMIT}, refits=False) == []
+    # A fit that is done again at the tighter tolerances needs no warning; a member does.
+    assert tolerance_warnings(base | {"shift_se": 0.3}, refits=True) == []
+    (w,) = tolerance_warnings(base | {"shift_se": 0.3}, refits=False)
+    assert "0.3 SE" in w and "tighter" in w
+    # The check's own solve failed: the bias is unchecked, whoever refits.
+    for refits in (True, False):
+        (w,) = tolerance_warnings(base | {"shift_se": float("inf")}, refits=refits)
+        assert "failed" in w and "unchecked" in w
