@@ -307,7 +307,7 @@ def identify_ensemble(
             if row["outcome"] is Outcome.FAILED:
                 continue
             member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
-            check = tolerance_shift(member, z[k], res[k], jac[k], int(options.max_steps))
+            check = tolerance_shift(member, z[k], res[k], jac[k], unc[k], int(options.max_steps))
             tolerance[k] = check | {"refit": False}
             warns[k] = (*warns[k], *tolerance_warnings(check, refits=False))
     return EnsembleIdentification(

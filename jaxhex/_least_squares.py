@@ -315,10 +315,6 @@ def _residuals_only(z, problem):
     return problem.residuals_and_elongations(z)
 
 
-def _adaptive(problem):
-    return problem if problem.path == "adaptive" else dataclasses.replace(problem, path="adaptive")
-
-
 def residuals_at(z, problem, max_steps: int) -> np.ndarray:
     """The weighted residuals at `z` (NumPy; `inf` where the simulation fails), for
     evaluations without a Jacobian (start grids, the quadratic check, predictions).
@@ -335,9 +331,10 @@ def residuals_at(z, problem, max_steps: int) -> np.ndarray:
 
 def elongations_at(z, problem) -> list[np.ndarray]:
     """Each record's rod elongations `δ` (m, (n, 6), NaN where its simulation fails) at
-    `z`, simulated by its setup (the robot, or its rods on the rig) on the adaptive
-    path: from the residual-only program the fit's grids use anyway."""
-    return [np.asarray(e) for e in _residuals_only(jnp.asarray(z), _adaptive(problem))[1]]
+    `z`, simulated by its setup (the robot, or its rods on the rig): from the
+    residual-only program the fit's grids use anyway (free breakpoints make a fuzzy
+    model, so the path is adaptive)."""
+    return [np.asarray(e) for e in _residuals_only(jnp.asarray(z), problem)[1]]
 
 
 def _solve_batch(zs, solver, problem, max_steps):

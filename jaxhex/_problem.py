@@ -316,7 +316,7 @@ class Problem(eqx.Module):
         """The channels of record `k` at the unconstrained coordinates `z`."""
         return self.predict_values(self.physical(z), k)
 
-    def _residuals(self, z, elongation: bool):
+    def _data(self, z, elongation: bool):
         theta = self.physical(z)
         parts, elongations = [], []
         for k, d in enumerate(self.data):
@@ -324,23 +324,25 @@ class Problem(eqx.Module):
             r = (pred - d.values) / d.observation.sigma * d.mask[:, None]
             parts.append(r.reshape(-1))
             elongations.append(elong)
-        prior = (z - self.prior_mean) * self.prior_weight
-        return jnp.concatenate([*parts, prior]), tuple(elongations)
+        return jnp.concatenate(parts), tuple(elongations)
+
+    def _with_prior(self, z, data):
+        return jnp.concatenate([data, (z - self.prior_mean) * self.prior_weight])
 
     def data_residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
         """`(prediction − measurement)/σ` of every record, window-masked, flattened."""
-        r = self._residuals(z, elongation=False)[0]
-        return r[: r.shape[0] - len(self.free)]
+        return self._data(z, elongation=False)[0]
 
     def residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
         """The data residuals, then one prior residual per parameter."""
-        return self._residuals(z, elongation=False)[0]
+        return self._with_prior(z, self.data_residuals(z))
 
     def residuals_and_elongations(self, z: Float[Array, " p"]):
         """`residuals(z)` and, from the same solves, each record's rod elongations `δ`
         (m, (n, 6) per record, NaN where its simulation failed; over the window's
         samples on the adaptive path, the state at its end after it)."""
-        return self._residuals(z, elongation=True)
+        data, elongations = self._data(z, elongation=True)
+        return self._with_prior(z, data), elongations
 
     def n_data(self) -> Array:
         """Number of data residuals in the current windows (a NumPy integer outside a

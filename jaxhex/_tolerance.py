@@ -4,9 +4,9 @@ The adaptive path predicts the record with an error-controlled solve (`rtol`, `a
 Its error is systematic, so it biases the estimate; the fit's default tolerances are
 chosen for speed, well below any sensor's noise. After the fit the residuals are
 evaluated once more at the estimate with both tolerances divided by `TIGHTER`. Their
-change `Δr` shifts the Gauss–Newton estimate by `δz = −J⁺ Δr`; in standard errors
-(`σ_j = s √((JᵀJ)⁻¹_jj)`, `s²` the variance scale of the fit) that is the bias the
-tolerances cause, to first order. Above `SHIFT_LIMIT` the last stage is fitted again at
+change `Δr` shifts the Gauss–Newton estimate by `δz = −J⁺ Δr`; in the fit's standard
+errors (its `Uncertainty`, as reported) that is the bias the tolerances cause, to first
+order. Above `SHIFT_LIMIT` the last stage is fitted again at
 the tighter tolerances (on the same compiled program: the tolerances are data).
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import equinox as eqx
 import numpy as np
 
-from ._least_squares import gain_and_scale, residuals_at
+from ._least_squares import Uncertainty, residuals_at
 from ._problem import Problem
 
 TIGHTER = 100.0  # the check's tolerances are the fit's divided by this
@@ -29,11 +29,12 @@ def tightened(problem: Problem, factor: float = TIGHTER) -> Problem:
     )
 
 
-def tolerance_shift(problem: Problem, z, r, jac, max_steps: int) -> dict:
-    """The largest shift (standard errors) of the estimate at `z` (residuals `r`,
-    Jacobian `jac`) when the residuals come from a solve at tolerances divided by
-    `TIGHTER`: `{"rtol", "atol", "rtol_check", "atol_check", "shift_se"}` (`shift_se`
-    infinite when that solve fails)."""
+def tolerance_shift(problem: Problem, z, r, jac, unc: Uncertainty, max_steps: int) -> dict:
+    """The largest shift (standard errors of the fit's uncertainty `unc`) of the
+    estimate at `z` (residuals `r`, Jacobian `jac`) when the residuals come from a solve
+    at tolerances divided by `TIGHTER`: `{"rtol", "atol", "rtol_check", "atol_check",
+    "shift_se"}` (`shift_se` infinite when that solve fails). A parameter with an
+    infinite error (a direction the record does not determine) has no shift."""
     tight = tightened(problem)
     out = {
         "rtol": float(problem.rtol),
@@ -45,23 +46,28 @@ def tolerance_shift(problem: Problem, z, r, jac, max_steps: int) -> dict:
     r, jac = np.asarray(r), np.asarray(jac)
     if not (np.all(np.isfinite(r_tight)) and np.all(np.isfinite(jac))):
         return out | {"shift_se": float("inf")}
-    u, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    keep = sv > 1e-12 * np.max(sv)
-    inv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
-    dz = -(vt.T * inv) @ (u.T @ (r_tight - r))
-    _, s2, _ = gain_and_scale(r, jac, problem.n_data(), problem.noise_known, xp=np)
-    se = np.sqrt(float(s2) * np.sum((vt.T * inv) ** 2, axis=1))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        shift = np.where(se > 0, np.abs(dz) / se, 0.0)
-    return out | {"shift_se": float(np.max(shift))}
+    dz = np.linalg.lstsq(jac, r - r_tight, rcond=None)[0]  # δz = −J⁺Δr
+    dtheta = np.abs(np.asarray(problem.physical_slopes(np.asarray(z))) * dz)
+    se = unc.standard_error if problem.noise_known else unc.standard_error_scaled
+    counted = np.isfinite(se) & (se > 0)
+    shift = dtheta[counted] / se[counted]
+    return out | {"shift_se": float(np.max(shift)) if shift.size else 0.0}
 
 
 def tolerance_check(problem: Problem, result: dict, max_steps: int, stream=None) -> dict:
     """`tolerance_shift` at the end of a fit (`result`: its `z`, `residuals`,
-    `jacobian`) with `refit`: whether the shift calls for fitting the last stage again
-    at the tighter tolerances (above `SHIFT_LIMIT`; not when the check's own solve
-    failed — the fit's solve succeeded). Prints a line to `stream` if given."""
-    out = tolerance_shift(problem, result["z"], result["residuals"], result["jacobian"], max_steps)
+    `jacobian`, `uncertainty`) with `refit`: whether the shift calls for fitting the
+    last stage again at the tighter tolerances (above `SHIFT_LIMIT`; not when the
+    check's own solve failed — the fit's solve succeeded). Prints a line to `stream`
+    if given."""
+    out = tolerance_shift(
+        problem,
+        result["z"],
+        result["residuals"],
+        result["jacobian"],
+        result["uncertainty"],
+        max_steps,
+    )
     out["refit"] = bool(SHIFT_LIMIT < out["shift_se"] < np.inf)
     if stream is not None:
         print(
