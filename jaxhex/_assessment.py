@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import math
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ._compile import jit
 from ._discrete import check_linear
 from ._least_squares import Uncertainty, gain_and_scale, probe, residuals_at, uncertainty
 from ._model import Hexapod
@@ -24,7 +24,7 @@ XI_HINT = (
 )
 
 
-@eqx.filter_jit
+@jit
 def _rod_frequencies(model: Hexapod):
     return model.rod_frequencies()  # one small program, not one per operation
 

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ._compile import jit
 from ._excitation import Excitation, HalfSine, Harmonic, Tap
 from ._model import Hexapod
 from ._observation import Observation, RodSensor, Sensor
@@ -340,13 +341,13 @@ def _objective(u, args):
     return _criterion(cov, search.space)
 
 
-@eqx.filter_jit
+@jit
 def design_value_and_grad(u, search, model, free, refs):
     """The criterion at the unconstrained coordinates `u` of a search, and its gradient."""
     return jax.value_and_grad(_objective)(u, (search, model, free, refs))
 
 
-@eqx.filter_jit
+@jit
 def _minimise(u0, search, model, free, refs, max_steps):
     solver = optx.BFGS(rtol=1e-4, atol=1e-4)
     args = (search, model, free, refs)

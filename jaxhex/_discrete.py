@@ -50,6 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._compile import jit
 from ._excitation import AbstractSignal, Delayed, Excitation, Sampled, Sum, Zero
 from ._geometry import inverse_jacobian
 from ._linear import assemble_linear
@@ -379,7 +380,7 @@ def discretise_balanced(a, b, to_bal, from_bal, dt, degree, substeps, levels, th
     )
 
 
-_discretise_jit = eqx.filter_jit(_discretise)
+_discretise_jit = jit(_discretise)
 
 
 # --- inputs -------------------------------------------------------------------------
@@ -682,7 +683,7 @@ def simulate_planned(
     )
 
 
-@eqx.filter_jit
+@jit
 def _run(model, disc, excitation, ts, y0, config, outputs, throw):
     if disc is None:
         dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)

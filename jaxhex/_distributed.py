@@ -25,7 +25,7 @@ devices of all processes. Every process runs the same program on the same batch,
 materialises only its own devices' shards (`jax.make_array_from_callback`), and the
 outputs are gathered (`process_allgather`; on CPU through JAX's default "gloo"
 collectives) so that every process returns the whole result. With one device in one
-process, `fn` is simply `eqx.filter_jit`-ed: the same computation as without this
+process, `fn` is simply jitted (`_compile.jit`): the same computation as without this
 module.
 """
 
@@ -38,6 +38,8 @@ import equinox as eqx
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ._compile import jit
 
 AXIS = "batch"
 PARTITIONS = ("shard_map", "jit")
@@ -119,12 +121,12 @@ def _global(x: np.ndarray, sharding: NamedSharding) -> jax.Array:
 
 
 class _BatchMap:
-    def __init__(self, fn: Callable, partition: str):
+    def __init__(self, fn: Callable, partition: str, quick: bool):
         if partition not in PARTITIONS:
             raise ValueError(f"partition must be one of {PARTITIONS}, got {partition!r}")
         self.partition = partition
-        self._jit = eqx.filter_jit(fn)
-        self._shard_map = eqx.filter_jit(functools.partial(_shard_mapped, fn))
+        self._jit = jit(fn, quick=quick)
+        self._shard_map = jit(functools.partial(_shard_mapped, fn), quick=quick)
 
     def __call__(self, batch, *args):
         if jax.device_count() == 1:
@@ -148,13 +150,14 @@ class _BatchMap:
         return jax.tree.map(lambda a: np.asarray(a)[:n], out)
 
 
-def batch_map(fn: Callable, partition: str = "shard_map") -> Callable:
+def batch_map(fn: Callable, partition: str = "shard_map", quick: bool = True) -> Callable:
     """`fn(batch, *args)`, vectorised over the leading axis of the array `batch`, as a
     jitted callable whose batch is split over all devices of all processes.
 
     `args` are replicated (their arrays traced, the rest static, as with
     `eqx.filter_jit`). `partition`: `"shard_map"` or `"jit"` (module docstring). On
     several devices the outputs are NumPy arrays, every process holding all rows; on one
-    device the call is exactly `eqx.filter_jit(fn)(batch, *args)`.
+    device the call is exactly `jit(fn, quick=quick)(batch, *args)` (`_compile.jit`;
+    `quick=False` keeps XLA's default compiler options, for long-running batches).
     """
-    return _BatchMap(fn, partition)
+    return _BatchMap(fn, partition, quick)

@@ -46,6 +46,7 @@ import optimistix as optx
 from jaxtyping import Array, Float, Int
 
 from . import _distributed
+from ._compile import jit
 
 Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 CHI2_95_1DOF = 3.841459  # 95 % quantile of χ² with one degree of freedom
@@ -296,7 +297,7 @@ def _run(solver, z0, problem, max_steps):
     )
 
 
-@eqx.filter_jit
+@jit
 def solve(solver: LevenbergMarquardt, z0, problem, max_steps: int) -> FitState:
     """One Levenberg–Marquardt run from `z0`."""
     return _run(solver, z0, problem, max_steps)
@@ -308,7 +309,7 @@ def probe(z0, problem, max_steps: int) -> FitState:
     return solve(LevenbergMarquardt(gain_tol=np.inf), z0, problem, max_steps)
 
 
-@eqx.filter_jit
+@jit
 def _residuals_only(z, problem):
     # The elongations ride along: the breakpoints' grid and reach test need them, and a
     # program of their own would be a third compilation of the solve.
@@ -371,13 +372,13 @@ def solve_members(solver: LevenbergMarquardt, zs, dyn, static, max_steps: int) -
     return _solve_members_batched(index, solver, zs, dyn, static, max_steps)
 
 
-@eqx.filter_jit
+@jit
 def evaluate(z, problem):
     """Residuals and Jacobian at `z` (jitted; cached by the problem's shapes)."""
     return residuals_and_jacobian(z, problem)
 
 
-@eqx.filter_jit
+@jit
 def evaluate_members(zs, dyn, static):
     """`evaluate` for each member of a stacked ensemble of problems."""
 

@@ -25,6 +25,7 @@ from jaxtyping import Array
 
 from . import _distributed
 from . import _validation as check
+from ._compile import jit
 from ._discrete import check_linear, choose_path, compact_plan, input_plan, simulate_planned
 from ._errors import InputError
 from ._excitation import Excitation
@@ -153,10 +154,10 @@ def _member_outputs(
     return jax.vmap(adaptive)(values)
 
 
-_plan = eqx.filter_jit(input_plan)
+_plan = jit(input_plan)
 
 
-_members_batched = _distributed.batch_map(_member_outputs)
+_members_batched = _distributed.batch_map(_member_outputs, quick=False)
 
 
 def _file_sha256(path: Path) -> str:

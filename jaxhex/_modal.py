@@ -23,12 +23,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
+from ._compile import jit
 from ._linear import LinearSystem, assemble_linear
 from ._model import Hexapod
 
 POSE_LABELS = ("x", "y", "z", "psi", "theta", "phi")
 _FORCE_UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
-_assemble = eqx.filter_jit(assemble_linear)
+_assemble = jit(assemble_linear)
 
 
 def coordinate_labels(model: Hexapod) -> tuple[str, ...]:
@@ -256,7 +257,7 @@ def _input_forces(model: Hexapod, inputs, labels):
     return b0, zero, zero, names, units
 
 
-@jax.jit
+@jit
 def _solve(m, d, k, b0, b1, b2, rows, omega):
     def one(w):
         dyn = k - w**2 * m + 1j * w * d

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._compile import jit
 from ._rotation import rotation_matrix_from_vector
 
 POSE_CHANNELS = ("x", "y", "z", "psi", "theta", "phi")
@@ -168,7 +169,7 @@ def _readings_one(x, points, directions):
     return jnp.sum(directions * moved, axis=-1)
 
 
-@jax.jit
+@jit
 def _readings_flat(flat, points, directions):
     # Compiled once per shape; eagerly, the vmapped rotation costs a dispatch per op.
     return jax.vmap(_readings_one, in_axes=(0, None, None))(flat, points, directions)

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ._compile import jit
 from ._discrete import PATHS
 from ._excitation import Delayed, Excitation
 from ._model import Hexapod
@@ -115,7 +116,10 @@ class FreeParameter(eqx.Module):
         tracers go through `jax.numpy`."""
         xp = _namespace(z, reference)
         if self.transform == "log":
-            return reference * xp.exp(z)
+            # Beyond the float range the value is inf (an interval's open end), as in
+            # jax.numpy: NumPy's overflow warning would only alarm the reader.
+            with np.errstate(over="ignore"):
+                return reference * xp.exp(z)
         if self.transform == "bounded":  # the logistic map, as tanh: stable for any z
             return self.lower + (self.upper - self.lower) * 0.5 * (1.0 + xp.tanh(0.5 * z))
         return reference + NUISANCE[self.name][1] * z
@@ -124,7 +128,10 @@ class FreeParameter(eqx.Module):
         """`d value / d z` of `to_physical` at `z` (same namespaces)."""
         xp = _namespace(z, reference)
         if self.transform == "log":
-            return reference * xp.exp(z)
+            # Beyond the float range the value is inf (an interval's open end), as in
+            # jax.numpy: NumPy's overflow warning would only alarm the reader.
+            with np.errstate(over="ignore"):
+                return reference * xp.exp(z)
         if self.transform == "bounded":
             return (self.upper - self.lower) * 0.25 / xp.cosh(0.5 * z) ** 2  # no cancellation
         return NUISANCE[self.name][1] + 0.0 * z
@@ -397,6 +404,6 @@ def predict_records(records, free, values, *, model: Hexapod, path: str = "adapt
     return [np.asarray(_predict(problem, theta, k)) for k in range(len(records))]
 
 
-@eqx.filter_jit
+@jit
 def _predict(problem, theta, k):
     return problem.predict_values(theta, k)

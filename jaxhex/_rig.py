@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from ._compile import jit
 from ._discrete import balanced_system, discretise_balanced, propagate, simulate_linear
 from ._excitation import Excitation
 from ._linear import LinearSystem
@@ -153,7 +154,7 @@ def rig_is_linear(rig: RodRig) -> bool:
     return isinstance(rig.rods.stiffness, LinearStiffness)
 
 
-@eqx.filter_jit
+@jit
 def _rig_exact(rig: RodRig, excitation, ts, config):
     dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
     system, inputs = rig.linear_system()

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from ._compile import jit
 from ._excitation import Excitation
 from ._model import Hexapod, State
 
@@ -73,7 +74,7 @@ def _save(outputs, unravel):
     return fn
 
 
-@eqx.filter_jit
+@jit
 def _solve(
     model, excitation, ts, y0, solver, controller, dt0, adjoint, max_steps, outputs, progress
 ):

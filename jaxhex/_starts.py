@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._compile import jit
 from ._parameters import PARAMETERS
 from ._stiffness import FuzzyStiffness
 
@@ -28,7 +28,7 @@ def _dominant_frequency(ts, values) -> float:
     return float(freqs[np.argmax(power)])
 
 
-@eqx.filter_jit
+@jit
 def _inputs(exc, ts):
     """Drive length changes plus base motion (m) at the times `ts`, shape `(n, 6)`."""
     return jax.vmap(lambda t: exc.drive(t) + exc.base(t))(ts)

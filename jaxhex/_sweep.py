@@ -32,6 +32,7 @@ import numpy as np
 import optax
 
 from . import _validation as check
+from ._compile import jit
 from ._errors import InputError
 from ._excitation import Excitation
 from ._io import save_npz
@@ -223,7 +224,7 @@ def _influence(outputs, corners, m):
     return np.where(total > 0, shares / np.where(total > 0, total, 1.0), 0.0)
 
 
-@eqx.filter_jit
+@jit(quick=False)
 @eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
 def _bound_values_and_grads(
     u, t_idx, sign, model, excitation, ts, params, lo, width, channel, rtol, atol

@@ -62,6 +62,19 @@ def test_transform_numpy_equals_jax_and_slope_is_its_derivative(param, ref):
         assert math.isclose(got, slope, rel_tol=1e-12, abs_tol=1e-300)
 
 
+def test_log_transform_beyond_float_range_is_inf_without_a_warning():
+    # An interval's end z + 1.96·SE of an undetermined parameter: the value is inf (the
+    # report writes an open end), in NumPy as in jax.numpy, and nothing is printed.
+    import warnings
+
+    param = FreeParameter("C")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        host = param.to_physical(np.float64(1000.0), 1e6)
+    assert np.isposinf(host)
+    assert np.isposinf(float(param.to_physical(jnp.asarray(1000.0), 1e6)))
+
+
 def test_parse_free_and_errors():
     ps = parse_free("E,c_h@1/2,xi[0.001:0.05],offset:s3,delay")
     assert [p.label for p in ps] == ["E", "c_h@1/2", "xi", "offset:s3", "delay"]
