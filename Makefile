@@ -66,11 +66,15 @@ robustness: $(BIN)/.installed  ## identification benchmark on FE records of othe
 robustness-records: $(BIN)/.installed  ## regenerate the robustness benchmark's records (data/records/robustness)
 	$(BIN)/python -m experiments.make_records --robustness
 
+# pytest-xdist workers: the tests are compile-bound and XLA compiles on one thread, so two
+# processes use both cores (each compiles its own programs); TEST_WORKERS=0 runs in one.
+TEST_WORKERS ?= 2
+
 test: $(BIN)/.installed lint  ## the test suite (< 10 min on 2 cores; long studies excluded)
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -m "not slow" -n $(TEST_WORKERS)
 
 test-slow: $(BIN)/.installed  ## the long identification and α-level optimisation tests
-	$(BIN)/python -m pytest -m slow
+	$(BIN)/python -m pytest -m slow -n $(TEST_WORKERS)
 
 docs: $(BIN)/.installed  ## the documentation site (physics, file formats, API) → site/, warnings are errors
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
