@@ -52,15 +52,16 @@ def quick_options() -> dict[str, Any]:
     return dict(QUICK_OPTIONS)
 
 
+try:
+    from jax._src.core import trace_state_clean as _trace_state_clean
+except ImportError:  # a JAX without it: every call counts as nested (no options)
+    _trace_state_clean = None
+
+
 def _top_level() -> bool:
     """Whether no JAX transformation is tracing: only a top-level jit may carry compiler
     options (an inner one is inlined into the outer program anyway)."""
-    try:
-        from jax._src import core
-    except ImportError:  # a JAX without the private module: assume nested (no options)
-        return False
-    probe = getattr(core, "trace_state_clean", None)
-    return bool(probe()) if probe is not None else False
+    return _trace_state_clean is not None and bool(_trace_state_clean())
 
 
 class _Jitted:

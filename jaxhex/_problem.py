@@ -127,11 +127,8 @@ class FreeParameter(eqx.Module):
     def physical_slope(self, z, reference):
         """`d value / d z` of `to_physical` at `z` (same namespaces)."""
         xp = _namespace(z, reference)
-        if self.transform == "log":
-            # Beyond the float range the value is inf (an interval's open end), as in
-            # jax.numpy: NumPy's overflow warning would only alarm the reader.
-            with np.errstate(over="ignore"):
-                return reference * xp.exp(z)
+        if self.transform == "log":  # d(ref·e^z)/dz is the value itself
+            return self.to_physical(z, reference)
         if self.transform == "bounded":
             return (self.upper - self.lower) * 0.25 / xp.cosh(0.5 * z) ** 2  # no cancellation
         return NUISANCE[self.name][1] + 0.0 * z
