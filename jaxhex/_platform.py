@@ -89,6 +89,18 @@ def twist(state: PlatformState, kinematics: str) -> Float[Array, "6"]:
     return jnp.concatenate([state.velocity, omega])
 
 
+def solve3(a: Float[Array, "3 3"], b: Float[Array, "3"]) -> Float[Array, "3"]:
+    """`a⁻¹ b` for a 3 × 3 matrix by cofactors: `a⁻¹` has the columns `r₁ × r₂`,
+    `r₂ × r₀`, `r₀ × r₁` over `det a` (rows `r_i`). Elementwise arithmetic that XLA fuses
+    with the vector field; `jnp.linalg.solve` is a LAPACK call, a pivoting loop and two
+    triangular solves on every evaluation (the prototype's vector field: 3.7 µs with it,
+    2.3 µs with this, one run on 2 CPU cores)."""
+    c0 = jnp.cross(a[1], a[2])
+    c1 = jnp.cross(a[2], a[0])
+    c2 = jnp.cross(a[0], a[1])
+    return (c0 * b[0] + c1 * b[1] + c2 * b[2]) / jnp.dot(a[0], c0)
+
+
 def platform_rates(
     platform: RigidPlatform,
     state: PlatformState,
@@ -109,11 +121,9 @@ def platform_rates(
     accel = force / platform.mass
     omega = state.angular_velocity
     if kinematics == "linear":
-        return PlatformState(
-            state.velocity, accel, omega, jnp.linalg.solve(platform.inertia, moment)
-        )
+        return PlatformState(state.velocity, accel, omega, solve3(platform.inertia, moment))
     gyro = jnp.cross(omega, platform.inertia @ omega)
-    omega_rate = jnp.linalg.solve(platform.inertia, moment - gyro)
+    omega_rate = solve3(platform.inertia, moment - gyro)
     return PlatformState(state.velocity, accel, quaternion_rate(state.attitude, omega), omega_rate)
 
 

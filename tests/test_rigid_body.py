@@ -13,6 +13,7 @@ from jaxhex._platform import (
     kinetic_energy,
     platform_rates,
     rest_state,
+    solve3,
 )
 
 
@@ -90,3 +91,26 @@ def test_symmetric_body_precession_rate():
     )
     assert err_body <= 1e-9
     assert abs(rate - rate_exact) / rate_exact <= 1e-9
+
+
+def test_solve3_equals_lapack_solve_and_its_derivatives():
+    """The cofactor solve of the Euler equations against `numpy.linalg.solve`: random
+    inertia tensors (condition numbers up to ≈ 1e3) and a general 3 × 3 matrix, and its
+    derivative with respect to the matrix against the closed form `−a⁻¹ da a⁻¹ b`."""
+    rng = np.random.default_rng(7)
+    for k in range(20):
+        q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+        inertia = q @ np.diag(10.0 ** rng.uniform(-3, 0, 3)) @ q.T
+        b = rng.standard_normal(3)
+        want = np.linalg.solve(inertia, b)
+        got = np.asarray(solve3(jnp.asarray(inertia), jnp.asarray(b)))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    a = rng.standard_normal((3, 3))
+    b = rng.standard_normal(3)
+    np.testing.assert_allclose(
+        np.asarray(solve3(jnp.asarray(a), jnp.asarray(b))), np.linalg.solve(a, b), rtol=1e-12
+    )
+    da = rng.standard_normal((3, 3))
+    _, tangent = jax.jvp(lambda m: solve3(m, jnp.asarray(b)), (jnp.asarray(a),), (jnp.asarray(da),))
+    ainv = np.linalg.inv(a)
+    np.testing.assert_allclose(np.asarray(tangent), -ainv @ da @ ainv @ b, rtol=1e-10)
