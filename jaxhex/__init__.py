@@ -174,6 +174,7 @@ from ._save_config import config_to_dict as config_to_dict
 from ._save_config import save_config as save_config
 from ._simulate import SimulationError as SimulationError
 from ._simulate import Trajectory as Trajectory
+from ._simulate import default_solver as default_solver
 from ._simulate import simulate as simulate
 from ._split_solver import SplitExponential as SplitExponential
 from ._split_solver import SplitState as SplitState

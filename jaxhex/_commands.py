@@ -281,6 +281,8 @@ def simulate_command(args) -> int:
         f"{float(ts[-1]):g} s\n  compiling and solving…",
         file=sys.stderr,
     )
+    chosen = solver(args.solver)
+    chosen = jaxhex.default_solver(model) if chosen is None else chosen
     start = time.perf_counter()
     # diffrax's progress meter prints to stdout; all progress belongs on stderr.
     with contextlib.redirect_stdout(sys.stderr):
@@ -288,7 +290,7 @@ def simulate_command(args) -> int:
             model,
             excitation,
             ts,
-            solver=solver(args.solver),
+            solver=chosen,
             rtol=rtol,
             atol=atol,
             max_steps=max_steps,
@@ -301,8 +303,8 @@ def simulate_command(args) -> int:
     write_trajectory_csv(args.out, ts, X)
     peak = np.max(np.abs(X), axis=0)
     print(
-        f"  solved in {wall:.2f} s (compile included): {steps} steps, "
-        f"{rejected} rejected\n"
+        f"  solved in {wall:.2f} s (compile included) with {type(chosen).__name__}: "
+        f"{steps} steps, {rejected} rejected\n"
         f"  peak |x|,|y|,|z| = {peak[0] * 1e6:.3f}, {peak[1] * 1e6:.3f}, {peak[2] * 1e6:.3f} µm; "
         f"|ψ|,|θ|,|φ| = {peak[3] * 1e6:.3f}, {peak[4] * 1e6:.3f}, {peak[5] * 1e6:.3f} µrad\n"
         f"  wrote {args.out}",

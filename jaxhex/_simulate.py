@@ -15,6 +15,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 from ._compile import jit
 from ._excitation import Excitation
 from ._model import Hexapod, State
+from ._stiffness import AbstractStiffness, LinearStiffness
 
 OUTPUTS = ("hinge_force", "midsection", "elongation", "state")
 # Reverse-mode checkpoints of the default adjoint: solves up to this many steps are
@@ -111,6 +112,34 @@ def _solve(
     )
 
 
+def default_solver(model: Hexapod) -> diffrax.AbstractSolver:
+    """The solver `simulate` uses for `model` when none is given: decided by the rod
+    stiffness laws the model holds (any system: a `Hexapod`, a `DampedHexapod`, a rig).
+
+    Both are explicit: the rod modes are only mildly stiff on a resolved robot.
+
+    - `diffrax.Dopri8()` (eighth order) for a linear rod law. The vector field is
+      smooth, and high order pays. On the prototype, 1 s at rtol 1e-8, it takes 3 841
+      steps against Tsit5's 11 308, and runs 2.5× faster at equal error (4e-10).
+    - `diffrax.Tsit5()` (fifth order) for an amplitude-dependent (fuzzy) law. Its
+      kinks at `A_1`, `A_2` cut every step short, so the cheaper step wins: the
+      prototype's fuzzy record 0.31 s against Dopri8's 0.35 s, and the stiff-rod robot
+      0.71 s against 0.98 s.
+
+    Those figures are single runs on 2 CPU cores (experiments/bench/RESULTS.md).
+    """
+    laws = [
+        leaf
+        for leaf in jax.tree_util.tree_leaves(
+            model, is_leaf=lambda x: isinstance(x, AbstractStiffness)
+        )
+        if isinstance(leaf, AbstractStiffness)
+    ]
+    if laws and all(isinstance(law, LinearStiffness) for law in laws):
+        return diffrax.Dopri8()
+    return diffrax.Tsit5()
+
+
 def simulate(
     model: Hexapod,
     excitation: Excitation,
@@ -138,8 +167,8 @@ def simulate(
     - `y0`: initial `State`; default `model.rest_state()`.
     - `outputs`: extra outputs to save, any of `"hinge_force"`, `"midsection"`,
       `"elongation"`, `"state"` (the platform pose `X` is always saved).
-    - `solver`: a diffrax solver; default `diffrax.Tsit5()` (explicit: the model is only
-      mildly stiff, see the README's solver measurements). A solver with a
+    - `solver`: a diffrax solver; default `default_solver(model)`: `diffrax.Dopri8()`
+      for a linear rod law, `diffrax.Tsit5()` otherwise. A solver with a
       `step_size(ts)` method (`jaxhex.SplitExponential`) is stepped at that fixed
       size with `diffrax.ConstantStepSize` unless `stepsize_controller` is given; `ts`
       must then be uniform.
@@ -177,7 +206,7 @@ def simulate(
             raise ValueError("simulate: ts must be finite and strictly increasing")
     ts = jnp.asarray(ts, dtype=float)
     y0 = model.rest_state() if y0 is None else y0
-    solver = diffrax.Tsit5() if solver is None else solver
+    solver = default_solver(model) if solver is None else solver
     fixed_step = getattr(solver, "step_size", None)
     if stepsize_controller is None and fixed_step is not None:
         # A fixed-step solver (jaxhex.SplitExponential) names its own step: a whole

@@ -274,13 +274,16 @@ def parse_priors(specs) -> dict[str, tuple[float, float]]:
     return out
 
 
-SOLVERS = ("tsit5", "dopri5", "dopri8", "kvaerno5")
+SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
 
 
 def solver(name: str):
-    """The diffrax solver named `name` (one of `SOLVERS`)."""
+    """The diffrax solver named `name` (one of `SOLVERS`); `"auto"` is `None`, the
+    choice `simulate` makes for the model."""
     import diffrax
 
+    if name == "auto":
+        return None
     return {
         "tsit5": diffrax.Tsit5,
         "dopri5": diffrax.Dopri5,

@@ -89,7 +89,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--duration", type=float, default=1.0, help="simulated time (s), default 1")
     sim.add_argument("--dt", type=float, default=5e-4, help="output interval (s), default 5e-4")
-    sim.add_argument("--solver", choices=SOLVERS, default="tsit5")
+    sim.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        default="auto",
+        help="auto (default): dopri8 for a linear rod law, tsit5 for a fuzzy one",
+    )
     sim.add_argument("--rtol", type=float, default=1e-8)
     sim.add_argument("--atol", type=float, default=1e-12)
     sim.add_argument("--max-steps", type=int, default=200_000)

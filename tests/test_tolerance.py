@@ -43,7 +43,9 @@ def _fit(record, model, **options):
 
 
 def test_predicted_shift_is_the_shift_of_a_tighter_solve(short_record, prototype):
-    loose = dict(rtol=1e-3, atol=1e-9)
+    # Loose enough to bias the default solver on this linear model (eighth-order Dopri8:
+    # at rtol 1e-3 its bias is only ≈ 0.01 SE).
+    loose = dict(rtol=3e-2, atol=1e-8)
     tight = _fit(short_record, prototype, rtol=1e-10, atol=1e-15, tolerance_check=False)
     unchecked = _fit(short_record, prototype, tolerance_check=False, **loose)
     checked = _fit(short_record, prototype, **loose)
@@ -62,8 +64,8 @@ def test_predicted_shift_is_the_shift_of_a_tighter_solve(short_record, prototype
     assert t["shift_se"] == pytest.approx(actual, rel=0.25, abs=0.05)
     assert (
         t["refit"]
-        and t["rtol_check"] == pytest.approx(1e-5)
-        and t["atol_check"] == pytest.approx(1e-11)
+        and t["rtol_check"] == pytest.approx(3e-4)
+        and t["atol_check"] == pytest.approx(1e-10)
     )
     # The refit at the check's tolerances removes the bias.
     assert abs(checked.estimate[0] - tight.estimate[0]) / se < 0.05

@@ -5,8 +5,8 @@ Usage:
                                       [--out experiments/bench/results.json] [--markdown]
     python -m experiments.bench.bench --markdown --from experiments/bench/results.json
 
-Sections: forward, gradients, sweeps, scaling, levers, and linear_fast_path when
-experiments/bench/linear_fast_path.py exists. The case is the shipped prototype (6 rods,
+Sections: forward, gradients, sweeps, scaling, levers, linear_fast_path, split_solver
+and solver_choice (the last three in their own modules). The case is the shipped prototype (6 rods,
 N = 4 modes) under a 10 µm half-sine impulse in rod 1, 1 s simulated, output every
 0.5 ms, rtol 1e-8, atol 1e-12. Prints a table per section and the targets (met or missed,
 with the measured ratio), and writes every number to JSON (atomically). `--markdown`
@@ -47,6 +47,7 @@ SECTIONS = (
     "levers",
     "linear_fast_path",
     "split_solver",
+    "solver_choice",
 )
 
 
@@ -147,6 +148,13 @@ def _scipy_solve(model, ts, method, rtol=RTOL, atol=ATOL):
     return X, wall, int(sol.nfev)
 
 
+def _evaluations_per_step(solver) -> int:
+    """Vector-field evaluations per accepted step of an explicit Runge–Kutta solver
+    (its stages, less the one reused from the last step when it is FSAL)."""
+    tableau = solver.tableau
+    return len(tableau.c) + 1 - int(tableau.fsal)
+
+
 def _rel_diff(a, b):
     """max over channels of max|a − b| / max|b| (1)."""
     return float(np.max(np.max(np.abs(a - b), axis=0) / np.max(np.abs(b), axis=0)))
@@ -176,7 +184,7 @@ def section_forward(cfg):
     out = {
         "case": f"prototype, N={model.n_modes}, {ts[-1]:g} s, {ts.size} outputs",
         "jaxhex": {
-            "solver": "Tsit5 (default)",
+            "solver": f"{type(jaxhex.default_solver(model)).__name__} (default)",
             "compile_s": compile_s,
             **_stats(runs),
             "steps": int(n_acc),
@@ -595,7 +603,7 @@ def section_levers(cfg):
     out["vector_field"] = {
         "us_per_eval": vf_us,
         "us_per_step": step_us,
-        "share_of_step": 6 * vf_us / step_us,  # Tsit5: 6 evaluations per step (FSAL)
+        "share_of_step": _evaluations_per_step(jaxhex.default_solver(model)) * vf_us / step_us,
     }
 
     # A changed tolerance is a new value of a traced array: no recompilation.
@@ -622,6 +630,12 @@ def section_split_solver(cfg):
     from experiments.bench import split_solver
 
     return split_solver.run(cfg["quick"])
+
+
+def section_solver_choice(cfg):
+    from experiments.bench import solver_choice
+
+    return solver_choice.run(cfg["quick"])
 
 
 def section_linear_fast_path(cfg):

@@ -9,9 +9,9 @@ Cases, each 1 s, outputs every 0.5 ms:
   impulse in rod 1), also against SciPy DOP853 on the NumPy vector field.
 
 Measured per case: the reference (`simulate` at rtol 1e-12, atol 1e-16), the default
-`simulate` (Tsit5, rtol 1e-8) and `SplitExponential` at several `substeps`: run time
-(median of the repeats after a compiling call), steps, error max|ΔX|/max|X| (worst
-channel) against the reference.
+`simulate` (`default_solver(model)`, rtol 1e-8) and `SplitExponential` at several
+`substeps`: run time (median of the repeats after a compiling call), steps, error
+max|ΔX|/max|X| (worst channel) against the reference.
 
 Usage: python -m experiments.bench.split_solver [--quick] [--out PATH]
 """
@@ -124,8 +124,8 @@ def run(quick: bool = False) -> dict:
     result = {
         "duration_s": duration,
         "load_average_before": list(os.getloadavg()),
-        "reference": "jaxhex.simulate, Tsit5, rtol 1e-12, atol 1e-16",
-        "default": "jaxhex.simulate, Tsit5, rtol 1e-8, atol 1e-12",
+        "reference": "jaxhex.simulate, default_solver(model), rtol 1e-12, atol 1e-16",
+        "default": "jaxhex.simulate, default_solver(model), rtol 1e-8, atol 1e-12",
     }
     for name, (model, exc, substeps) in _cases(duration).items():
         print(f"[split_solver] {name} …", flush=True)
