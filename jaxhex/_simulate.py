@@ -119,14 +119,16 @@ def default_solver(model: Hexapod) -> diffrax.AbstractSolver:
     Both are explicit: the rod modes are only mildly stiff on a resolved robot.
 
     - `diffrax.Dopri8()` (eighth order) for a linear rod law. The vector field is
-      smooth, and high order pays. On the prototype, 1 s at rtol 1e-8, it takes 3 841
-      steps against Tsit5's 11 308, and runs 2.5× faster at equal error (4e-10).
-    - `diffrax.Tsit5()` (fifth order) for an amplitude-dependent (fuzzy) law. Its
-      kinks at `A_1`, `A_2` cut every step short, so the cheaper step wins: the
-      prototype's fuzzy record 0.31 s against Dopri8's 0.35 s, and the stiff-rod robot
-      0.71 s against 0.98 s.
+      smooth, and high order pays: on the prototype (1 s at rtol 1e-8) it takes 3 635 +
+      206 steps against Tsit5's 10 412 + 896, for 0.103 s against 0.160 s (medians of
+      15 alternating runs; errors 4.4e-10 and 1.8e-10).
+    - `diffrax.Tsit5()` (fifth order) for an amplitude-dependent (fuzzy) law, whose
+      kinks at `A_1`, `A_2` cut the steps short. There the two took the same time
+      within this machine's run-to-run spread (Dopri8 being 10–36× more accurate), so
+      the fuzzy default stays the cheaper step.
 
-    Those figures are single runs on 2 CPU cores (experiments/bench/RESULTS.md).
+    Single runs on 2 CPU cores; experiments/bench/solver_choice.py measures all four
+    cases (experiments/bench/RESULTS.md).
     """
     laws = [
         leaf

@@ -11,9 +11,10 @@ Cases (outputs every 0.5 ms):
 - `stiff_fuzzy`: data/stiff_rods.toml as shipped (fuzzy rods), 0.05 s, the same half-sine.
 
 For each case and solver, at `simulate`'s default tolerances (rtol 1e-8, atol 1e-12):
-the first call (compile and run), the median and fastest of the repeats after it, the
-accepted and rejected steps, and the error max|ΔX|/max|X| (worst channel) against Dopri8
-at rtol 1e-12, atol 1e-16. All in one process, one run; the load average is recorded.
+the first call (compile and run), the median and fastest of the repeats after it (the
+two solvers' repeats alternate), the accepted and rejected steps, and the error
+max|ΔX|/max|X| (worst channel) against Dopri8 at rtol 1e-12, atol 1e-16. All in one
+process, one run; the load average is recorded.
 
 Usage: python -m experiments.bench.solver_choice [--quick] [--out PATH]
 """
@@ -64,33 +65,44 @@ def _cases(quick: bool):
     }
 
 
-def _measure(model, exc, ts, solver, ref, repeats) -> dict:
-    @jax.jit
-    def solve(m):
-        t = jaxhex.simulate(m, exc, ts, solver=solver, max_steps=2_000_000)
-        return t.X, t.num_steps, t.num_rejected
+def _measure(model, exc, ts, ref, repeats) -> dict:
+    """Both solvers on one case. Their repeats alternate, so that a slow phase of a
+    shared machine falls on both alike."""
 
-    start = time.perf_counter()
-    x, n, r = jax.block_until_ready(solve(model))
-    first = time.perf_counter() - start
-    runs = []
-    for _ in range(repeats):
+    def compiled(solver):
+        @jax.jit
+        def solve(m):
+            t = jaxhex.simulate(m, exc, ts, solver=solver, max_steps=2_000_000)
+            return t.X, t.num_steps, t.num_rejected
+
+        return solve
+
+    solves = {label: compiled(make()) for label, make in SOLVERS.items()}
+    out = {}
+    for label, solve in solves.items():
         start = time.perf_counter()
-        jax.block_until_ready(solve(model))
-        runs.append(time.perf_counter() - start)
-    return {
-        "first_call_s": first,
-        "run_s": statistics.median(runs),
-        "min_s": min(runs),
-        "steps": int(n),
-        "rejected": int(r),
-        "error": _error(x, ref),
-    }
+        x, n, r = jax.block_until_ready(solve(model))
+        out[label] = {
+            "first_call_s": time.perf_counter() - start,
+            "steps": int(n),
+            "rejected": int(r),
+            "error": _error(x, ref),
+            "runs_s": [],
+        }
+    for _ in range(repeats):
+        for label, solve in solves.items():
+            start = time.perf_counter()
+            jax.block_until_ready(solve(model))
+            out[label]["runs_s"].append(time.perf_counter() - start)
+    for m in out.values():
+        m["run_s"] = statistics.median(m["runs_s"])
+        m["min_s"] = min(m["runs_s"])
+    return out
 
 
 def run(quick: bool = False) -> dict:
     """All cases, both solvers; `quick` shortens every case (numbers mean nothing)."""
-    repeats = 1 if quick else 5
+    repeats = 1 if quick else 9
     result = {"load_average_before": list(os.getloadavg()), "cases": {}}
     for name, (model, exc, duration) in _cases(quick).items():
         print(f"[solver_choice] {name} …", flush=True)
@@ -101,10 +113,7 @@ def run(quick: bool = False) -> dict:
         case = {
             "duration_s": duration,
             "default": type(jaxhex.default_solver(model)).__name__,
-            "solvers": {
-                label: _measure(model, exc, ts, make(), ref, repeats)
-                for label, make in SOLVERS.items()
-            },
+            "solvers": _measure(model, exc, ts, ref, repeats),
         }
         case["load_average_after"] = list(os.getloadavg())
         result["cases"][name] = case
