@@ -127,7 +127,7 @@ def default_solver(model: Hexapod) -> diffrax.AbstractSolver:
       within this machine's run-to-run spread (Dopri8 being 10–36× more accurate), so
       the fuzzy default stays the cheaper step.
 
-    Single runs on 2 CPU cores; experiments/bench/solver_choice.py measures all four
+    One run each on 2 CPU cores; experiments/bench/solver_choice.py measures all four
     cases (experiments/bench/RESULTS.md).
     """
     laws = [

@@ -59,3 +59,17 @@ def test_requested_outputs_are_consistent(prototype):
     np.testing.assert_allclose(np.asarray(x), np.asarray(traj.X), rtol=0, atol=1e-20)
     # The impulse is in rod 1: its hinge carries the largest force.
     assert int(np.argmax(np.max(np.abs(np.asarray(traj.hinge_force)), axis=0))) == 0
+
+
+def test_default_solver_follows_the_rod_law(prototype):
+    """Dopri8 for linear rods, Tsit5 for fuzzy ones and for a tree without a rod law."""
+    import diffrax
+
+    fuzzy = eqx.tree_at(
+        lambda m: m.rods.stiffness,
+        prototype,
+        jaxhex.FuzzyStiffness(1.0e6, 2.0e6, 1e5, 2e5, 4e-6, 30e-6),
+    )
+    assert isinstance(jaxhex.default_solver(prototype), diffrax.Dopri8)
+    assert isinstance(jaxhex.default_solver(fuzzy), diffrax.Tsit5)
+    assert isinstance(jaxhex.default_solver(prototype.platform), diffrax.Tsit5)

@@ -29,39 +29,24 @@ import time
 from pathlib import Path
 
 import diffrax
-import equinox as eqx
 import jax
 import numpy as np
 
 import jaxhex
+from experiments.bench import split_solver
+from experiments.bench.bench import _rel_diff
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "solver_choice.json"
-DATA = Path(__file__).resolve().parents[2] / "data"
 SOLVERS = {"Tsit5": diffrax.Tsit5, "Dopri8": diffrax.Dopri8}
 
 
-def _error(x, ref) -> float:
-    x, ref = np.asarray(x), np.asarray(ref)
-    return float(np.max(np.max(np.abs(x - ref), axis=0) / np.max(np.abs(ref), axis=0)))
-
-
 def _cases(quick: bool):
-    stiff = jaxhex.load_config(DATA / "stiff_rods.toml")
-    stiff_linear = eqx.tree_at(
-        lambda m: m.rods.stiffness, stiff, jaxhex.LinearStiffness(stiff.rods.stiffness.C_m)
-    )
-    pulse = jaxhex.Excitation(jaxhex.impulse(1, 100e-6, 2e-3, start=2e-3))
-    impulse = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))
+    # The split-solver bench's robots and excitations, at this bench's durations.
     long, short = (0.02, 0.01) if quick else (1.0, 0.05)
+    cases = split_solver._cases(long)
     return {
-        "prototype_linear": (jaxhex.load_prototype(), impulse, long),
-        "prototype_fuzzy": (
-            jaxhex.load_config(DATA / "records" / "prototype_fuzzy.toml"),
-            pulse,
-            long,
-        ),
-        "stiff_linear": (stiff_linear, pulse, short),
-        "stiff_fuzzy": (stiff, pulse, short),
+        name: (cases[name][0], cases[name][1], long if name.startswith("prototype") else short)
+        for name in ("prototype_linear", "prototype_fuzzy", "stiff_linear", "stiff_fuzzy")
     }
 
 
@@ -86,7 +71,7 @@ def _measure(model, exc, ts, ref, repeats) -> dict:
             "first_call_s": time.perf_counter() - start,
             "steps": int(n),
             "rejected": int(r),
-            "error": _error(x, ref),
+            "error": _rel_diff(np.asarray(x), np.asarray(ref)),
             "runs_s": [],
         }
     for _ in range(repeats):
