@@ -139,3 +139,12 @@ def test_quick_benchmark_runs(tmp_path):
     for path, v in _walk({k: r[k] for k in ("forward", "gradients", "scaling")}):
         if isinstance(v, float):
             assert math.isfinite(v), path
+    # the fuzzy-accuracy section: every solver and tolerance measured, errors finite,
+    # a default path timed for both robots
+    for case in r["fuzzy_accuracy"]["cases"].values():
+        assert case["summary"]["default_run_s"] > 0
+        for rows in case["solvers"].values():
+            assert len(rows["rtol"]) == 6
+            for m in rows["rtol"].values():
+                assert math.isfinite(m["error"]) and m["error"] > 0
+                assert m["steps"] >= m["active_steps"] > 0

@@ -5,13 +5,14 @@ Usage:
                                       [--out experiments/bench/results.json] [--markdown]
     python -m experiments.bench.bench --markdown --from experiments/bench/results.json
 
-Sections: forward, gradients, sweeps, scaling, levers, linear_fast_path, split_solver
-and solver_choice (the last three in their own modules). The case is the shipped prototype (6 rods,
-N = 4 modes) under a 10 µm half-sine impulse in rod 1, 1 s simulated, output every
-0.5 ms, rtol 1e-8, atol 1e-12. Prints a table per section and the targets (met or missed,
-with the measured ratio), and writes every number to JSON (atomically). `--markdown`
-prints the tables as Markdown (for RESULTS.md). `--quick` (≈ 1 min) is a smoke run:
-tiny durations, 2 repetitions, batches 1 and 4; its numbers mean nothing.
+Sections: forward, gradients, sweeps, scaling, levers, linear_fast_path, split_solver,
+solver_choice and fuzzy_accuracy (the last four in their own modules). The case is the
+shipped prototype (6 rods, N = 4 modes) under a 10 µm half-sine impulse in rod 1, 1 s
+simulated, output every 0.5 ms, rtol 1e-8, atol 1e-12. Prints a table per section and the
+targets (met or missed, with the measured ratio), and writes every number to JSON
+(atomically). `--markdown` prints the tables as Markdown (for RESULTS.md). `--quick`
+(≈ 1 min) is a smoke run: tiny durations, 2 repetitions, batches 1 and 4; its numbers
+mean nothing.
 
 Timings: compile time is jax's lower + compile (AOT), run time the median of the
 repetitions of the compiled call. The machine may be shared: os.getloadavg() is
@@ -48,6 +49,7 @@ SECTIONS = (
     "linear_fast_path",
     "split_solver",
     "solver_choice",
+    "fuzzy_accuracy",
 )
 
 
@@ -636,6 +638,12 @@ def section_solver_choice(cfg):
     from experiments.bench import solver_choice
 
     return solver_choice.run(cfg["quick"])
+
+
+def section_fuzzy_accuracy(cfg):
+    from experiments.bench import fuzzy_accuracy
+
+    return fuzzy_accuracy.run(cfg["quick"])
 
 
 def section_linear_fast_path(cfg):
