@@ -198,6 +198,7 @@ from ._stop import stop_settling_time as stop_settling_time
 from ._sweep import SweepResult as SweepResult
 from ._sweep import alpha_level_optimisation as alpha_level_optimisation
 from ._sweep import fuzzy_sweep as fuzzy_sweep
+from ._switched_solver import SwitchedExponential as SwitchedExponential
 from ._toml import toml_dumps as toml_dumps
 
 

@@ -171,9 +171,11 @@ def simulate(
       `"elongation"`, `"state"` (the platform pose `X` is always saved).
     - `solver`: a diffrax solver; default `default_solver(model)`: `diffrax.Dopri8()`
       for a linear rod law, `diffrax.Tsit5()` otherwise. A solver with a
-      `step_size(ts)` method (`jaxhex.SplitExponential`) is stepped at that fixed
-      size with `diffrax.ConstantStepSize` unless `stepsize_controller` is given; `ts`
-      must then be uniform.
+      `step_size(ts)` method (`jaxhex.SplitExponential`, `jaxhex.SwitchedExponential`)
+      is stepped at that fixed size with `diffrax.ConstantStepSize` unless
+      `stepsize_controller` is given; `ts` must then be uniform. For fuzzy rods at a
+      required accuracy, `SwitchedExponential` is the faster path on robots with stiff
+      rods (README, "Performance").
     - `rtol`, `atol`: tolerances of the default `PIDController` (arrays are fine and do
       not recompile on a new value); ignored if `stepsize_controller` is given. The
       state mixes m, m/s and modal coordinates (√kg·m): `atol` is absolute in those.

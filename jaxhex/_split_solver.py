@@ -19,7 +19,9 @@ stiffness with small-angle or finite kinematics, any rod model with a `RodState`
 converges with order 4 there. With an amplitude-dependent (fuzzy) stiffness the
 remainder holds `(p_i(A)² − p_i,ref²) q_i` in the modal rows, a stiff term: the scheme
 is then unstable at some step sizes and otherwise converges slowly (order reduction),
-see the measurements in experiments/bench/RESULTS.md.
+see the measurements in experiments/bench/RESULTS.md. Below the law's first breakpoint
+that term vanishes; `SwitchedExponential` (`_switched_solver.py`) takes this step there
+and an adaptive one elsewhere.
 
 References: S. M. Cox, P. C. Matthews, "Exponential time differencing for stiff
 systems", J. Comput. Phys. 176 (2002) (ETDRK4); M. Hochbruck, A. Ostermann,
@@ -170,7 +172,62 @@ def _prepare(model, dt, reference) -> SplitState:
     )
 
 
-class SplitExponential(diffrax.AbstractSolver):
+def etdrk4_step(terms, t0, t1, y0, args, s: SplitState):
+    """One ETDRK4 step of size `s.dt` from `(t0, y0)`: `(y1, stages)`, the stages being
+    `((t, y), …)` of the three inner stage values, for callers that test the state
+    along the step."""
+    h = s.dt
+
+    def rest(t, y):
+        return terms.vf(t, y, args) - s.jac @ y
+
+    n_u = rest(t0 + _EDGE * h, y0)
+    a = s.half0 @ y0 + 0.5 * h * (s.half1 @ n_u)
+    n_a = rest(t0 + 0.5 * h, a)
+    b = s.half0 @ y0 + 0.5 * h * (s.half1 @ n_a)
+    n_b = rest(t0 + 0.5 * h, b)
+    c = s.half0 @ a + 0.5 * h * (s.half1 @ (2.0 * n_b - n_u))
+    n_c = rest(t1 - _EDGE * h, c)
+    y1 = s.full0 @ y0 + h * (s.w1 @ n_u + 2.0 * (s.w2 @ (n_a + n_b)) + s.w3 @ n_c)
+    return y1, ((t0 + 0.5 * h, a), (t0 + 0.5 * h, b), (t1, c))
+
+
+class AbstractFixedExponential(diffrax.AbstractSolver):
+    """What the fixed-step exponential solvers share: `substeps` steps per output
+    interval, order 4, and the ETDRK4 matrices of a model whose rods have a
+    `RodState`."""
+
+    substeps: eqx.AbstractVar[int]
+
+    term_structure: ClassVar = diffrax.AbstractTerm
+    interpolation_cls: ClassVar[Callable[..., diffrax.LocalLinearInterpolation]] = (
+        diffrax.LocalLinearInterpolation
+    )
+
+    def __check_init__(self):
+        if int(self.substeps) < 1:
+            raise ValueError(f"{type(self).__name__}: substeps must be >= 1, got {self.substeps}")
+
+    def order(self, terms):
+        return 4
+
+    def step_size(self, ts) -> Float[Array, ""]:
+        """The fixed step (s) for uniform output times `ts`."""
+        return (ts[1] - ts[0]) / self.substeps
+
+    def _matrices(self, model, dt, reference) -> SplitState:
+        if not isinstance(model.rest_state().rods, RodState):
+            raise ValueError(
+                f"{type(self).__name__}: the rods need a RodState (consistent or "
+                f"static-correction variant), got variant {model.variant.name!r}"
+            )
+        return _prepare(model, dt, reference)
+
+    def func(self, terms, t0, y0, args):
+        return terms.vf(t0, y0, args)
+
+
+class SplitExponential(AbstractFixedExponential):
     """Fourth-order exponential Runge–Kutta (ETDRK4) with the linearised hexapod as
     its exact part (module notes). For `jaxhex.simulate(model, excitation, ts,
     solver=SplitExponential(substeps=S))`: `simulate` then steps with
@@ -192,52 +249,17 @@ class SplitExponential(diffrax.AbstractSolver):
     substeps: int = eqx.field(static=True, default=4)
     reference: AbstractStiffness | None = None
 
-    term_structure: ClassVar = diffrax.AbstractTerm
-    interpolation_cls: ClassVar[Callable[..., diffrax.LocalLinearInterpolation]] = (
-        diffrax.LocalLinearInterpolation
-    )
-
-    def __check_init__(self):
-        if int(self.substeps) < 1:
-            raise ValueError(f"SplitExponential: substeps must be >= 1, got {self.substeps}")
-
-    def order(self, terms):
-        return 4
-
-    def step_size(self, ts) -> Float[Array, ""]:
-        """The fixed step (s) for uniform output times `ts`."""
-        return (ts[1] - ts[0]) / self.substeps
-
     def init(self, terms, t0, t1, y0, args) -> SplitState:
-        model, _ = args
-        if not isinstance(model.rest_state().rods, RodState):
-            raise ValueError(
-                "SplitExponential: the rods need a RodState (consistent or "
-                f"static-correction variant), got variant {model.variant.name!r}"
-            )
-        return _prepare(model, t1 - t0, self.reference)
+        return self._matrices(args[0], t1 - t0, self.reference)
 
     def step(self, terms, t0, t1, y0, args, solver_state: SplitState, made_jump):
         del made_jump
         s = solver_state
         h = s.dt
 
-        def rest(t, y):
-            return terms.vf(t, y, args) - s.jac @ y
-
-        n_u = rest(t0 + _EDGE * h, y0)
-        a = s.half0 @ y0 + 0.5 * h * (s.half1 @ n_u)
-        n_a = rest(t0 + 0.5 * h, a)
-        b = s.half0 @ y0 + 0.5 * h * (s.half1 @ n_a)
-        n_b = rest(t0 + 0.5 * h, b)
-        c = s.half0 @ a + 0.5 * h * (s.half1 @ (2.0 * n_b - n_u))
-        n_c = rest(t1 - _EDGE * h, c)
-        y1 = s.full0 @ y0 + h * (s.w1 @ n_u + 2.0 * (s.w2 @ (n_a + n_b)) + s.w3 @ n_c)
+        y1, _ = etdrk4_step(terms, t0, t1, y0, args, s)
         wrong = jnp.abs((t1 - t0) - h) > 1e-9 * h
         result = diffrax.RESULTS.where(
             wrong, diffrax.RESULTS.internal_error, diffrax.RESULTS.successful
         )
         return y1, None, dict(y0=y0, y1=y1), s, result
-
-    def func(self, terms, t0, y0, args):
-        return terms.vf(t0, y0, args)

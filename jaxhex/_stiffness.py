@@ -29,6 +29,11 @@ class AbstractStiffness(eqx.Module):
         """Stiffness at zero amplitude (N/m): the linearised rod stiffness."""
         return self.secant(jnp.zeros(6))
 
+    def linear_below(self) -> Float[Array, "6"]:
+        """Amplitude (m) up to which `secant(A)` equals `nominal()` exactly, per rod: the
+        rod force is linear while `|δ|` stays below it. 0 unless a law knows better."""
+        return jnp.zeros(6)
+
 
 class LinearStiffness(AbstractStiffness):
     """Constant rod stiffness `C` (N/m), shape `(6,)`."""
@@ -43,6 +48,9 @@ class LinearStiffness(AbstractStiffness):
 
     def secant(self, amplitude):
         return self.C + 0.0 * amplitude
+
+    def linear_below(self):
+        return jnp.full(6, jnp.inf)
 
 
 class FuzzyStiffness(AbstractStiffness):
@@ -105,3 +113,7 @@ class FuzzyStiffness(AbstractStiffness):
 
     def secant(self, amplitude):
         return self.crisp(amplitude) + self.shift * self.spread(amplitude)
+
+    def linear_below(self):
+        # Both ramps (clipped and C²) are flat at w_m = 1 for A ≤ A_1.
+        return self.A_1

@@ -17,8 +17,10 @@ traced, so one compile per solver), accepted and rejected steps over the whole s
 and over its first `ACTIVE` = 0.05 s (the active phase, where the amplitude crosses the law's
 kinks), and the error max|ΔX|/max|X| (worst channel) against the reference. The
 summary gives, per solver, the loosest tolerance whose error is ≤ 1e-6 and its speed-up
-over the default path (`default_solver`, rtol 1e-8). One process, one run; the load
-average is recorded.
+over the default path (`default_solver`, rtol 1e-8). Then `jaxhex.SwitchedExponential`
+(exponential steps where the law is linear) at several `substeps` and adaptive
+tolerances against the default path, their repeats alternating. One process, one run;
+the load average is recorded.
 
 Usage: python -m experiments.bench.fuzzy_accuracy [--quick] [--out PATH]
 """
@@ -46,6 +48,7 @@ SOLVERS = {"Tsit5": diffrax.Tsit5, "Dopri8": diffrax.Dopri8}
 RTOLS = (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3)
 TARGET = 1e-6
 ACTIVE = 0.05  # s: the active phase measured on its own
+SWITCHED = ((1, 1e-6), (1, 1e-7), (2, 1e-5), (2, 1e-6), (2, 1e-7))  # (substeps, rtol)
 
 
 def _reference(name, model, exc, ts) -> np.ndarray:
@@ -110,6 +113,36 @@ def _case(model, exc, ts, ref, repeats, active_s) -> dict:
     return out
 
 
+def _switched(model, exc, ts, ref, repeats, configs) -> dict:
+    """`SwitchedExponential` at `(substeps, rtol)` configs against the default path, the
+    repeats alternating (this machine has slow phases lasting seconds)."""
+    variants = {"default": lambda: jaxhex.simulate(model, exc, ts, max_steps=10**7)}
+    for substeps, rtol in configs:
+        solver = jaxhex.SwitchedExponential(substeps=substeps, rtol=rtol, atol=1e-4 * rtol)
+        variants[f"S={substeps}, rtol={rtol:g}"] = lambda solver=solver: jaxhex.simulate(
+            model, exc, ts, solver=solver, max_steps=10**6
+        )
+    out = {}
+    for label, fn in variants.items():
+        start = time.perf_counter()
+        x = jax.block_until_ready(fn()).X
+        out[label] = {
+            "first_call_s": time.perf_counter() - start,
+            "error": _rel_diff(np.asarray(x), ref),
+            "runs_s": [],
+        }
+    for _ in range(repeats):
+        for label, fn in variants.items():
+            start = time.perf_counter()
+            jax.block_until_ready(fn())
+            out[label]["runs_s"].append(time.perf_counter() - start)
+    base = statistics.median(out["default"]["runs_s"])
+    for m in out.values():
+        m["run_s"] = statistics.median(m["runs_s"])
+        m["speedup"] = base / m["run_s"]
+    return out
+
+
 def _summary(case: dict, default: str) -> dict:
     base = case["solvers"][default]["rtol"][f"{RTOLS[0]:g}"]["run_s"]
     best = {}
@@ -140,6 +173,8 @@ def run(quick: bool = False) -> dict:
         default = type(jaxhex.default_solver(model)).__name__
         case = {"duration_s": duration, "default": default}
         case["solvers"] = _case(model, exc, ts, ref, repeats, active_s)
+        configs = ((1, 1e-5), (2, 1e-6)) if quick else SWITCHED
+        case["switched"] = _switched(model, exc, ts, ref, 2 * repeats + 1, configs)
         case["summary"] = _summary(case, default)
         case["load_average_after"] = list(os.getloadavg())
         result["cases"][name] = case
@@ -172,6 +207,15 @@ def table(result: dict) -> str:
                 else f"{label}: {b['rtol']:g}, {b['run_s']:.3f} s, {b['speedup']:.1f}×"
             )
         lines.append(f"| {name} | {s['default_run_s']:.3f} | {'; '.join(parts)} |")
+    lines += ["", "| case | path | run (s), median | first call (s) | error | speed-up |"]
+    lines.append("|---|---|---|---|---|---|")
+    for name, case in result["cases"].items():
+        for label, m in case["switched"].items():
+            path = label if label == "default" else f"SwitchedExponential {label}"
+            lines.append(
+                f"| {name} | {path} | {m['run_s']:.3f} | {m['first_call_s']:.2f} "
+                f"| {m['error']:.1e} | {m['speedup']:.1f}× |"
+            )
     return "\n".join(lines)
 
 
