@@ -51,8 +51,9 @@ class SwitchedExponential(AbstractFixedExponential):
       the solve fail with `RESULTS.max_steps_reached`.
 
     Requires `args = (model, excitation)` as `simulate` passes them, a `Hexapod` whose
-    rods have a `RodState` (consistent or static-correction variant). Forward-mode
-    differentiable; under `vmap` both branches of the regime test run for every member.
+    rods have a `RodState` (consistent or static-correction variant). Made for forward
+    solves: differentiating through it is not tested, and the regime test is not
+    differentiable. Under `vmap` both kinds of step run for every member.
     """
 
     substeps: int = eqx.field(static=True, default=2)
