@@ -85,6 +85,7 @@ class SwitchedExponential(AbstractFixedExponential):
 
     def _adaptive(self, terms, t0, t1, y0, args):
         _, excitation = args
+        # simulate's default controller (PI 0.3, 0.3, stepping to the input's kinks)
         controller = diffrax.PIDController(rtol=self.rtol, atol=self.atol, pcoeff=0.3, icoeff=0.3)
         jumps = excitation.breakpoints()
         if jumps.shape[0] > 0:
