@@ -112,6 +112,28 @@ def _solve(
     )
 
 
+def default_controller(
+    excitation: Excitation, rtol: float | ArrayLike, atol: float | ArrayLike
+) -> diffrax.AbstractStepSizeController:
+    """`simulate`'s step-size controller: a PI controller at `rtol`, `atol` that steps to
+    each kink of `excitation` (`excitation.breakpoints()`)."""
+    # PI coefficients (0.3, 0.3): measured on the prototype, a third of the rejected
+    # steps of the default I controller and ≈ 20 % less wall time at equal error.
+    controller = diffrax.PIDController(
+        rtol=jnp.asarray(rtol, dtype=float),
+        atol=jnp.asarray(atol, dtype=float),
+        pcoeff=0.3,
+        icoeff=0.3,
+    )
+    jumps = excitation.breakpoints()
+    if jumps.shape[0] > 0:
+        # Step to each kink of the input (pulse ends, ramp corners) and restart the
+        # FSAL stage there: otherwise the last stage before a jump in ḋ is reused
+        # after it, and the controller rejects steps to find the kink.
+        controller = diffrax.ClipStepSizeController(controller, jump_ts=jumps)
+    return controller
+
+
 def default_solver(model: Hexapod) -> diffrax.AbstractSolver:
     """The solver `simulate` uses for `model` when none is given: decided by the rod
     stiffness laws the model holds (any system: a `Hexapod`, a `DampedHexapod`, a rig).
@@ -219,20 +241,7 @@ def simulate(
         stepsize_controller = diffrax.ConstantStepSize()
         dt0 = fixed_step(ts) if dt0 is None else dt0
     if stepsize_controller is None:
-        # PI coefficients (0.3, 0.3): measured on the prototype, a third of the rejected
-        # steps of the default I controller and ≈ 20 % less wall time at equal error.
-        stepsize_controller = diffrax.PIDController(
-            rtol=jnp.asarray(rtol, dtype=float),
-            atol=jnp.asarray(atol, dtype=float),
-            pcoeff=0.3,
-            icoeff=0.3,
-        )
-        jumps = excitation.breakpoints()
-        if jumps.shape[0] > 0:
-            # Step to each kink of the input (pulse ends, ramp corners) and restart the
-            # FSAL stage there: otherwise the last stage before a jump in ḋ is reused
-            # after it, and the controller rejects steps to find the kink.
-            stepsize_controller = diffrax.ClipStepSizeController(stepsize_controller, jump_ts=jumps)
+        stepsize_controller = default_controller(excitation, rtol, atol)
     if adjoint is None:
         # diffrax's default keeps log2(max_steps) ≈ 18 checkpoints, so reverse mode
         # recomputes the solve many times (≈ 10x a forward solve for the 1 s prototype);

@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
+from ._simulate import default_controller
 from ._split_solver import AbstractFixedExponential, SplitState, _layout, etdrk4_step
 
 
@@ -84,12 +85,6 @@ class SwitchedExponential(AbstractFixedExponential):
         return ok
 
     def _adaptive(self, terms, t0, t1, y0, args):
-        _, excitation = args
-        # simulate's default controller (PI 0.3, 0.3, stepping to the input's kinks)
-        controller = diffrax.PIDController(rtol=self.rtol, atol=self.atol, pcoeff=0.3, icoeff=0.3)
-        jumps = excitation.breakpoints()
-        if jumps.shape[0] > 0:
-            controller = diffrax.ClipStepSizeController(controller, jump_ts=jumps)
         sol = diffrax.diffeqsolve(
             terms,
             diffrax.Tsit5(),
@@ -99,7 +94,7 @@ class SwitchedExponential(AbstractFixedExponential):
             y0,
             args=args,
             saveat=diffrax.SaveAt(t1=True),
-            stepsize_controller=controller,
+            stepsize_controller=default_controller(args[1], self.rtol, self.atol),
             max_steps=self.inner_max_steps,
             throw=False,
         )

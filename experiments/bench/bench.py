@@ -162,6 +162,48 @@ def _rel_diff(a, b):
     return float(np.max(np.max(np.abs(a - b), axis=0) / np.max(np.abs(b), axis=0)))
 
 
+def _alternating(variants: dict, repeats: int) -> tuple[dict, dict]:
+    """Time the zero-argument callables `variants` (label → fn): a first call of each
+    (compile and run), then `repeats` rounds in which each runs once in turn, so that a
+    slow phase of a shared machine falls on all alike. Returns `(outputs of the first
+    calls, {label: {first_call_s, runs_s, run_s (median), min_s}})`."""
+    import jax
+
+    outputs, times = {}, {}
+    for label, fn in variants.items():
+        start = time.perf_counter()
+        outputs[label] = jax.block_until_ready(fn())
+        times[label] = {"first_call_s": time.perf_counter() - start, "runs_s": []}
+    for _ in range(repeats):
+        for label, fn in variants.items():
+            start = time.perf_counter()
+            jax.block_until_ready(fn())
+            times[label]["runs_s"].append(time.perf_counter() - start)
+    for t in times.values():
+        t["run_s"] = statistics.median(t["runs_s"])
+        t["min_s"] = min(t["runs_s"])
+    return outputs, times
+
+
+def _module_main(doc: str, run, table, default_out, argv=None) -> int:
+    """The command line of a bench module: `[--quick] [--out PATH]`; runs `run(quick)`,
+    writes its result as JSON (atomically) and prints `table(result)`."""
+    import jaxhex
+
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="smoke run, numbers mean nothing")
+    parser.add_argument("--out", default=str(default_out))
+    args = parser.parse_args(argv)
+    result = run(quick=args.quick)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with jaxhex.atomic_path(out) as tmp:
+        tmp.write_text(json.dumps(result, indent=2) + "\n")
+    print(table(result))
+    print(f"load average before {result['load_average_before']}; wrote {out}")
+    return 0
+
+
 # --- 1. forward solve against SciPy ---------------------------------------------------
 
 

@@ -27,8 +27,7 @@ Usage: python -m experiments.bench.fuzzy_accuracy [--quick] [--out PATH]
 
 from __future__ import annotations
 
-import argparse
-import json
+import hashlib
 import os
 import statistics
 import time
@@ -40,7 +39,7 @@ import numpy as np
 
 import jaxhex
 from experiments.bench import split_solver
-from experiments.bench.bench import _rel_diff
+from experiments.bench.bench import _alternating, _module_main, _rel_diff
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "fuzzy_accuracy.json"
 CACHE = Path(__file__).resolve().parent / "out"
@@ -51,11 +50,21 @@ ACTIVE = 0.05  # s: the active phase measured on its own
 SWITCHED = ((1, 1e-6), (1, 1e-7), (2, 1e-5), (2, 1e-6), (2, 1e-7))  # (substeps, rtol)
 
 
+def _fingerprint(model, exc) -> str:
+    """SHA-256 of every array in the model and the excitation: a cached reference of an
+    edited robot or input is not reused."""
+    digest = hashlib.sha256()
+    for leaf in jax.tree_util.tree_leaves((model, exc)):
+        digest.update(np.ascontiguousarray(np.asarray(leaf, dtype=float)).tobytes())
+    return digest.hexdigest()
+
+
 def _reference(name, model, exc, ts) -> np.ndarray:
     path = CACHE / f"fuzzy_reference_{name}_{ts[-1]:g}s.npz"
+    key = _fingerprint(model, exc)
     if path.exists():
         with np.load(path) as data:
-            if np.array_equal(data["ts"], ts):
+            if np.array_equal(data["ts"], ts) and str(data.get("key", "")) == key:
                 return data["X"]
     print(f"[fuzzy_accuracy] reference for {name} (long) …", flush=True)
     start = time.perf_counter()
@@ -69,7 +78,7 @@ def _reference(name, model, exc, ts) -> np.ndarray:
     path.parent.mkdir(parents=True, exist_ok=True)
     with jaxhex.atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
-            np.savez(f, ts=ts, X=x)
+            np.savez(f, ts=ts, X=x, key=np.asarray(key))
     return x
 
 
@@ -90,10 +99,11 @@ def _case(model, exc, ts, ref, repeats, active_s) -> dict:
     for label, make in SOLVERS.items():
         solve = _compiled(model, exc, make())
         start = time.perf_counter()
-        jax.block_until_ready(solve(RTOLS[0], ts))
+        first = jax.block_until_ready(solve(RTOLS[0], ts))
         rows = {"first_call_s": time.perf_counter() - start, "rtol": {}}
         for rtol in RTOLS:
-            x, n, r = jax.block_until_ready(solve(rtol, ts))
+            # the compiling call's output serves the first tolerance
+            x, n, r = first if rtol == RTOLS[0] else jax.block_until_ready(solve(rtol, ts))
             runs = []
             for _ in range(repeats):
                 start = time.perf_counter()
@@ -122,25 +132,18 @@ def _switched(model, exc, ts, ref, repeats, configs) -> dict:
         variants[f"S={substeps}, rtol={rtol:g}"] = lambda solver=solver: jaxhex.simulate(
             model, exc, ts, solver=solver, max_steps=10**6
         )
-    out = {}
-    for label, fn in variants.items():
-        start = time.perf_counter()
-        x = jax.block_until_ready(fn()).X
-        out[label] = {
-            "first_call_s": time.perf_counter() - start,
-            "error": _rel_diff(np.asarray(x), ref),
-            "runs_s": [],
+    outputs, times = _alternating(variants, repeats)
+    base = times["default"]["run_s"]
+    return {
+        label: {
+            "first_call_s": times[label]["first_call_s"],
+            "error": _rel_diff(np.asarray(outputs[label].X), ref),
+            "runs_s": times[label]["runs_s"],
+            "run_s": times[label]["run_s"],
+            "speedup": base / times[label]["run_s"],
         }
-    for _ in range(repeats):
-        for label, fn in variants.items():
-            start = time.perf_counter()
-            jax.block_until_ready(fn())
-            out[label]["runs_s"].append(time.perf_counter() - start)
-    base = statistics.median(out["default"]["runs_s"])
-    for m in out.values():
-        m["run_s"] = statistics.median(m["runs_s"])
-        m["speedup"] = base / m["run_s"]
-    return out
+        for label in variants
+    }
 
 
 def _summary(case: dict, default: str) -> dict:
@@ -220,18 +223,7 @@ def table(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="smoke run, numbers mean nothing")
-    parser.add_argument("--out", default=str(DEFAULT_OUT))
-    args = parser.parse_args(argv)
-    result = run(quick=args.quick)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with jaxhex.atomic_path(out) as tmp:
-        tmp.write_text(json.dumps(result, indent=2) + "\n")
-    print(table(result))
-    print(f"load average before {result['load_average_before']}; wrote {out}")
-    return 0
+    return _module_main(__doc__, run, table, DEFAULT_OUT, argv)
 
 
 if __name__ == "__main__":

@@ -21,11 +21,7 @@ Usage: python -m experiments.bench.solver_choice [--quick] [--out PATH]
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import statistics
-import time
 from pathlib import Path
 
 import diffrax
@@ -34,7 +30,7 @@ import numpy as np
 
 import jaxhex
 from experiments.bench import split_solver
-from experiments.bench.bench import _rel_diff
+from experiments.bench.bench import _alternating, _module_main, _rel_diff
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "solver_choice.json"
 SOLVERS = {"Tsit5": diffrax.Tsit5, "Dopri8": diffrax.Dopri8}
@@ -63,25 +59,18 @@ def _measure(model, exc, ts, ref, repeats) -> dict:
         return solve
 
     solves = {label: compiled(make()) for label, make in SOLVERS.items()}
+    outputs, times = _alternating(
+        {label: (lambda solve=solve: solve(model)) for label, solve in solves.items()}, repeats
+    )
     out = {}
-    for label, solve in solves.items():
-        start = time.perf_counter()
-        x, n, r = jax.block_until_ready(solve(model))
+    for label, (x, n, r) in outputs.items():
         out[label] = {
-            "first_call_s": time.perf_counter() - start,
+            "first_call_s": times[label]["first_call_s"],
             "steps": int(n),
             "rejected": int(r),
             "error": _rel_diff(np.asarray(x), np.asarray(ref)),
-            "runs_s": [],
+            **{k: times[label][k] for k in ("runs_s", "run_s", "min_s")},
         }
-    for _ in range(repeats):
-        for label, solve in solves.items():
-            start = time.perf_counter()
-            jax.block_until_ready(solve(model))
-            out[label]["runs_s"].append(time.perf_counter() - start)
-    for m in out.values():
-        m["run_s"] = statistics.median(m["runs_s"])
-        m["min_s"] = min(m["runs_s"])
     return out
 
 
@@ -123,18 +112,7 @@ def table(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="smoke run, numbers mean nothing")
-    parser.add_argument("--out", default=str(DEFAULT_OUT))
-    args = parser.parse_args(argv)
-    result = run(quick=args.quick)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with jaxhex.atomic_path(out) as tmp:
-        tmp.write_text(json.dumps(result, indent=2) + "\n")
-    print(table(result))
-    print(f"load average before {result['load_average_before']}; wrote {out}")
-    return 0
+    return _module_main(__doc__, run, table, DEFAULT_OUT, argv)
 
 
 if __name__ == "__main__":
