@@ -7,7 +7,7 @@ The prototype (data/prototype.toml, linear kinematics and rods, modal damping ξ
 the FE chain has none) under a 10 µm, 0.5 ms half-sine drive pulse in rod 1, 0…30 ms,
 for N = 1, 2, 4, 8, 16 modes per rod and both rod variants, `"consistent"` (plain
 truncation) and `"static_correction"` (two residual modes per rod, see
-jaxhex/_static_correction.py). Error: per-channel RMS(jaxhex − FE)/RMS(FE) of the
+jaxhex/_physics/_rods/_static_correction.py). Error: per-channel RMS(jaxhex − FE)/RMS(FE) of the
 platform pose against the independent finite-element reference of
 tests/test_fe_reference.py (SciPy DOP853) — reused, not copied. Linear bar elements
 with consistent mass converge as n_e⁻², and at 60 elements the FE error (≈ 2·10⁻⁴) is

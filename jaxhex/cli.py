@@ -18,16 +18,16 @@ import sys
 import threading
 import traceback
 
-from ._commands import (
+from ._cli._commands import (
     join_processes,
     modes_command,
     simulate_command,
     sweep_command,
 )
-from ._identify import DEFAULT_STRATEGY, STRATEGIES
-from ._identify_command import identify_command
-from ._rod_commands import design_command, rodtest_command
-from ._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
+from ._cli._identify_command import identify_command
+from ._cli._rod_commands import design_command, rodtest_command
+from ._cli._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
+from ._identification._identify import DEFAULT_STRATEGY, STRATEGIES
 
 _DEBUG = argparse.ArgumentParser(add_help=False)
 _DEBUG.add_argument(
@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
         "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
         "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
     )
-    from . import __version__
+    from ._base._version import __version__
 
     parser.add_argument("--version", action="version", version=f"jaxhex {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -305,8 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _user_error(e: BaseException) -> str | None:
     """The message of an error the user's input or environment caused, else None."""
-    from ._simulate import SimulationError
-    from ._validation import shorten
+    from ._base._validation import shorten
+    from ._solution._simulate import SimulationError
 
     if isinstance(e, ValueError | SimulationError):  # ConfigError, RecordError, InputError…
         return str(e)

@@ -66,7 +66,7 @@ TOY_STARTS = np.array([[1.0, 1.0], [3.0, 2.0], [0.5, 5.0], [2.5, 0.5], [1.5, 4.0
 
 
 def solve_toy():
-    from jaxhex._least_squares import LevenbergMarquardt, solve_all
+    from jaxhex._identification._least_squares import LevenbergMarquardt, solve_all
 
     # A first-order test far below the default, so the optimum is reached to ~1e-10.
     solver = LevenbergMarquardt(gain_tol=1e-14, patience=30)
@@ -104,13 +104,13 @@ def main(argv=None) -> int:
         code = cli([*common, "--out", str(out / f"cli_rerun_{tag}.npz")])
         assert code == 0, f"jaxhex sweep (rerun) exited {code}"
     elif args.coordinator:
-        from jaxhex._distributed import initialize
+        from jaxhex._base._distributed import initialize
 
         initialize(args.coordinator, args.num_processes, args.process_id)
 
     import jax
 
-    from jaxhex._distributed import is_main_process
+    from jaxhex._base._distributed import is_main_process
 
     model = jaxhex.load_prototype()
     exc, params = sweep_setup()

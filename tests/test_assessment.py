@@ -4,8 +4,8 @@ warnings for parameters the record does not determine."""
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhex._assessment import pair_reason, warnings_for
-from jaxhex._least_squares import uncertainty
+from jaxhex._identification._assessment import pair_reason, warnings_for
+from jaxhex._identification._least_squares import uncertainty
 
 
 def test_pair_reasons_name_the_pair():
@@ -25,7 +25,7 @@ def test_kinematic_bias_is_the_gauss_newton_shift_in_standard_errors():
     that `J` cannot express shifts nothing."""
     import numpy as np
 
-    from jaxhex._assessment import kinematic_bias
+    from jaxhex._identification._assessment import kinematic_bias
 
     rng = np.random.default_rng(3)
     jac = rng.normal(size=(200, 3)) * np.array([1.0, 30.0, 0.01])  # badly scaled columns

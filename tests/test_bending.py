@@ -1,4 +1,4 @@
-"""Rods that bend (jaxhex/_bending.py): the bending frequencies against the closed form
+"""Rods that bend (`_rods/_bending.py`): the bending frequencies against the closed form
 and a finite-element beam, the lateral end reaction against a finite-element beam under
 prescribed end motion, the coupled platform's eigenvalues, the reduction to the axial
 model, and the gradient with respect to the bending stiffness against finite

@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-import jaxhex._commands as commands
+import jaxhex._cli._commands as commands
 
 
 def test_segmented_solve_matches_one_solve(prototype, monkeypatch):

@@ -1,4 +1,4 @@
-"""`jaxhex._compile`: jaxhex's programs are compiled with the quick-compile options at
+"""`jaxhex._base._compile`: jaxhex's programs are compiled with the quick-compile options at
 top level only, the options are probed, and they do not change the results."""
 
 import jax
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex import _compile
+from jaxhex._base import _compile
 
 
 def test_unknown_option_is_refused_not_raised():

@@ -9,7 +9,7 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 import jaxhex
-from jaxhex._damper import (
+from jaxhex._physics._damper import (
     DampedHexapod,
     InertialDamper,
     assemble_linear_damped,

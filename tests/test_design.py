@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._design import (
+from jaxhex._identification._design import (
     DesignSpace,
     ExperimentDesign,
     _Search,
@@ -19,7 +19,7 @@ from jaxhex._design import (
     design_value_and_grad,
     reference_values,
 )
-from jaxhex._design_check import predict_design, record_errors
+from jaxhex._identification._design_check import predict_design, record_errors
 
 FREE = jaxhex.parse_free("C,xi")
 
@@ -131,7 +131,7 @@ def test_a_designed_experiment_with_a_rod_channel_determines_xi(prototype):
     # one laser on the driven rod) and 20 noisy records of it: predicted and realised
     # relative standard errors of ξ ≤ 20 % and of C ≤ 0.5 %, realised within ±30 % of
     # the predicted ones.
-    from jaxhex._design_check import design_experiment
+    from jaxhex._identification._design_check import design_experiment
 
     record = jaxhex.load_record(jaxhex.example_record("impulse_linear"))
     free = jaxhex.parse_free("C,c_h,xi")

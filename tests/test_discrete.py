@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex import _discrete
+from jaxhex._solution import _discrete
 
 DT = 0.5e-3
 TS = jnp.linspace(0.0, 0.05, 101)

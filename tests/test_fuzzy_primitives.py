@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._fuzzy import (
+from jaxhex._physics._fuzzy import (
     TriangularFuzzyNumber,
     alpha_cut_of_samples,
     centroid_of_samples,

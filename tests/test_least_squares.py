@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxhex._least_squares import LevenbergMarquardt, solve, solve_all, uncertainty
+from jaxhex._identification._least_squares import LevenbergMarquardt, solve, solve_all, uncertainty
 
 
 class Linear(eqx.Module):

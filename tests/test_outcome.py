@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from jaxhex._outcome import Outcome, classify, misfit_band
+from jaxhex._identification._outcome import Outcome, classify, misfit_band
 
 
 def test_outcome_codes_are_distinct_and_leave_user_errors_alone():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._least_squares import evaluate
-from jaxhex._problem import make_problem
+from jaxhex._identification._least_squares import evaluate
+from jaxhex._identification._problem import make_problem
 from tests.synthetic import make_record, prototype_config
 
 

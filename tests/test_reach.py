@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._least_squares import probe, uncertainty
-from jaxhex._problem import make_problem
-from jaxhex._reach import EDGE, largest_elongation, reach_tests
-from jaxhex._starts import start_point
+from jaxhex._identification._least_squares import probe, uncertainty
+from jaxhex._identification._problem import make_problem
+from jaxhex._identification._reach import EDGE, largest_elongation, reach_tests
+from jaxhex._identification._starts import start_point
 from tests.synthetic import make_record, prototype_config
 
 PULSE = [{"kind": "impulse", "rod": 1, "amplitude": 4e-4, "duration": 2e-3, "start": 2e-3}]

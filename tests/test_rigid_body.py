@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxhex import quaternion_to_matrix
-from jaxhex._platform import (
+from jaxhex._physics._platform import (
     PlatformState,
     RigidPlatform,
     angular_momentum_world,

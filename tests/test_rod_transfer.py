@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._printed import printed_filter_matrix
-from jaxhex._rod import Rods, RodState
+from jaxhex._physics._rods._printed import printed_filter_matrix
+from jaxhex._physics._rods._rod import Rods, RodState
 
 LENGTH = 0.44  # m
 RHO, AREA, C = 7850.0, 3e-4, 1.0e6  # kg/m³, m², N/m

@@ -1,4 +1,4 @@
-"""The process-wide JAX settings of `jaxhex._runtime`: the CPU worker count on the jaxlib
+"""The process-wide JAX settings of `jaxhex._base._runtime`: the CPU worker count on the jaxlib
 releases whose batched LAPACK calls can hang side by side."""
 
 import os
@@ -9,7 +9,7 @@ import textwrap
 import jaxlib
 import pytest
 
-from jaxhex import _runtime
+from jaxhex._base import _runtime
 
 # Two batched factorisations with no data dependence between them: XLA runs them side
 # by side, and on an affected jaxlib with two CPU workers each one blocks its worker

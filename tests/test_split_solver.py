@@ -1,4 +1,4 @@
-"""`SplitExponential` (jaxhex/_split_solver.py) against `simulate` at tight tolerance:
+"""`SplitExponential` (jaxhex/_solution/_split_solver.py) against `simulate` at tight tolerance:
 the same trajectory on linear-stiffness models (small-angle and finite kinematics,
 consistent and static-correction rods), fourth-order convergence, forward-mode
 derivatives against finite differences, vmap, and its measured limits on fuzzy rods."""
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._split_solver import phi_functions
+from jaxhex._solution._split_solver import phi_functions
 
 
 def _error(x, ref):

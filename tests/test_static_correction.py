@@ -14,7 +14,7 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 import jaxhex
-from jaxhex._static_correction import N_RESIDUAL, mode_table, w1_static_correction
+from jaxhex._physics._rods._static_correction import N_RESIDUAL, mode_table, w1_static_correction
 
 NS = (1, 2, 4, 8, 16)
 RATIO = 0.3  # ω / p_1 of the low-frequency checks

@@ -10,7 +10,7 @@ import pytest
 
 import jaxhex
 from experiments import make_static_tests
-from jaxhex._static_test import (
+from jaxhex._identification._static_test import (
     StaticTests,
     StaticTestsError,
     classify,

@@ -10,7 +10,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from jaxhex._stop import (  # noqa: E402
+from jaxhex._solution._stop import (  # noqa: E402
     StopDrive,
     stop_ode_rhs,
     stop_response,

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import jaxhex
-import jaxhex._members as members_module
-import jaxhex._sweep as sweep_module
+import jaxhex._sweeps._members as members_module
+import jaxhex._sweeps._sweep as sweep_module
 from jaxhex import FuzzyParameter
-from jaxhex._discrete import compact_plan, input_plan
+from jaxhex._solution._discrete import compact_plan, input_plan
 
 TS = jnp.linspace(0.0, 0.04, 81)  # s
 EXC = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))

@@ -1,4 +1,4 @@
-"""`SwitchedExponential` (jaxhex/_switched_solver.py): exponential steps where the rod
+"""`SwitchedExponential` (jaxhex/_solution/_switched_solver.py): exponential steps where the rod
 law is linear, adaptive steps elsewhere. Checked against `simulate` at tight tolerance
 on the prototype's fuzzy configuration: in the linear regime it is `SplitExponential`
 step for step and converges with order 4; where the amplitude crosses the law's kinks

@@ -87,7 +87,7 @@ def test_default_tolerances_pass_the_check(short_record, prototype):
 
 
 def test_what_a_check_leaves_to_the_user_is_a_warning():
-    from jaxhex._tolerance import SHIFT_LIMIT, tolerance_warnings
+    from jaxhex._identification._tolerance import SHIFT_LIMIT, tolerance_warnings
 
     base = {"rtol": 1e-8, "atol": 1e-10, "rtol_check": 1e-10, "atol_check": 1e-12}
     assert tolerance_warnings(None, refits=True) == []

@@ -2,7 +2,7 @@
 
 import time
 
-from jaxhex._toml import TomlLines
+from jaxhex._data._toml import TomlLines
 
 
 def test_header_scan_is_linear_on_long_lines():

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex import _validation as check
+from jaxhex._base import _validation as check
 
 
 def test_numbers_are_numbers():

@@ -1,0 +1,236 @@
+"""File output, always atomic (write to a temporary file in the same directory, then
+rename), so an interrupted run never leaves a half-written file under the final name:
+trajectories as CSV, arrays as NPZ, reports as strict JSON, figures in the format their
+extension names. These are the helpers scripts use too (`jaxhex.atomic_path`,
+`jaxhex.write_json`, `jaxhex.save_figure`)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+POSE_COLUMNS = ("x", "y", "z", "psi", "theta", "phi")
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside `path`; on success rename it to `path`.
+
+    On an exception (or interruption) the temporary file is removed and `path` is
+    left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        # mkstemp creates 0600; give the result the permissions a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_path, 0o666 & ~umask)
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def _probe(directory: Path) -> str | None:
+    """Why a file cannot be created in `directory` (None if it can): creates and
+    removes a temporary file there, which is the only test that also holds for root, a
+    read-only filesystem and an immutable directory."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".jaxhex-probe.", dir=directory)
+    except OSError as e:
+        return e.strerror or str(e)
+    os.close(fd)
+    os.unlink(tmp)
+    return None
+
+
+def check_outputs(
+    outputs: Mapping[str, str | os.PathLike | None],
+    inputs: Sequence[str | os.PathLike] = (),
+    *,
+    workdir: str | os.PathLike | None = None,
+) -> None:
+    """Check, before any computation, that every output (`{flag: path}`; None for an
+    output not asked for) can be written: it resolves (symbolic links followed) to none
+    of the `inputs` and to no other output, is not a directory or a special file, and a
+    file can be created in its directory (or in its nearest existing ancestor, which
+    must be a directory). `workdir`, a directory a computation saves into, must be a
+    directory or not exist, and be writable. Raises `OutputError` naming the flag, the
+    path and the fix."""
+    from .._base._errors import OutputError
+
+    resolved = {}
+    for p in inputs:
+        if p is not None:
+            resolved.setdefault(os.path.realpath(p), os.fspath(p))
+    seen: dict[str, str] = {}
+    for flag, path in outputs.items():
+        if path is None:
+            continue
+        real = os.path.realpath(path)
+        if real in resolved:
+            raise OutputError(
+                f"{flag} {path}: is the input {resolved[real]}; writing it would destroy the "
+                "input. Give another output path"
+            )
+        if real in seen:
+            raise OutputError(f"{flag} {path}: is also the {seen[real]} output; give two paths")
+        seen[real] = flag
+        target = Path(real)
+        if target.is_dir():
+            raise OutputError(
+                f"{flag} {path}: is a directory; give a file name such as "
+                f"{Path(path) / ('out' + (Path(path).suffix or '.out'))}"
+            )
+        if target.exists() and not target.is_file():
+            raise OutputError(f"{flag} {path}: is not a regular file (a device or a pipe)")
+        _check_directory(flag, path, target.parent)
+    if workdir is not None:
+        w = Path(os.path.realpath(workdir))
+        if w.exists() and not w.is_dir():
+            raise OutputError(
+                f"--workdir {workdir}: is a file, not a directory; give a directory (it is "
+                "created if missing)"
+            )
+        if os.fspath(w) in resolved:
+            raise OutputError(f"--workdir {workdir}: is the input {resolved[os.fspath(w)]}")
+        _check_directory("--workdir", workdir, w if w.exists() else w.parent)
+
+
+def _check_directory(flag, path, directory: Path) -> None:
+    from .._base._errors import OutputError
+
+    while not directory.exists() and directory != directory.parent:
+        directory = directory.parent
+    if not directory.is_dir():
+        raise OutputError(f"{flag} {path}: {directory} is not a directory")
+    problem = _probe(directory)
+    if problem:
+        raise OutputError(
+            f"{flag} {path}: cannot write in {directory} ({problem}); give a writable place"
+        )
+
+
+def write_trajectory_csv(path: str | os.PathLike, ts, X) -> Path:
+    """Write `t,x,y,z,psi,theta,phi` (s, m, rad) to `path` atomically.
+
+    Raises `ValueError` (and writes nothing) if any value is not finite.
+    """
+    ts = np.asarray(ts, dtype=float)
+    X = np.asarray(X, dtype=float)
+    if X.shape != (ts.shape[0], 6):
+        raise ValueError(
+            f"write_trajectory_csv: X must have shape ({ts.shape[0]}, 6), got {X.shape}"
+        )
+    data = np.column_stack([ts, X])
+    if not np.all(np.isfinite(data)):
+        raise ValueError("write_trajectory_csv: refusing to write non-finite values")
+    with atomic_path(path) as tmp:
+        np.savetxt(
+            tmp, data, delimiter=",", header="t," + ",".join(POSE_COLUMNS), comments="", fmt="%.10e"
+        )
+    return Path(path)
+
+
+def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read a file written by `write_trajectory_csv`: returns `(ts, X)`."""
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    if header != ["t", *POSE_COLUMNS]:
+        raise ValueError(f"{path}: header must be t,{','.join(POSE_COLUMNS)}, got {header}")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return data[:, 0], data[:, 1:]
+
+
+def save_npz(path: str | os.PathLike, **arrays) -> Path:
+    """Write arrays to an `.npz` atomically and deterministically: the same arrays give
+    the same bytes (fixed zip timestamps, sorted names), so a resumed computation can
+    be compared byte for byte with an uninterrupted one. Object arrays are refused."""
+    import zipfile
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
+            for name in sorted(arrays):
+                arr = np.asarray(arrays[name])
+                if arr.dtype == object:
+                    raise ValueError(f"save_npz: {name} is an object array; refusing (no pickle)")
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                with zf.open(info, "w", force_zip64=True) as f:
+                    np.lib.format.write_array(f, np.ascontiguousarray(arr), allow_pickle=False)
+    return path
+
+
+def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read an `.npz` written by `save_npz` (never unpickles)."""
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def json_ready(value: Any) -> Any:
+    """`value` as plain JSON data: NumPy/JAX arrays and scalars become lists and numbers,
+    tuples lists, paths strings, and non-finite floats `None` (JSON has no NaN or
+    infinity; a strict parser rejects the `NaN`/`Infinity` tokens)."""
+    if isinstance(value, Mapping):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if hasattr(value, "__array__") and not isinstance(value, str | bytes):
+        arr = np.asarray(value)
+        return json_ready(arr.tolist()) if arr.ndim else json_ready(arr.item())
+    if isinstance(value, np.generic):
+        return json_ready(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json(path: str | os.PathLike, data: Any, *, indent: int | None = 1) -> Path:
+    """Write `data` as strict JSON (`json_ready`: non-finite numbers become `null`)
+    atomically; returns the path."""
+    text = json.dumps(json_ready(data), indent=indent, allow_nan=False)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text + "\n", encoding="utf-8")
+    return Path(path)
+
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def figure_format(path: str | os.PathLike) -> str:
+    """The figure format named by `path`'s extension (`png`, `pdf`, `svg`); `ValueError`
+    for any other."""
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext not in FIGURE_FORMATS:
+        raise ValueError(
+            f"{path}: a figure must end in {', '.join('.' + f for f in FIGURE_FORMATS)}"
+        )
+    return ext
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120, close: bool = True) -> Path:
+    """Save a matplotlib figure atomically in the format of `path`'s extension (PNG, PDF
+    or SVG), then close it (unless `close=False`); returns the path."""
+    fmt = figure_format(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
+    if close:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    return Path(path)

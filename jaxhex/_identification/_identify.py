@@ -1,0 +1,497 @@
+"""Identification of physical parameters from measured displacement records.
+
+Weighted least squares `½ Σ ((prediction − measurement)/σ)²` over one or several
+records (parameters shared), solved by the Levenberg–Marquardt core of
+`_least_squares.py` on the residual problem of `_problem.py`. The prediction runs on the
+exact sample-rate discretisation when the model is linear (`path="exact"`), else on the
+adaptive solver.
+
+Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
+the model out of phase). The default strategy is, in order:
+
+1. **spectrum start** — the dominant frequency of the measured channels is compared with
+   the start model's, and the stiffness-like free parameters are scaled by the squared
+   ratio; for fuzzy rods, `C_a` from the early (large-amplitude) and `C_m` from the late
+   (small-amplitude) part of the record, iterated; free breakpoints start at the best
+   point of a grid over the rods' elongation amplitudes in the record;
+2. **peaks first** (`"peaks"`; free breakpoints) — before that grid, the other free
+   parameters are fitted with the breakpoints held at their start, so that the grid is
+   evaluated at fitted stiffness peaks (at peaks far from the truth the grid prefers
+   breakpoints that compensate them, e.g. below every amplitude of the record);
+3. **determinacy** — from the Fisher information at the start, a parameter whose
+   predicted relative standard error exceeds `FitOptions.determinacy`, or the modal
+   damping when every rod's first mode lies above the Nyquist frequency, is not
+   determined by the record: it is held at its start value (or fitted with a prior)
+   unless the caller insists;
+4. **window continuation** — the fit is first made on a short leading window of the
+   record (where phase errors are small), then on longer ones, ending on the whole;
+5. **smooth continuation** (optional, `"smooth"`; fuzzy rods with the crisp law) — the
+   fit is made with the C² ramp between the breakpoints first, then with the crisp law;
+6. **restart** — when the outcome is not `converged`, eight starts drawn within ±50 % of
+   the start (with free breakpoints: the amplitude grid around the best point so far)
+   are solved together and the best is kept if it is better.
+
+The outcome (`Outcome`) is decided at the end from the first-order test, the bounds and
+the misfit band; see `_outcome.py`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .._data._records import Record
+from .._physics._model import Hexapod
+from .._physics._parameters import PARAMETERS
+from .._physics._stiffness import FuzzyStiffness
+from .._solution._discrete import choose_path
+from ._assessment import (
+    assess,
+    small_angle_bias,
+    small_angle_twin,
+    undetermined,
+    warnings_for,
+)
+from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
+from ._least_squares import (
+    FitState,
+    LevenbergMarquardt,
+    probe,
+    residuals_at,
+    solve,
+    solve_all,
+)
+from ._outcome import Outcome, misfit_band
+from ._problem import FreeParameter, Problem, make_problem
+from ._reach import reach_tests
+from ._result import FitOptions, Identification
+from ._starts import (
+    prior_arrays,
+    random_starts,
+    spectrum_start,
+    start_point,
+)
+from ._tolerance import tightened, tolerance_check, tolerance_warnings
+
+STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+RESTARTS = 8
+
+
+def _stage(problem, solver_verbose, solver_batch, z, max_steps, history, progress, stream):
+    """One stage from every row of `z`: verbose for one start, batched for several."""
+    if z.shape[0] == 1:
+        state = _expand(solve(solver_verbose, jnp.asarray(z[0]), problem, max_steps))
+    else:
+        state = solve_all(solver_batch, jnp.asarray(z), problem, max_steps)
+    cost = np.asarray(state.cost)
+    ok = np.isfinite(cost)
+    history.append(float(cost[ok].min()) if ok.any() else math.inf)
+    if progress and z.shape[0] > 1:
+        best = f"; best ½χ² {cost[ok].min():.6g}" if ok.any() else ""
+        print(
+            f"    {int(ok.sum())}/{z.shape[0]} starts ended finite{best}", file=stream, flush=True
+        )
+    return state
+
+
+def _expand(state: FitState) -> FitState:
+    """A single run's state with a leading batch axis of 1 (NumPy)."""
+    return FitState(*(np.asarray(getattr(state, f.name))[None] for f in dataclasses.fields(state)))
+
+
+def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dict:
+    """The best start of the last stage (the whole record) assessed: uncertainty and
+    outcome from the residuals and Jacobian the run ended with."""
+    costs = np.asarray(state.cost)
+    finite = np.isfinite(costs)
+    best = int(np.argmin(np.where(finite, costs, np.inf)))
+    out = assess(
+        problem,
+        free,
+        np.asarray(state.residuals)[best],
+        np.asarray(state.jacobian)[best],
+        np.asarray(state.z)[best],
+        max_steps_reached=bool(np.asarray(state.max_steps_reached)[best]),
+        rejected=int(np.asarray(state.rejected_in_a_row)[best]),
+        options=options,
+        check=options.quadratic_check,
+    )
+    scale = max(1.0, out["scale"]) if np.isfinite(out["scale"]) else 1.0
+    out["z"] = np.asarray(state.z)[best]
+    out["residuals"] = np.asarray(state.residuals)[best]
+    out["jacobian"] = np.asarray(state.jacobian)[best]
+    out["cost"] = float(costs[best])
+    out["n_converged"] = int(np.sum(state.converged(options.gain_tol)))
+    out["n_at_best"] = int(np.sum(finite & (costs <= costs[best] + 0.5 * scale)))
+    return out
+
+
+def identify(
+    records: Sequence[Record],
+    free: Sequence[FreeParameter],
+    *,
+    model: Hexapod,
+    start: Mapping[str, float] | None = None,
+    priors: Mapping[str, tuple[float, float]] | None = None,
+    insist: Sequence[str] = (),
+    starts: int = 1,
+    start_spread: float = 0.5,
+    seed: int = 0,
+    strategy: Sequence[str] = DEFAULT_STRATEGY,
+    windows: Sequence[float] = (0.25, 0.5, 1.0),
+    options: FitOptions | None = None,
+    progress: bool = True,
+    stream=None,
+) -> Identification:
+    """Identify `free` parameters from `records` (jointly, parameters shared).
+
+    **Arguments:**
+
+    - `records`: loaded `Record`s (`load_record`).
+    - `free`: `FreeParameter`s (see `parse_free`).
+    - `model`: the starting model (e.g. `jaxhex.record_model(records[0])`, or a robot
+      configuration); the free parameters are set on it.
+    - `start`: starting values by label (default: the model's values).
+    - `priors`: Gaussian priors by label, `(mean, sd)` in physical units, applied in
+      the parameter's unconstrained space (a MAP fit); a parameter with a prior is
+      never held.
+    - `insist`: labels to fit even when the record does not determine them.
+    - `starts`: number of starts; with more than one, the starts are drawn log-uniformly
+      within ±`start_spread` (relative) of the start (seeded), solved together with
+      `jax.vmap`, and the best kept.
+    - `strategy`: any of `"spectrum"`, `"peaks"`, `"window"` (over the fractions
+      `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the whole
+      record once.
+    - `options`: `FitOptions` (solver and simulation settings, the path).
+    - `progress`: print the stages and one line per iteration to `stream` (stderr).
+
+    **Returns:** an `Identification`, whatever the outcome: read `outcome` and `message`
+    (and `summary()`); nothing is raised for a fit that does not converge, a parameter
+    at a bound or a failed simulation. Raises `ValueError` for a bad request (no records,
+    duplicate or unknown parameters, starts outside a parameter's domain, …).
+    """
+    stream = sys.stderr if stream is None else stream
+    t_start = time.perf_counter()
+    options = FitOptions() if options is None else options
+    records, free = list(records), tuple(free)
+    priors = dict(priors or {})
+    insist = set(insist)
+    strategy = tuple(strategy)
+    if not records:
+        raise ValueError("identify: no records")
+    if model is None:
+        raise ValueError(
+            "identify: no model; pass the robot (e.g. jaxhex.record_model(record) or "
+            "jaxhex.load_config(path))"
+        )
+    if not free:
+        raise ValueError("identify: no free parameters")
+    labels = tuple(p.label for p in free)
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"identify: duplicate free parameters {labels}")
+    unknown = sorted((set(priors) | insist | set(start or {})) - set(labels))
+    if unknown:
+        raise ValueError(f"identify: {unknown} are not free parameters ({list(labels)})")
+    bad = sorted(set(strategy) - set(STRATEGIES))
+    if bad:
+        raise ValueError(f"identify: unknown strategy {bad}; choose from {list(STRATEGIES)}")
+    if int(starts) < 1:
+        raise ValueError(f"identify: starts must be >= 1, got {starts}")
+    for p in free:
+        if p.record >= len(records):
+            raise ValueError(f"{p.label}: record index {p.record} but only {len(records)} records")
+        if p.name == "offset" and p.channel not in records[p.record].channels:
+            raise ValueError(f"{p.label}: record has no channel {p.channel!r}")
+    start = dict(start or {})
+    values = [float(start.get(p.label, p.value_in(model))) for p in free]
+    start_point(free, values)  # validates each start against its transform's domain
+    path = choose_path(options.path, model)
+
+    def problem_for(fit_free, fit_values, fit_model, window=(0.0, 1.0), on=None):
+        refs, _ = start_point(fit_free, fit_values)
+        return make_problem(
+            fit_model,
+            fit_free,
+            refs,
+            records,
+            window=window,
+            priors=prior_arrays(fit_free, refs, priors),
+            path=path if on is None else on,
+            rtol=options.rtol,
+            atol=options.atol,
+            max_steps=options.sim_max_steps,
+        )
+
+    finite_model, small_angle = None, None
+    twin = small_angle_twin(model) if path == "adaptive" and options.path == "auto" else None
+    if twin is not None and options.kinematic_bias > 0:
+        if progress:
+            print(
+                "  finite kinematics: comparing the small-angle model at the start…",
+                file=stream,
+                flush=True,
+            )
+        bias = small_angle_bias(problem_for, free, values, model, twin, options)
+        if progress:
+            verdict = "fitted with small angles" if bias < options.kinematic_bias else "kept"
+            print(
+                f"  predicted shift of the small-angle model ≤ {bias:.3g} SE "
+                f"(tolerance {options.kinematic_bias:g}): finite kinematics {verdict}",
+                file=stream,
+                flush=True,
+            )
+        if bias < options.kinematic_bias:
+            finite_model, model, path = model, twin, "exact"
+            small_angle = {"bias_se_start": bias, "tolerance": options.kinematic_bias}
+    if progress:
+        print(
+            f"  path: {path}; compiling the residuals and their Jacobian…", file=stream, flush=True
+        )
+
+    user_values = list(values)
+    if "spectrum" in strategy and any(
+        not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free
+    ):
+
+        def predict(vals):  # record 0's channels from the residuals
+            problem = problem_for(free, vals, model)
+            r = residuals_at(start_point(free, vals)[1], problem, options.max_steps)
+            d = problem.data[0]
+            n = d.values.size
+            sigma = np.asarray(d.observation.sigma)
+            return np.asarray(d.values) + r[:n].reshape(d.values.shape) * sigma
+
+        values = spectrum_start(predict, model, free, records[0], values, stream, progress)
+    if any(p.name in BREAKPOINTS for p in free) and ({"spectrum", "peaks"} & set(strategy)):
+        if "peaks" in strategy:
+            values = peaks_first(
+                identify,
+                records,
+                free,
+                values,
+                model,
+                priors,
+                insist,
+                windows,
+                options,
+                path,
+                stream if progress else None,
+            )
+        if "spectrum" in strategy:
+            values = breakpoint_start(problem_for, model, free, values, options)
+            if progress:
+                got = ", ".join(
+                    f"{p.label} {v:.3g}" for p, v in zip(free, values) if p.name in BREAKPOINTS
+                )
+                print(f"  breakpoint start (grid over the rods' amplitudes): {got}", file=stream)
+
+    # Determinacy at the start: hold what the record cannot determine.
+    full = problem_for(free, values, model)
+    _, z_all = start_point(free, values)
+    at_start = probe(jnp.asarray(z_all), full, options.max_steps)
+    r0, jac0 = np.asarray(at_start.residuals), np.asarray(at_start.jacobian)
+    start_failed = not (np.all(np.isfinite(r0)) and np.all(np.isfinite(jac0)))
+    held = {}
+    if not start_failed:
+        held = undetermined(full, r0, jac0, z_all, free, model, records, options, insist, priors)
+    fit_model = model
+    for j, p in enumerate(free):
+        if p.label in held:
+            held[p.label]["value"] = float(values[j])
+            fit_model = p.apply(fit_model, jnp.asarray(values[j]))
+    fit_free = tuple(p for p in free if p.label not in held)
+    fit_values = [v for p, v in zip(free, values) if p.label not in held]
+    if not fit_free:
+        reasons = ", ".join(f"{k}: {v['reason']}" for k, v in held.items())
+        raise ValueError(
+            "identify: the record determines none of the free parameters "
+            f"({reasons}); give priors or insist"
+        )
+    if progress:
+        for lab, h in held.items():
+            print(f"  held {lab} = {h['value']:.6g}: not determined — {h['reason']}", file=stream)
+
+    refs, z0 = start_point(fit_free, fit_values)
+    rng = np.random.default_rng(seed)
+    z = z0[None]
+    if starts > 1:
+        z = np.vstack([z, random_starts(fit_free, fit_values, refs, starts - 1, start_spread, rng)])
+
+    smooth_first = (
+        "smooth" in strategy
+        and isinstance(fit_model.rods.stiffness, FuzzyStiffness)
+        and not fit_model.rods.stiffness.smooth
+        and any(p.name in ("C_m", "C_a", "A_1", "A_2", "dC_m", "dC_a") for p in fit_free)
+    )
+    laws = [True, False] if smooth_first else [None]
+    verbose = LevenbergMarquardt(options.gain_tol, options.patience, progress=progress)
+    batch = LevenbergMarquardt(options.gain_tol, options.patience)
+    windows = tuple(windows)
+    if not windows or windows[-1] != 1.0:
+        windows = (*windows, 1.0)  # the last stage is always the whole record
+    history: list[float] = []
+    steps = 0
+    state = None
+    for smooth in laws:
+        stage_model = fit_model
+        if smooth is not None:
+            stage_model = eqx.tree_at(
+                lambda m: m.rods.stiffness,
+                fit_model,
+                dataclasses.replace(fit_model.rods.stiffness, smooth=smooth),
+            )
+        fractions = tuple(windows) if ("window" in strategy and smooth is not False) else (1.0,)
+        for frac in fractions:
+            problem = problem_for(fit_free, fit_values, stage_model, (0.0, frac))
+            if progress:
+                kind = "" if smooth is None else (" (smooth ramp)" if smooth else " (crisp law)")
+                n_res = int(np.asarray(problem.n_data()))
+                print(
+                    f"  stage: {frac:.0%} of the record{kind}, {n_res} residuals, "
+                    f"{z.shape[0]} start(s)",
+                    file=stream,
+                    flush=True,
+                )
+            state = _stage(problem, verbose, batch, z, options.max_steps, history, progress, stream)
+            steps += int(np.max(np.asarray(state.steps)))
+            z = np.asarray(state.z)
+
+    final = problem_for(fit_free, fit_values, fit_model)
+    result = _finish(final, fit_free, state, options)
+    restarts = 0
+    if "restart" in strategy and starts == 1 and result["outcome"] is not Outcome.CONVERGED:
+        if progress:
+            print(
+                f"  outcome {result['outcome'].value}: restarting (the given start and random "
+                f"starts within ±{start_spread:.0%} of the start; for breakpoints a grid over "
+                "the rods' amplitudes)",
+                file=stream,
+                flush=True,
+            )
+        # The given start is among them: a spectrum start can lower the cost and still
+        # lead into another basin (a mode ordering that differs between model and record).
+        user = [v for p, v in zip(free, user_values) if p.label not in held]
+        z_user = np.array([p.to_unconstrained(v, r) for p, v, r in zip(fit_free, user, refs)])
+        zr = np.vstack(
+            [
+                z0[None],
+                z_user[None],
+                random_starts(fit_free, fit_values, refs, RESTARTS - 2, start_spread, rng),
+            ]
+        )
+        if any(p.name in BREAKPOINTS for p in fit_free):
+            # Breakpoints: a grid over the amplitudes the rods go through, from the best
+            # point so far (the stiffness peaks are usually right by then).
+            z_best = np.asarray(state.z)[int(np.nanargmin(np.asarray(state.cost)))]
+            grid = amplitude_grid(final, fit_free, z_best, refs)
+            zr = np.vstack([z_best[None], grid]) if grid.size else zr
+        restarts = int(zr.shape[0])
+        # Over the same growing windows as the first pass: a start that converges on
+        # the windows can stall on the whole record at once (a packet's later pulses).
+        for frac in windows if "window" in strategy else (1.0,):
+            problem = (
+                final if frac == 1.0 else problem_for(fit_free, fit_values, fit_model, (0.0, frac))
+            )
+            state_r = _stage(
+                problem, verbose, batch, zr, options.max_steps, history, progress, stream
+            )
+            steps += int(np.max(np.asarray(state_r.steps)))
+            zr = np.asarray(state_r.z)
+        again = _finish(final, fit_free, state_r, options)
+        if again["cost"] < result["cost"] or (
+            again["outcome"] is Outcome.CONVERGED and result["outcome"] is not Outcome.CONVERGED
+        ):
+            result = again
+            state = state_r
+    if start_failed and progress:
+        print("  the simulation failed at the start point", file=stream)
+
+    tolerance = None
+    if path == "adaptive" and options.tolerance_check and result["outcome"] is not Outcome.FAILED:
+        tolerance = tolerance_check(final, result, options.max_steps, stream if progress else None)
+        if tolerance["refit"]:
+            final = tightened(final)
+            z_end = np.asarray(result["z"])[None]
+            state = _stage(
+                final, verbose, batch, z_end, options.max_steps, history, progress, stream
+            )
+            steps += int(np.max(np.asarray(state.steps)))
+            result = _finish(final, fit_free, state, options)
+
+    unc, reasons, reach = result["uncertainty"], {}, []
+    if options.reach_check and result["outcome"] is not Outcome.FAILED:
+        unc, reasons, reach = reach_tests(
+            final,
+            fit_free,
+            result["z"],
+            result["residuals"],
+            result["jacobian"],
+            unc,
+            fit_model,
+            options,
+            stream if progress else None,
+        )
+    band = misfit_band(unc.dof)
+    fit_labels = tuple(p.label for p in fit_free)
+    warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof, reasons)
+    warns += tolerance_warnings(tolerance, refits=True)
+    if small_angle is not None:  # the same comparison at the estimate
+        finite_fit = finite_model
+        for lab, h in held.items():
+            p = next(q for q in free if q.label == lab)
+            finite_fit = p.apply(finite_fit, jnp.asarray(h["value"]))
+        theta = [float(v) for v in unc.estimate]
+        at_end = small_angle_bias(problem_for, fit_free, theta, finite_fit, fit_model, options)
+        small_angle["bias_se_estimate"] = at_end
+        if not at_end < options.kinematic_bias:
+            warns.append(
+                f"at the estimate the small-angle kinematics shift the parameters by up to "
+                f"{at_end:.3g} SE (more than {options.kinematic_bias:g}): refit with "
+                "path='adaptive' (--path adaptive) for the finite kinematics"
+            )
+    start_theta = np.asarray(final.physical(np.asarray(z0)))
+    return Identification(
+        outcome=result["outcome"],
+        message=result["message"],
+        labels=tuple(p.label for p in fit_free),
+        estimate=unc.estimate,
+        start=start_theta,
+        standard_error=unc.standard_error if final.noise_known else unc.standard_error_scaled,
+        interval=unc.interval if final.noise_known else unc.interval_scaled,
+        standard_error_scaled=unc.standard_error_scaled,
+        interval_scaled=unc.interval_scaled,
+        error_basis="nominal" if final.noise_known else "scaled",
+        correlation=unc.correlation,
+        jacobian_singular_values=unc.singular_values,
+        held=held,
+        chi2=unc.chi2,
+        dof=unc.dof,
+        misfit_band=band,
+        residual_rms=result["rms"],
+        gain=result["gain"],
+        cost=result["cost"],
+        cost_history=tuple(history),
+        n_residuals=int(unc.dof + len(fit_free)),
+        fitted=result["fitted"],
+        path=path,
+        steps=steps,
+        starts=int(z.shape[0]),
+        starts_converged=result["n_converged"],
+        starts_at_best=result["n_at_best"],
+        restarts=restarts,
+        strategy=strategy or ("whole record",),
+        priors={k: (float(v[0]), float(v[1])) for k, v in priors.items()},
+        warnings=tuple(warns),
+        wall_time=time.perf_counter() - t_start,
+        small_angle=small_angle,
+        reach=tuple(reach),
+        tolerance=tolerance,
+    )

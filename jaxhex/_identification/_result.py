@@ -1,0 +1,279 @@
+"""What an identification is asked (`FitOptions`) and what it returns (`Identification`)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import numpy as np
+
+from .._data._io import write_json
+from .._physics._parameters import parameter_unit, truth_value
+from ._outcome import Outcome
+
+
+@dataclasses.dataclass(frozen=True)
+class FitOptions:
+    """Settings of an identification.
+
+    - `max_steps`: Levenberg–Marquardt iterations per stage.
+    - `gain_tol`: the first-order test (converged when the predicted reduction of `½χ²`
+      is at most `gain_tol · s²`, i.e. within ≈ √(2·gain_tol) standard errors).
+    - `patience`: rejected trials in a row that end a run as stalled.
+    - `determinacy`: predicted relative standard error above which a parameter is not
+      determined by the record (held, unless insisted on or given a prior).
+    - `path`: `"auto"` (exact for linear models), `"exact"` or `"adaptive"`.
+    - `kinematic_bias`: with `path="auto"`, a model that is linear but for its finite
+      kinematics is fitted with small-angle kinematics on the exact path when that
+      change is predicted to move every free parameter by less than this many standard
+      errors (`0` keeps the finite kinematics on the adaptive path).
+    - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
+      largest elongation its rods reach from above (one re-fit per such breakpoint with
+      it pinned beyond that elongation; `Identification.reach`).
+    - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings. `atol`
+      (1e-10: m for positions, √kg·m for modal coordinates) is far below a laser
+      sensor's noise; `tolerance_check` verifies that at every adaptive fit.
+    - `tolerance_check`: after an adaptive fit, predict the shift of the estimate when
+      the residuals come from a solve at 1/100 of both tolerances; above 0.05 standard
+      errors the last stage is fitted again there (`Identification.tolerance`).
+    - `quadratic_check`: at a converged fit, check the quadratic model at ±2 standard
+      errors along every direction and widen the errors where the cost rises less
+      (2p extra evaluations of the residuals).
+    """
+
+    max_steps: int = 60
+    gain_tol: float = 1e-3
+    patience: int = 12
+    determinacy: float = 0.5
+    path: str = "auto"
+    kinematic_bias: float = 0.1
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    sim_max_steps: int = 100_000
+    quadratic_check: bool = True
+    reach_check: bool = True
+    tolerance_check: bool = True
+
+    def __post_init__(self):
+        if self.path not in ("auto", "exact", "adaptive"):
+            raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {self.path!r}")
+        if not (int(self.max_steps) >= 1 and int(self.patience) >= 1):
+            raise ValueError("max_steps and patience must be >= 1")
+        if not (self.kinematic_bias >= 0):
+            raise ValueError(f"kinematic_bias must be >= 0, got {self.kinematic_bias!r}")
+        if not (0 < self.gain_tol < 1 and self.determinacy > 0):
+            raise ValueError("need 0 < gain_tol < 1 and determinacy > 0")
+
+
+class Identification(eqx.Module):
+    """Result of `identify` (NumPy arrays; `to_dict` for the JSON report, `summary()`
+    for a table).
+
+    - `outcome`: an `Outcome`; `message`: what happened, in words.
+    - `labels`, `estimate`, `start`: the fitted parameters (physical units).
+    - `standard_error`, `interval` (95 %): from the stated noise σ (`error_basis` says
+      which: "nominal" — or "scaled" when the noise is not stated);
+      `standard_error_scaled`, `interval_scaled`: scaled by `√(χ²/dof)`.
+    - `correlation`, `jacobian_singular_values`.
+    - `held`: parameters the record does not determine, held at their start: label →
+      `{"value", "reason", "predicted_relative_se"}`.
+    - `chi2`, `dof`, `misfit_band` (of `χ²/dof`), `residual_rms` (RMS/σ per record),
+      `gain` (the first-order test's predicted gain in units of `s²`), `cost` (`½χ²`
+      with priors), `cost_history`.
+    - `fitted`: per record, the predicted channels at the end point (n, k) (m, rad).
+    - `path` ("exact" or "adaptive"); `small_angle`: None, or when finite kinematics
+      were fitted with small-angle ones on the exact path (`FitOptions.kinematic_bias`),
+      the predicted largest parameter shift of that change in standard errors,
+      `{"bias_se_start", "bias_se_estimate", "tolerance"}`; `reach`: the reach tests of
+      fuzzy breakpoints near the largest elongation (`FitOptions.reach_check`), one dict
+      each: `parameter`, `largest_elongation` (m), `pinned_at` (m), `delta_chi2`,
+      `threshold`, `bounded_above` (None: the re-fit failed); `tolerance`: None (exact
+      path, or the check is off), else the tolerance check (`FitOptions.tolerance_check`):
+      `rtol`, `atol` of the fit, `rtol_check`, `atol_check`, `shift_se` (the predicted
+      largest shift at the check's tolerances, standard errors), `refit` (the last stage
+      was fitted again at the check's tolerances, which the estimate then belongs to);
+      `steps`, `starts`, `starts_converged`,
+      `starts_at_best`, `restarts`, `strategy`, `priors`, `warnings`, `wall_time`.
+    """
+
+    outcome: Outcome
+    message: str
+    labels: tuple[str, ...]
+    estimate: np.ndarray
+    start: np.ndarray
+    standard_error: np.ndarray
+    interval: np.ndarray
+    standard_error_scaled: np.ndarray
+    interval_scaled: np.ndarray
+    error_basis: str
+    correlation: np.ndarray
+    jacobian_singular_values: np.ndarray
+    held: dict
+    chi2: float
+    dof: int
+    misfit_band: tuple[float, float]
+    residual_rms: np.ndarray
+    gain: float
+    cost: float
+    cost_history: tuple[float, ...]
+    n_residuals: int
+    fitted: tuple[np.ndarray, ...]
+    path: str
+    steps: int
+    starts: int
+    starts_converged: int
+    starts_at_best: int
+    restarts: int
+    strategy: tuple[str, ...]
+    priors: dict
+    warnings: tuple[str, ...]
+    wall_time: float
+    small_angle: dict | None = None
+    reach: tuple[dict, ...] = ()
+    tolerance: dict | None = None
+
+    @property
+    def converged(self) -> bool:
+        """The outcome is `converged` (first-order test, no bound, residuals are noise)."""
+        return self.outcome is Outcome.CONVERGED
+
+    def values(self) -> dict[str, float]:
+        """Every parameter's value: the fitted estimates and the held start values."""
+        out = {lab: float(v) for lab, v in zip(self.labels, self.estimate)}
+        out.update({lab: float(h["value"]) for lab, h in self.held.items()})
+        return out
+
+    def to_dict(self, truth: dict | None = None) -> dict:
+        """The JSON report (strict JSON once written with `write_identification_json`);
+        with `truth` (a record's `[truth]` table) each parameter also has its truth, the
+        relative error, the error in standard errors and whether each interval covers it."""
+        params = {}
+        for j, lab in enumerate(self.labels):
+            entry = {
+                "estimate": float(self.estimate[j]),
+                "start": float(self.start[j]),
+                "standard_error": float(self.standard_error[j]),
+                "interval_95": [float(v) for v in self.interval[j]],
+                "standard_error_scaled": float(self.standard_error_scaled[j]),
+                "interval_95_scaled": [float(v) for v in self.interval_scaled[j]],
+                "held": False,
+            }
+            if lab in self.priors:
+                entry["prior"] = {"mean": self.priors[lab][0], "sd": self.priors[lab][1]}
+            params[lab] = entry
+        for lab, h in self.held.items():
+            params[lab] = {"estimate": float(h["value"]), "held": True, **h}
+        if truth:
+            for lab, entry in params.items():
+                t = truth_value(truth, lab)
+                if t is None:
+                    continue
+                entry["truth"] = t
+                entry["relative_error"] = (entry["estimate"] - t) / t if t else None
+                if not entry["held"]:
+                    se = entry["standard_error"]
+                    entry["error_in_se"] = (entry["estimate"] - t) / se if se > 0 else None
+                    lo, hi = entry["interval_95"]
+                    entry["truth_in_interval"] = bool(lo <= t <= hi)
+                    lo, hi = entry["interval_95_scaled"]
+                    entry["truth_in_interval_scaled"] = bool(lo <= t <= hi)
+        return {
+            "outcome": self.outcome.value,
+            "message": self.message,
+            "exit_code": self.outcome.exit_code,
+            "parameters": params,
+            "error_basis": self.error_basis,
+            "correlation": np.asarray(self.correlation).tolist(),
+            "chi2": self.chi2,
+            "dof": self.dof,
+            "chi2_per_dof": self.chi2 / self.dof,
+            "misfit_band": list(self.misfit_band),
+            "residual_rms_per_sigma": np.asarray(self.residual_rms).tolist(),
+            "predicted_gain_in_se2": self.gain,
+            "cost": self.cost,
+            "cost_history": list(self.cost_history),
+            "n_residuals": self.n_residuals,
+            "path": self.path,
+            "small_angle_kinematics": self.small_angle,
+            "reach_tests": list(self.reach),
+            "tolerance_check": self.tolerance,
+            "steps": self.steps,
+            "starts": self.starts,
+            "starts_converged": self.starts_converged,
+            "starts_at_best": self.starts_at_best,
+            "restarts": self.restarts,
+            "strategy": list(self.strategy),
+            "warnings": list(self.warnings),
+            "wall_time_s": self.wall_time,
+            "jacobian_singular_values": np.asarray(self.jacobian_singular_values).tolist(),
+        }
+
+    def summary(self, truth: dict | None = None) -> str:
+        """A readable table: the outcome first, then each parameter with its unit,
+        interval and (given `truth`) error."""
+        rows = [f"outcome: {self.outcome.value} — {self.message}"]
+        scaled = self.outcome is Outcome.MISFIT and self.error_basis == "nominal"
+        head = f"  {'parameter':<12} {'estimate':>13} {'unit':<6} {'95 % interval':>29}"
+        if scaled:
+            head += f" {'95 % scaled by √(χ²/dof)':>29}"
+        head += f" {'truth':>12} {'error':>9}"
+        rows.append(head)
+        for j, lab in enumerate(self.labels):
+            lo, hi = self.interval[j]
+            unit = parameter_unit(lab)
+            line = f"  {lab:<12} {self.estimate[j]:>13.6g} {unit:<6} [{lo:>12.6g}, {hi:>12.6g}]"
+            if scaled:
+                lo, hi = self.interval_scaled[j]
+                line += f" [{lo:>12.6g}, {hi:>12.6g}]"
+            rows.append(line + _truth_cells(truth, lab, self.estimate[j]))
+        for lab, h in self.held.items():
+            unit, note = parameter_unit(lab), "held: not determined"
+            rows.append(
+                f"  {lab:<12} {h['value']:>13.6g} {unit:<6} {note:>29}"
+                + _truth_cells(truth, lab, h["value"])
+            )
+        rows.append(
+            f"  χ²/dof {self.chi2 / self.dof:.4f} (noise alone: {self.misfit_band[0]:.3f}…"
+            f"{self.misfit_band[1]:.3f}), RMS/σ per record "
+            f"{np.round(np.asarray(self.residual_rms), 3).tolist()}; {self.steps} LM steps on "
+            f"the {self.path} path, {self.wall_time:.1f} s; intervals {self.error_basis}"
+        )
+        if self.small_angle is not None:
+            a = self.small_angle
+            rows.append(
+                "  finite kinematics fitted with small angles (exact path): predicted shift "
+                f"≤ {a['bias_se_start']:.3g} SE at the start, {a['bias_se_estimate']:.3g} SE at "
+                f"the estimate (tolerance {a['tolerance']:g} SE)"
+            )
+        if self.tolerance is not None and self.tolerance["refit"]:
+            t = self.tolerance
+            rows.append(
+                f"  solver tolerances: rtol {t['rtol']:g}, atol {t['atol']:g} would shift the "
+                f"estimate by {t['shift_se']:.3g} SE; fitted again at rtol "
+                f"{t['rtol_check']:g}, atol {t['atol_check']:g}"
+            )
+        rows += [f"  warning: {w}" for w in self.warnings]
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        values = ", ".join(
+            f"{lab}={v:.6g}±{se:.2g}"
+            for lab, v, se in zip(self.labels, self.estimate, self.standard_error)
+        )
+        return f"Identification({self.outcome.value}: {values})"
+
+
+def _truth_cells(truth, label, value) -> str:
+    t = truth_value(truth, label) if truth else None
+    if t is None:
+        return f" {'—':>12} {'':>9}"
+    err = f"{100 * (value - t) / t:+.2f} %" if t else ""
+    return f" {t:>12.6g} {err:>9}"
+
+
+def write_identification_json(path, result: Identification, *, truth=None, extra=None):
+    """Write the JSON report atomically, as strict JSON (non-finite numbers are `null`)."""
+    report = result.to_dict(truth)
+    if extra:
+        report.update(extra)
+    return write_json(path, report)

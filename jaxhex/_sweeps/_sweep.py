@@ -1,0 +1,327 @@
+"""Fuzzy-parameter sweeps: α-cuts of fuzzy parameters propagated through the model.
+
+Three propagation methods (Hanss, *Applied Fuzzy Arithmetic*, 2005):
+
+- `"vertex"` — the reduced transformation / vertex method: at each α-level all `2^m`
+  corners of the α-cut box. Exact when the output is monotonic in each parameter.
+- `"transformation"` — the general transformation method: at α-level `α_j` every
+  parameter takes the cut ends of all levels `α_k ≥ α_j` and its peak, and the full
+  grid of these points is evaluated; the envelopes are nested by construction.
+- `alpha_level_optimisation` — for non-monotonic outputs: at chosen times the bound of
+  the α-cut is found by projected gradient ascent/descent through the simulation,
+  started from the best points of a transformation-method sweep.
+
+Members are simulated with `jax.vmap` in chunks of fixed size (one compile, bounded
+memory), each chunk split over all devices of all processes (`_distributed`,
+docs/cluster.md). With a `workdir` every finished chunk is saved, and an interrupted
+sweep resumes without recomputing or losing finished chunks.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from .._base import _validation as check
+from .._base._compile import jit
+from .._base._errors import InputError
+from .._data._io import save_npz
+from .._physics._excitation import Excitation
+from .._physics._model import Hexapod
+from .._physics._parameters import apply_parameters
+from .._solution._simulate import simulate
+from ._members import FuzzyParameter, evaluate_members
+
+
+def _cut_points(params, alphas, method) -> list[np.ndarray]:
+    """Per α-level, the member parameter sets (rows)."""
+    alphas = np.asarray(alphas, dtype=float)
+    out = []
+    for a in alphas:
+        axes = []
+        for p in params:
+            if method == "vertex":
+                lo, hi = (float(v) for v in p.alpha_cut(a))
+                pts = [lo, hi] if hi > lo else [lo]
+            else:
+                pts = {float(p.number.peak)}
+                for b in alphas[alphas >= a]:
+                    pts.update(float(v) for v in p.alpha_cut(b))
+                pts = sorted(pts)
+            axes.append(pts)
+        out.append(np.array(list(itertools.product(*axes)), dtype=float))
+    return out
+
+
+class SweepResult(eqx.Module):
+    """Envelopes of a fuzzy sweep.
+
+    - `alphas` (L,), `ts` (n,), `channels`: output names.
+    - `lower`, `upper` (L, n, k): response envelope per α-level, time and channel.
+    - `influence` (L, m, k): Hanss-style influence shares of each parameter (sum to 1
+      over parameters): the mean |change of the output| when the parameter goes from
+      the lower to the upper end of its α-cut with the others at corners, summed over
+      time, normalised.
+    - `members` (M, m): the distinct parameter sets simulated; `n_evaluated`: members
+      computed in this call (the rest were loaded from saved chunks).
+    """
+
+    alphas: np.ndarray
+    ts: np.ndarray
+    channels: tuple[str, ...]
+    labels: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    influence: np.ndarray
+    members: np.ndarray
+    n_evaluated: int
+    wall_time: float
+
+    def summary(self) -> str:
+        """What was swept and, per α-level, the widest envelope of each channel (µm,
+        µrad) and each parameter's influence share (%)."""
+        t = np.asarray(self.ts)
+        rows = [
+            f"  fuzzy sweep of {', '.join(self.labels)}: {len(self.alphas)} α-levels, "
+            f"{t.size} times over {t[-1] - t[0]:.4g} s, {self.members.shape[0]} members "
+            f"({self.n_evaluated} computed now) in {self.wall_time:.1f} s",
+            f"  {'α':>5}  {'channel':<7} {'max width':>12}  influence (%)",
+        ]
+        width = np.max(np.asarray(self.upper) - np.asarray(self.lower), axis=1)  # (L, k)
+        for j, a in enumerate(np.asarray(self.alphas)):
+            for k, ch in enumerate(self.channels):
+                unit = "µrad" if ch in ("psi", "theta", "phi") else "µm"
+                shares = ", ".join(
+                    f"{lab} {100 * self.influence[j, m, k]:.0f}"
+                    for m, lab in enumerate(self.labels)
+                )
+                rows.append(f"  {a:>5g}  {ch:<7} {1e6 * width[j, k]:>7.4g} {unit:<4}  {shares}")
+        return "\n".join(rows)
+
+    def __repr__(self) -> str:
+        return f"SweepResult(\n{self.summary()}\n)"
+
+    def save(self, path) -> Path:
+        """Write the result to `.npz` (deterministic bytes; no pickle)."""
+        return save_npz(
+            path,
+            alphas=self.alphas,
+            ts=self.ts,
+            channels=np.array(self.channels),
+            labels=np.array(self.labels),
+            lower=self.lower,
+            upper=self.upper,
+            influence=self.influence,
+            members=self.members,
+        )
+
+
+def check_members(model: Hexapod, params: Sequence[FuzzyParameter], corners) -> None:
+    """Every corner of the parameter box (rows of `corners`) gives a physically valid
+    model (`_validation.check_model`: ΔC < C, A_1 < A_2, a positive stiffness, …);
+    the constraints are linear in each parameter, so the corners stand for the box.
+    Raises `InputError` naming the corner and the broken rule."""
+    labels = [p.label for p in params]
+    for row in np.asarray(corners, dtype=float):
+        try:
+            check.check_model(apply_parameters(model, params, jnp.asarray(row)), "model")
+        except InputError as e:
+            values = ", ".join(f"{lab} = {v:.6g}" for lab, v in zip(labels, row))
+            raise InputError(
+                f"the sweep's parameter ranges reach an invalid model at ({values}): {e}; "
+                "narrow the ranges"
+            ) from None
+
+
+def fuzzy_sweep(
+    model: Hexapod,
+    excitation: Excitation,
+    ts,
+    params: Sequence[FuzzyParameter],
+    alphas: Sequence[float] = (0.0, 0.5, 1.0),
+    *,
+    method: str = "transformation",
+    channels: Sequence[str] = ("x", "y", "z", "psi", "theta", "phi"),
+    output: Callable | None = None,
+    **kwargs,
+) -> SweepResult:
+    """Propagate fuzzy parameters through the simulation (see module docstring).
+
+    **Arguments:** `params`: `FuzzyParameter`s; `alphas`: membership levels in [0, 1];
+    `method`: `"vertex"` or `"transformation"`; `output`/`channels`: a function of the
+    `Trajectory` returning (n, k) and its channel names (default the pose `X`); other
+    keyword arguments go to `evaluate_members` (`chunk`, `workdir`, `rtol`, `atol`,
+    `progress`).
+    """
+    if method not in ("vertex", "transformation"):
+        raise ValueError(f"method must be 'vertex' or 'transformation', got {method!r}")
+    alphas = np.asarray(sorted(float(a) for a in alphas))
+    if alphas.size == 0 or alphas[0] < 0 or alphas[-1] > 1:
+        raise ValueError(f"alpha levels must lie in [0, 1], got {alphas.tolist()}")
+    if not params:
+        raise ValueError("fuzzy_sweep: no fuzzy parameters given")
+    start = time.perf_counter()
+    per_level = _cut_points(params, alphas, method)
+    corners = _cut_points(params, alphas, "vertex")
+    check_members(model, params, corners[0])
+    members, inverse = np.unique(np.concatenate(per_level + corners), axis=0, return_inverse=True)
+    n_out = np.asarray(ts).shape[0] * len(channels)
+    check.check_memory(3 * 8 * members.shape[0] * n_out, f"{members.shape[0]} sweep members")
+    outputs, computed = evaluate_members(
+        model, excitation, ts, params, members, output=output, **kwargs
+    )
+    sizes = [len(p) for p in per_level + corners]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    index = [inverse.reshape(-1)[offsets[i] : offsets[i + 1]] for i in range(len(sizes))]
+    levels = len(alphas)
+    lower = np.stack([outputs[index[j]].min(axis=0) for j in range(levels)])
+    upper = np.stack([outputs[index[j]].max(axis=0) for j in range(levels)])
+    influence = np.stack(
+        [_influence(outputs[index[levels + j]], corners[j], len(params)) for j in range(levels)]
+    )
+    return SweepResult(
+        alphas=alphas,
+        ts=np.asarray(ts),
+        channels=tuple(channels),
+        labels=tuple(p.label for p in params),
+        lower=lower,
+        upper=upper,
+        influence=influence,
+        members=members,
+        n_evaluated=computed,
+        wall_time=time.perf_counter() - start,
+    )
+
+
+def _influence(outputs, corners, m):
+    # outputs (2^m', n, k) on the corner grid of one α-level (itertools.product order).
+    shares = np.zeros((m, outputs.shape[-1]))
+    if corners.shape[0] == 1:
+        return shares
+    for j in range(m):
+        col = corners[:, j]
+        lo, hi = col.min(), col.max()
+        if hi == lo:
+            continue
+        low_rows = np.where(col == lo)[0]
+        diffs = []
+        for r in low_rows:
+            target = corners[r].copy()
+            target[j] = hi
+            partner = np.where(np.all(corners == target, axis=1))[0][0]
+            diffs.append(np.abs(outputs[partner] - outputs[r]))
+        shares[j] = np.mean(diffs, axis=0).sum(axis=0)
+    total = shares.sum(axis=0, keepdims=True)
+    return np.where(total > 0, shares / np.where(total > 0, total, 1.0), 0.0)
+
+
+@jit(quick=False)
+@eqx.debug.assert_max_traces(max_traces=None)  # counts traces (tests read the count)
+def _bound_values_and_grads(
+    u, t_idx, sign, model, excitation, ts, params, lo, width, channel, rtol, atol
+):
+    """Signed output `±X[t, channel]` at the box point `lo + width·u` and its gradient in
+    `u`, for each row of `u` (forward mode: few parameters, and no checkpointed reverse
+    pass through the solver)."""
+
+    def value(v, t_index, s):
+        traj = simulate(
+            apply_parameters(model, params, lo + width * v),
+            excitation,
+            ts,
+            rtol=rtol,
+            atol=atol,
+            adjoint=diffrax.ForwardMode(),
+        )
+        return s * traj.X[t_index, channel]
+
+    def value_and_grad(v, t_index, s):
+        f, jvp = jax.linearize(lambda w: value(w, t_index, s), v)
+        return f, jax.vmap(jvp)(jnp.eye(v.shape[0]))
+
+    return jax.vmap(value_and_grad)(u, t_idx, sign)
+
+
+def alpha_level_optimisation(
+    model: Hexapod,
+    excitation: Excitation,
+    ts,
+    params: Sequence[FuzzyParameter],
+    alpha: float,
+    times: Sequence[int],
+    channel: int,
+    *,
+    starts=None,
+    steps: int = 40,
+    learning_rate: float = 0.05,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The true bounds of one output over the α-cut box, by gradient.
+
+    For each output time index in `times`, minimise and maximise `X[t, channel]` (or
+    the sweep output) over the box with projected Adam in normalised coordinates,
+    from each row of `starts` (parameter sets, default the cut's corners and centre);
+    the best value ever visited is kept, so the result is never worse than the starts.
+
+    Returns `(lower (T,), upper (T,), argmin (T, m), argmax (T, m))`.
+    """
+    los, his = zip(*(p.alpha_cut(alpha) for p in params))
+    lo, hi = jnp.array([float(v) for v in los]), jnp.array([float(v) for v in his])
+    width = jnp.where(hi > lo, hi - lo, 1.0)
+    if starts is None:
+        corners = _cut_points(params, [alpha], "vertex")[0]
+        starts = np.concatenate([corners, 0.5 * (np.asarray(lo) + np.asarray(hi))[None]])
+    u0 = (jnp.asarray(starts, dtype=float) - lo) / width
+    ts = jnp.asarray(ts, dtype=float)
+    times = np.asarray(times, dtype=int)
+
+    def grad(u, t_idx, sign):
+        return _bound_values_and_grads(
+            u,
+            t_idx,
+            sign,
+            model,
+            excitation,
+            ts,
+            tuple(params),
+            lo,
+            width,
+            jnp.asarray(channel),
+            jnp.asarray(rtol, dtype=float),
+            jnp.asarray(atol, dtype=float),
+        )
+
+    opt = optax.adam(learning_rate)
+    n_s = u0.shape[0]
+    # One batch: every (time, direction, start) combination.
+    t_idx = jnp.asarray(np.repeat(times, 2 * n_s))
+    sign = jnp.asarray(np.tile(np.repeat([-1.0, 1.0], n_s), times.size))  # −: minimise
+    u = jnp.tile(u0, (2 * times.size, 1))
+    state = opt.init(u)
+    best = jnp.full(u.shape[0], -jnp.inf)
+    best_u = u
+    for _ in range(steps + 1):
+        f, g = grad(u, t_idx, sign)
+        better = f > best
+        best = jnp.where(better, f, best)
+        best_u = jnp.where(better[:, None], u, best_u)
+        updates, state = opt.update(-g, state, u)  # Adam: invariant to the scale of g
+        u = jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0)
+    best = np.asarray(best).reshape(times.size, 2, n_s)
+    best_u = np.asarray(best_u).reshape(times.size, 2, n_s, -1)
+    k_min, k_max = best[:, 0].argmax(axis=1), best[:, 1].argmax(axis=1)
+    rows = np.arange(times.size)
+    lower = -best[rows, 0, k_min]
+    upper = best[rows, 1, k_max]
+    to_x = np.asarray(lo) + np.asarray(width) * best_u
+    return lower, upper, to_x[rows, 0, k_min], to_x[rows, 1, k_max]
