@@ -319,7 +319,7 @@ def prototype_path() -> Path:
     packaged = resources.files("jaxhex") / "data" / "prototype.toml"
     if packaged.is_file():
         return Path(str(packaged))
-    return Path(__file__).resolve().parent.parent / "data" / "prototype.toml"
+    return Path(__file__).resolve().parents[2] / "data" / "prototype.toml"
 
 
 def load_prototype() -> Hexapod:

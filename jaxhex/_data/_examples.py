@@ -34,7 +34,7 @@ def data_dir() -> Path:
     packaged = resources.files("jaxhex") / "data"
     if (packaged / "prototype.toml").is_file():
         return Path(str(packaged))
-    return Path(__file__).resolve().parent.parent / "data"
+    return Path(__file__).resolve().parents[2] / "data"
 
 
 def example_names() -> dict[str, tuple[str, ...]]:
