@@ -270,3 +270,28 @@ def test_the_layer_check_fails_on_an_upward_import_and_a_loop():
     assert layer_violations(module_imports(across, packages)) == [
         "jaxhex._sweeps._sweep imports jaxhex._identification._problem (_sweeps -> _identification)"
     ]
+
+
+def test_architecture_names_every_module_once_under_its_folder():
+    # docs/architecture.md: a `### `_folder/`` heading per package and a "- `_name` —"
+    # item per module beneath it; the tree and the page must list the same modules.
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    named: list[str] = []
+    folder = None
+    for line in text.splitlines():
+        heading = re.match(r"### `(_[a-z_/]+)/`$", line)
+        if heading:
+            folder = heading.group(1)
+        elif line.startswith("## "):
+            folder = None
+        item = re.match(r"- `(_[a-z_0-9]+)` —", line)
+        if item and folder:
+            named.append(f"{folder}/{item.group(1)}")
+    root = ROOT / "jaxhex"
+    files = sorted(
+        str(p.relative_to(root).with_suffix(""))
+        for p in root.rglob("_*.py")
+        if p.name != "__init__.py" and p.parent != root
+    )
+    assert len(named) == len(set(named)), sorted(n for n in named if named.count(n) > 1)
+    assert sorted(named) == files

@@ -36,6 +36,7 @@ from .._physics._platform import KINEMATICS, RigidPlatform
 from .._physics._rods._rod import Rods
 from .._physics._rods._rod_models import variant_names
 from .._physics._stiffness import FuzzyStiffness, LinearStiffness
+from ._io import read_input_bytes
 
 # A Jacobian this ill-conditioned (dimensionless, see `jacobian_condition`) belongs to
 # a mechanism or a layout next to one: its stiffness matrix is not usable.
@@ -296,14 +297,7 @@ def read_toml_text(path: Path, what: str) -> str:
     """The text of a TOML file (a leading UTF-8 byte-order mark dropped); a missing
     file is `FileNotFoundError`, a directory, an unreadable or a binary file a
     `ConfigError` naming the file."""
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{what} not found: {path}") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory; give the {what}'s TOML file") from None
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read the {what}: {e.strerror}") from None
+    raw = read_input_bytes(path, what, "TOML", ConfigError)
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:

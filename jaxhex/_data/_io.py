@@ -124,6 +124,20 @@ def _check_directory(flag, path, directory: Path) -> None:
         )
 
 
+def read_input_bytes(path: Path, what: str, kind: str, error: type[Exception]) -> bytes:
+    """The bytes of the input file `path` (a `what`, e.g. "record", whose file is a
+    `kind` file, e.g. "CSV"): a missing file is `FileNotFoundError`, a directory or an
+    unreadable file an `error` naming the file."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a directory; give the {what}'s {kind} file") from None
+    except OSError as e:
+        raise error(f"{path}: cannot read the {what}: {e.strerror}") from None
+
+
 def write_trajectory_csv(path: str | os.PathLike, ts, X) -> Path:
     """Write `t,x,y,z,psi,theta,phi` (s, m, rad) to `path` atomically.
 

@@ -37,7 +37,7 @@ from ._csv import (
     match_tables,
     parse_csv,
 )
-from ._io import atomic_path
+from ._io import atomic_path, read_input_bytes
 from ._sidecar import (
     SIDECAR_KEYS,
     Sidecar,
@@ -312,14 +312,7 @@ def load_record(csv_path: str | Path) -> Record:
     """
     csv_path = Path(csv_path)
     sidecar_path = _sidecar_path(csv_path)
-    try:
-        raw = csv_path.read_bytes()
-    except FileNotFoundError:
-        raise FileNotFoundError(f"record not found: {csv_path}") from None
-    except IsADirectoryError:
-        raise RecordError(f"{csv_path}: is a directory; give the record's CSV file") from None
-    except OSError as e:
-        raise RecordError(f"{csv_path}: cannot read the record: {e.strerror}") from None
+    raw = read_input_bytes(csv_path, "record", "CSV", RecordError)
     text = decode(raw, csv_path)
     sidecar_text = None
     if sidecar_path.exists():

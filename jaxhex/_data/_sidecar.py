@@ -94,13 +94,19 @@ def array_of_tables(side: Sidecar, name: str) -> list:
     return tables
 
 
-def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
-    sensors: dict[str, tuple[Sensor, int]] = {}
-    for i, spec in enumerate(array_of_tables(side, "sensor")):
-        table = ("sensor", i)
-        label = f"[[sensor]] #{i + 1}"
+def named_tables(side: Sidecar, name: str):
+    """`(i, spec, table, label)` for each `[[name]]` table: its index, its content, its
+    position for messages and its label, `[[name]] #k (its name)`."""
+    for i, spec in enumerate(array_of_tables(side, name)):
+        label = f"[[{name}]] #{i + 1}"
         if isinstance(spec.get("name"), str):
             label += f" ({spec['name']})"
+        yield i, spec, (name, i), label
+
+
+def read_sensors(side: Sidecar) -> dict[str, tuple[Sensor, int]]:
+    sensors: dict[str, tuple[Sensor, int]] = {}
+    for i, spec, table, label in named_tables(side, "sensor"):
         unknown = sorted(set(spec) - set(_SENSOR_KEYS))
         if unknown:
             raise side.fail(
@@ -157,11 +163,7 @@ def _check_keys(side, table, label, spec, allowed, required):
 def read_rod_sensors(side: Sidecar) -> dict[str, tuple[RodSensor, int]]:
     """The `[[rod_sensor]]` tables by channel name, with their index."""
     out: dict[str, tuple[RodSensor, int]] = {}
-    for i, spec in enumerate(array_of_tables(side, "rod_sensor")):
-        table = ("rod_sensor", i)
-        label = f"[[rod_sensor]] #{i + 1}"
-        if isinstance(spec.get("name"), str):
-            label += f" ({spec['name']})"
+    for i, spec, table, label in named_tables(side, "rod_sensor"):
         kind = spec.get("kind")
         laser = kind == "displacement"
         required = ["name", "rod", "kind"] + ([] if laser else ["range", "noise"])
@@ -202,11 +204,7 @@ def read_rod_sensors(side: Sidecar) -> dict[str, tuple[RodSensor, int]]:
 def read_pose_noise(side: Sidecar) -> dict[str, tuple[dict, int]]:
     """The `[[pose]]` tables (noise, range, resolution of a pose channel) by channel."""
     out: dict[str, tuple[dict, int]] = {}
-    for i, spec in enumerate(array_of_tables(side, "pose")):
-        table = ("pose", i)
-        label = f"[[pose]] #{i + 1}"
-        if isinstance(spec.get("name"), str):
-            label += f" ({spec['name']})"
+    for i, spec, table, label in named_tables(side, "pose"):
         _check_keys(side, table, label, spec, _POSE_KEYS, ["name", "noise"])
         name = spec["name"]
         if name not in POSE_CHANNELS:

@@ -59,11 +59,12 @@ class Zero(AbstractSignal):
         return jnp.zeros(6) + 0.0 * t
 
 
-class HalfSine(AbstractSignal):
-    """Half-sine pulses: `A_k sin(π (t − t_k)/τ_k)` for `t_k ≤ t ≤ t_k + τ_k`, else 0.
+class AbstractPulse(AbstractSignal):
+    """One pulse per rod, `A_k f((t − t_k)/τ_k)` for `t_k ≤ t ≤ t_k + τ_k`, else 0, with
+    the pulse's shape `f` on the phase `[0, 1]` given by the subclass.
 
     **Arguments:** `amplitude` (m), `start` `t_k` (s), `duration` `τ_k` (s), each
-    broadcast to `(6,)`. One pulse per rod; a packet is a set of staggered starts.
+    broadcast to `(6,)`.
     """
 
     amplitude: Float[Array, "6"]
@@ -77,16 +78,31 @@ class HalfSine(AbstractSignal):
             _vec(duration),
         )
 
+    @abc.abstractmethod
+    def shape(self, phase: Float[Array, "6"]) -> Float[Array, "6"]:
+        """The pulse's shape `f(phase)` on `0 ≤ phase ≤ 1` (dimensionless)."""
+
     def __call__(self, t):
         phase = (t - self.start) / self.duration
         inside = (phase >= 0.0) & (phase <= 1.0)
-        return jnp.where(inside, self.amplitude * jnp.sin(jnp.pi * phase), 0.0)
+        return jnp.where(inside, self.amplitude * self.shape(phase), 0.0)
 
     def breakpoints(self):
         return jnp.concatenate([self.start, self.start + self.duration])
 
 
-class Tap(AbstractSignal):
+class HalfSine(AbstractPulse):
+    """Half-sine pulses: `A_k sin(π (t − t_k)/τ_k)` for `t_k ≤ t ≤ t_k + τ_k`, else 0.
+
+    **Arguments:** `amplitude` (m), `start` `t_k` (s), `duration` `τ_k` (s), each
+    broadcast to `(6,)`. One pulse per rod; a packet is a set of staggered starts.
+    """
+
+    def shape(self, phase):
+        return jnp.sin(jnp.pi * phase)
+
+
+class Tap(AbstractPulse):
     """Smooth taps: `A_k sin⁴(π (t − t_k)/τ_k)` for `t_k ≤ t ≤ t_k + τ_k`, else 0.
 
     The pulse and its first three derivatives vanish at both ends, so the acceleration
@@ -96,24 +112,8 @@ class Tap(AbstractSignal):
     `duration` `τ_k` (s), each broadcast to `(6,)`.
     """
 
-    amplitude: Float[Array, "6"]
-    start: Float[Array, "6"]
-    duration: Float[Array, "6"]
-
-    def __init__(self, amplitude, start, duration):
-        self.amplitude, self.start, self.duration = (
-            _vec(amplitude),
-            _vec(start),
-            _vec(duration),
-        )
-
-    def __call__(self, t):
-        phase = (t - self.start) / self.duration
-        inside = (phase >= 0.0) & (phase <= 1.0)
-        return jnp.where(inside, self.amplitude * jnp.sin(jnp.pi * phase) ** 4, 0.0)
-
-    def breakpoints(self):
-        return jnp.concatenate([self.start, self.start + self.duration])
+    def shape(self, phase):
+        return jnp.sin(jnp.pi * phase) ** 4
 
 
 class Harmonic(AbstractSignal):
