@@ -149,7 +149,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     for name, amp in (("small", SMALL), ("large", large)):
         exc = jaxhex.Excitation(drive=jaxhex.impulse(rod=1, amplitude=amp, duration=PULSE))
         res = jaxhex.fuzzy_sweep(model, exc, ts_sw, [spread], ALPHAS, chunk=8)
-        jaxhex.plot_sweep(out / f"fuzzy_sweep_{name}.png", res, [spread], channels=(0, 1))
+        jaxhex.plot_sweep(res, [spread], channels=(0, 1), path=out / f"fuzzy_sweep_{name}.png")
         width = res.upper[:, :, :2] - res.lower[:, :, :2]  # (L, n, 2)
         peak = np.abs(np.stack([res.lower, res.upper])[..., :2]).max()
         # α = 0 ends of the loop frequency: the two extreme members.

@@ -40,8 +40,11 @@ from ._data._io import write_json as write_json
 from ._data._io import write_trajectory_csv as write_trajectory_csv
 from ._data._plot import plot_fit as plot_fit
 from ._data._plot import plot_modes as plot_modes
+from ._data._plot import plot_profile as plot_profile
+from ._data._plot import plot_spectrum as plot_spectrum
 from ._data._plot import plot_sweep as plot_sweep
 from ._data._plot import plot_trajectory as plot_trajectory
+from ._data._plot import residual_spectrum as residual_spectrum
 from ._data._records import Record as Record
 from ._data._records import load_record as load_record
 from ._data._records import write_record as write_record
@@ -190,6 +193,8 @@ from ._solution._simulate import default_solver as default_solver
 from ._solution._simulate import simulate as simulate
 from ._solution._split_solver import SplitExponential as SplitExponential
 from ._solution._split_solver import SplitState as SplitState
+from ._solution._state_space import StateSpace as StateSpace
+from ._solution._state_space import to_state_space as to_state_space
 from ._solution._stop import StopDrive as StopDrive
 from ._solution._stop import stop_ode_rhs as stop_ode_rhs
 from ._solution._stop import stop_response as stop_response

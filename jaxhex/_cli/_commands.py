@@ -160,7 +160,7 @@ def sweep_command(args) -> int:
         )
         print(f"  α = {a:g}: influence on x, y, z: {shares}", file=sys.stderr)
     if args.plot and main:
-        plot_sweep(args.plot, result, params)
+        plot_sweep(result, params, path=args.plot)
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0
 
@@ -313,9 +313,9 @@ def simulate_command(args) -> int:
     if args.plot:
         _, axes = jaxhex.principal_stiffness_axes(model.geometry, model.series_stiffness())
         plot_trajectory(
-            args.plot,
             ts,
             X,
+            path=args.plot,
             axes=np.asarray(axes),
             title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
         )
@@ -364,6 +364,6 @@ def modes_command(args) -> int:
         )
         print(f"  wrote {args.out}", file=sys.stderr)
     if args.plot:
-        plot_modes(args.plot, modes, max_modes=count, title=f"{Path(source).name}: modes")
+        plot_modes(modes, max_modes=count, title=f"{Path(source).name}: modes", path=args.plot)
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0

@@ -141,12 +141,14 @@ def identify_command(args) -> int:
             f"{lab} = {v:.4g} ± {se:.2g} {jaxhex.parameter_unit(lab)}"
             for lab, v, se in zip(result.labels, result.estimate, result.standard_error)
         ]
+        obs = r0.observation()
         plot_fit(
-            args.plot,
             r0.ts,
             r0.channels,
             r0.values,
             fitted,
+            sigma=obs.sigma if obs.noise_known else None,
+            path=args.plot,
             title=f"{r0.path.name} ({result.outcome.value}): " + ", ".join(parts),
         )
         print(f"  wrote {args.plot}", file=sys.stderr)
@@ -154,7 +156,7 @@ def identify_command(args) -> int:
             target = Path(args.plot)
             tag = pr.label.replace("@", "_").replace("/", "-")
             out = target.with_name(f"{target.stem}.profile_{tag}{target.suffix}")
-            plot_profile(out, pr)
+            plot_profile(pr, path=out)
             print(f"  wrote {out}", file=sys.stderr)
     if args.save_config and main:
         _save_fitted(args.save_config, model, free, result, records)

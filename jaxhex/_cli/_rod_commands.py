@@ -76,11 +76,12 @@ def rodtest_command(args) -> int:
         rec = next(r for r in records if str(r.path) == level.records[0])
         fit = level.identification
         plot_fit(
-            args.plot,
             rec.ts,
             rec.channels,
             rec.values,
             fit.fitted[0],
+            sigma=rec.observation().sigma if rec.observation().noise_known else None,
+            path=args.plot,
             title=f"{rec.path.name} ({fit.outcome.value}): E = {level.modulus:.5g} Pa, "
             + ", ".join(f"ξ_{i + 1} = {x:.3g}" for i, x in enumerate(level.damping)),
         )

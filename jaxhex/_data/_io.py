@@ -10,6 +10,7 @@ import contextlib
 import json
 import math
 import os
+import sys
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -225,12 +226,12 @@ def figure_format(path: str | os.PathLike) -> str:
 
 def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120, close: bool = True) -> Path:
     """Save a matplotlib figure atomically in the format of `path`'s extension (PNG, PDF
-    or SVG), then close it (unless `close=False`); returns the path."""
+    or SVG), then close it (unless `close=False`); returns the path. Closing concerns
+    pyplot's figures only (an object-API `Figure` is registered nowhere), so pyplot is
+    not imported for it: importing it would choose a backend."""
     fmt = figure_format(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=fmt)
-    if close:
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
+    if close and "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close(fig)
     return Path(path)

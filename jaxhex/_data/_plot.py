@@ -1,7 +1,8 @@
-"""The figures of the command line (matplotlib, headless Agg backend).
-
-Every figure is written by `save_figure`: the format is the one the file's extension
-names (`.png`, `.pdf`, `.svg`), atomically. Every axis and title states its unit.
+"""The figures: every `plot_*` builds a `matplotlib.figure.Figure` with the object API
+and returns it. None touches pyplot's state or the backend (a notebook's inline backend
+stays as it was); a figure is saved only when a `path` is given, atomically, in the
+format its extension names (`.png`, `.pdf`, `.svg`). Figures of one panel draw into a
+given `ax`; the others fill a given `fig`. Every axis and title states its unit.
 """
 
 from __future__ import annotations
@@ -17,28 +18,48 @@ _ROTATIONS = ("psi", "theta", "phi")
 _SYMBOLS = {"psi": "ψ", "theta": "θ", "phi": "φ"}
 
 
-def _pyplot():
-    import matplotlib
+def _figure(fig, figsize):
+    """`fig`, or a new object-API figure (no pyplot: it is not registered anywhere, so
+    it neither shows up in a notebook twice nor needs closing)."""
+    if fig is not None:
+        return fig
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(figsize=figsize, layout="constrained")
 
 
-def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=None) -> None:
-    """Save a figure (format from `path`'s extension): the pole's path in the x–y plane
-    and the six time histories.
+def _axes(ax, figsize):
+    """`ax`, or the one axes of a new figure."""
+    if ax is not None:
+        return ax
+    return _figure(None, figsize).add_subplot()
+
+
+def _finish(fig, path, dpi):
+    if path is not None:
+        save_figure(fig, path, dpi=dpi, close=False)
+    return fig
+
+
+def _unit(name: str) -> str:
+    return "µrad" if name in _ROTATIONS else "µm"
+
+
+def plot_trajectory(
+    ts, X, *, title: str = "", axes=None, fig=None, path: str | os.PathLike | None = None
+):
+    """A trajectory's figure: the pole's path in the x–y plane and the six time histories.
 
     **Arguments:** `ts` (s), `X` (n, 6) in m and rad; `axes`: optional principal
     stiffness directions (3×3, columns) drawn as lines through the origin of the x–y
-    plot. Written atomically.
-    """
-    plt = _pyplot()
+    plot; `fig`: a figure to draw into (default: a new one); `path`: if given, the
+    figure is also saved there (format from the extension), atomically.
 
+    **Returns:** the `matplotlib.figure.Figure`.
+    """
     ts = np.asarray(ts)
     X = np.asarray(X)
-    fig = plt.figure(figsize=(12, 6), constrained_layout=True)
+    fig = _figure(fig, (12, 6))
     grid = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.3])
     ax_xy = fig.add_subplot(grid[:, 0])
     um = 1e6
@@ -77,27 +98,32 @@ def plot_trajectory(path: str | os.PathLike, ts, X, *, title: str = "", axes=Non
     ax_r.legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
-    save_figure(fig, path, dpi=120)
+    return _finish(fig, path, 120)
 
 
-def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> None:
-    """Save a figure of a fuzzy sweep (format from `path`'s extension): nested α-level
-    envelopes of the chosen channels over time (µm / µrad) and the membership functions
-    of the fuzzy parameters (in their units)."""
-    plt = _pyplot()
+def plot_sweep(result, params, *, channels=(0, 1), fig=None, path=None):
+    """A fuzzy sweep's figure: nested α-level envelopes of the chosen channels over time
+    (µm / µrad) and the membership functions of the fuzzy parameters (in their units).
+
+    **Arguments:** `result`: a `SweepResult`; `params`: its `FuzzyParameter`s;
+    `channels`: indices into `result.channels`; `fig`: a figure to draw into (default:
+    a new one); `path`: if given, also saved there, atomically.
+
+    **Returns:** the `matplotlib.figure.Figure`.
+    """
+    from matplotlib import colormaps
 
     alphas = np.asarray(result.alphas)
     ts = np.asarray(result.ts) * 1e3
     n_par = len(params)
-    fig = plt.figure(figsize=(13, 3.2 * max(len(channels), 1) + 0.5), constrained_layout=True)
+    fig = _figure(fig, (13, 3.2 * max(len(channels), 1) + 0.5))
     grid = fig.add_gridspec(max(len(channels), n_par), 2, width_ratios=[2.6, 1.0])
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     rows = max(len(channels), n_par)
     span = rows // max(len(channels), 1)
     for i, ch in enumerate(channels):
         ax = fig.add_subplot(grid[i * span : (i + 1) * span, 0])
         name = result.channels[ch]
-        unit = "µrad" if name in _ROTATIONS else "µm"
         for j in np.argsort(alphas):  # widest (α = 0) first, nested inside
             colour = cmap(0.15 + 0.75 * alphas[j])
             lo, hi = result.lower[j, :, ch] * 1e6, result.upper[j, :, ch] * 1e6
@@ -107,7 +133,7 @@ def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> N
                 ax.fill_between(
                     ts, lo, hi, color=colour, alpha=0.85, lw=0, label=f"α = {alphas[j]:g}"
                 )
-        ax.set_ylabel(f"{name} ({unit})")
+        ax.set_ylabel(f"{name} ({_unit(name)})")
         ax.legend(loc="upper right", fontsize=8)
         if i == len(channels) - 1:
             ax.set_xlabel("t (ms)")
@@ -130,67 +156,122 @@ def plot_sweep(path: str | os.PathLike, result, params, *, channels=(0, 1)) -> N
         ax.set_xlabel(f"{p.label} ({unit})" if unit else p.label)
         ax.set_title(f"fuzzy {p.label}: α-cuts", fontsize=9)
         ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
-    save_figure(fig, path, dpi=110)
+    return _finish(fig, path, 110)
 
 
-def plot_fit(path: str | os.PathLike, ts, channels, measured, fitted, *, title: str = "") -> None:
-    """Save a figure (format from `path`'s extension) comparing a record with the
-    identified model: measured and fitted channels (µm, µrad), the residuals, and the
-    residuals' one-sided amplitude spectrum (µm, µrad) over frequency (Hz)."""
-    plt = _pyplot()
+def residual_spectrum(ts, residual) -> tuple[np.ndarray, np.ndarray]:
+    """Welch's estimate of a residual's one-sided amplitude spectral density.
 
+    **Arguments:** `ts` (s, uniform), `residual` `(n,)` in its unit.
+
+    **Returns:** `(f, asd)`: frequencies (Hz) and the amplitude spectral density (unit
+    per √Hz), from `scipy.signal.welch` with Hann windows of up to 256 samples, half
+    overlapping (averaging the segments is what makes white noise a flat line, where a
+    raw periodogram scatters by 100 % at every frequency). White noise of standard
+    deviation σ lies at `σ·√(2·dt)`.
+    """
+    from scipy.signal import welch
+
+    ts = np.asarray(ts, dtype=float)
+    residual = np.asarray(residual, dtype=float)
+    dt = float((ts[-1] - ts[0]) / (ts.size - 1))
+    f, psd = welch(residual, fs=1.0 / dt, nperseg=min(residual.size, 256))
+    return f, np.sqrt(psd)
+
+
+def plot_spectrum(ts, residual, *, sigma=None, name: str = "x", ax=None, path=None):
+    """One residual's Welch amplitude spectral density (µm/√Hz or µrad/√Hz, see
+    `residual_spectrum`) over frequency (Hz), with the noise floor `σ·√(2·dt)` of white
+    noise when the noise σ (m or rad) is given.
+
+    **Arguments:** `ts` (s), `residual` `(n,)` (m or rad); `name`: the channel (its unit
+    follows); `ax`: axes to draw into (default: a new figure); `path`: if given, the
+    figure is also saved there, atomically.
+
+    **Returns:** the `matplotlib.figure.Figure` holding the axes.
+    """
+    ax = _axes(ax, (6, 4))
+    _draw_spectrum(ax, ts, residual, sigma, name)
+    ax.set_xlabel("f (Hz)")
+    return _finish(ax.figure, path, 110)
+
+
+def _draw_spectrum(ax, ts, residual, sigma, name):
+    unit = _unit(name)
+    f, asd = residual_spectrum(ts, np.asarray(residual) * 1e6)
+    ax.semilogy(f[1:], np.maximum(asd[1:], 1e-300), lw=0.8, color="tab:red", label="Welch")
+    if sigma is not None:
+        dt = float((ts[-1] - ts[0]) / (len(ts) - 1))
+        floor = float(sigma) * 1e6 * np.sqrt(2 * dt)
+        ax.axhline(floor, color="black", ls="--", lw=0.8, label="noise floor σ√(2·dt)")
+    ax.set_ylabel(f"ASD ({unit}/√Hz)")
+
+
+def plot_fit(ts, channels, measured, fitted, *, sigma=None, title: str = "", fig=None, path=None):
+    """A fit's figure, one row per channel: measured and fitted (µm, µrad); the residual
+    with a ±σ band of the noise (so residuals that are noise stay inside it about 68 %
+    of the time); the residual's Welch amplitude spectral density with the white-noise
+    floor (`plot_spectrum`).
+
+    **Arguments:** `ts` (s), `channels` (names), `measured` and `fitted` `(n, k)` (m,
+    rad); `sigma`: the noise σ of each channel `(k,)` (m, rad), e.g. a record's
+    `observation().sigma` — without it there is no band and no floor; `fig`: a figure
+    to draw into; `path`: if given, also saved there, atomically.
+
+    **Returns:** the `matplotlib.figure.Figure`.
+    """
     ts = np.asarray(ts)
     measured, fitted = np.asarray(measured), np.asarray(fitted)
     k = len(channels)
-    fig, axes = plt.subplots(
-        k,
-        3,
-        figsize=(14, 1.9 * k + 1),
-        squeeze=False,
-        constrained_layout=True,
-        gridspec_kw={"width_ratios": [2.2, 2.2, 1.3]},
-    )
-    dt = float(ts[1] - ts[0])
-    freqs = np.fft.rfftfreq(ts.size, dt)
+    sig = [None] * k if sigma is None else [float(s) for s in np.broadcast_to(sigma, (k,))]
+    fig = _figure(fig, (14, 1.9 * k + 1))
+    axes = fig.subplots(k, 3, squeeze=False, gridspec_kw={"width_ratios": [2.2, 2.2, 1.3]})
+    t_ms = ts * 1e3
     for i, name in enumerate(channels):
-        scale = 1e6
-        unit = "µrad" if name in _ROTATIONS else "µm"
+        unit = _unit(name)
         ax = axes[i, 0]
-        ax.plot(ts * 1e3, measured[:, i] * scale, ".", ms=1.5, color="grey", label="measured")
-        ax.plot(ts * 1e3, fitted[:, i] * scale, lw=0.9, color="tab:blue", label="fitted")
+        ax.plot(t_ms, measured[:, i] * 1e6, ".", ms=1.5, color="grey", label="measured")
+        ax.plot(t_ms, fitted[:, i] * 1e6, lw=0.9, color="tab:blue", label="fitted")
         ax.set_ylabel(f"{name} ({unit})")
-        res = (measured[:, i] - fitted[:, i]) * scale
-        axes[i, 1].plot(ts * 1e3, res, lw=0.6, color="tab:red")
+        res = measured[:, i] - fitted[:, i]
+        if sig[i] is not None:
+            band = sig[i] * 1e6
+            axes[i, 1].fill_between(
+                t_ms, -band, band, color="tab:grey", alpha=0.3, lw=0, label="±σ noise"
+            )
+        axes[i, 1].plot(t_ms, res * 1e6, lw=0.6, color="tab:red")
         axes[i, 1].set_ylabel(f"residual ({unit})")
-        spec = np.abs(np.fft.rfft(res)) * 2 / ts.size
-        axes[i, 2].semilogy(freqs, np.maximum(spec, 1e-12), lw=0.7, color="tab:red")
-        axes[i, 2].set_ylabel(f"|R(f)| ({unit})")
+        _draw_spectrum(axes[i, 2], ts, res, sig[i], name)
         if i == 0:
             ax.legend(loc="upper right", fontsize=7, markerscale=4)
             ax.set_title("measured and fitted (µm)")
             axes[i, 1].set_title("residual = measured − fitted (µm)")
-            axes[i, 2].set_title("residual amplitude spectrum (µm)")
+            axes[i, 2].set_title("residual spectral density (Welch)")
+            if sig[i] is not None:
+                axes[i, 1].legend(loc="upper right", fontsize=7)
+                axes[i, 2].legend(loc="upper right", fontsize=7)
     axes[-1, 0].set_xlabel("t (ms)")
     axes[-1, 1].set_xlabel("t (ms)")
     axes[-1, 2].set_xlabel("f (Hz)")
     if title:
         fig.suptitle(title)
-    save_figure(fig, path, dpi=100)
+    return _finish(fig, path, 100)
 
 
-def plot_modes(path: str | os.PathLike, modes, *, max_modes: int = 18, title: str = "") -> None:
-    """Save a figure of a `Modes` (format from `path`'s extension): natural frequency
-    (Hz) against damping ratio (%) of each mode, coloured by the platform's share of its
-    kinetic energy (%), and, for the six modes with the largest platform share, how
-    their kinetic energy divides over the platform coordinates (%)."""
-    plt = _pyplot()
+def plot_modes(modes, *, max_modes: int = 18, title: str = "", fig=None, path=None):
+    """A `Modes`' figure: natural frequency (Hz) against damping ratio (%) of each mode,
+    coloured by the platform's share of its kinetic energy (%), and, for the six modes
+    with the largest platform share, how their kinetic energy divides over the platform
+    coordinates (%). `fig`: a figure to draw into; `path`: if given, also saved there,
+    atomically.
 
+    **Returns:** the `matplotlib.figure.Figure`.
+    """
     f = np.asarray(modes.frequency)[:max_modes]
     zeta = 100 * np.asarray(modes.damping_ratio)[:max_modes]
     share = 100 * np.asarray(modes.platform_share)[:max_modes]
-    fig, (ax_f, ax_s) = plt.subplots(
-        1, 2, figsize=(13, 4.8), constrained_layout=True, gridspec_kw={"width_ratios": [1, 1.3]}
-    )
+    fig = _figure(fig, (13, 4.8))
+    ax_f, ax_s = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.3]})
     points = ax_f.scatter(f, zeta, c=share, cmap="viridis", vmin=0, vmax=100, s=36)
     # One label per cluster of (nearly) coincident modes, e.g. "1, 2".
     done = np.zeros(len(f), dtype=bool)
@@ -215,8 +296,7 @@ def plot_modes(path: str | os.PathLike, modes, *, max_modes: int = 18, title: st
     fig.colorbar(points, ax=ax_f, label="platform share of kinetic energy (%)")
 
     energy = np.asarray(modes.energy)
-    platform = np.argsort(-np.asarray(modes.platform_share))[:6]
-    platform = np.sort(platform)
+    platform = np.sort(np.argsort(-np.asarray(modes.platform_share))[:6])
     width = 0.8 / max(len(platform), 1)
     coords = [_SYMBOLS.get(c, c) for c in modes.labels[:6]]
     for k, j in enumerate(platform):
@@ -234,23 +314,21 @@ def plot_modes(path: str | os.PathLike, modes, *, max_modes: int = 18, title: st
     ax_s.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     if title:
         fig.suptitle(title)
-    save_figure(fig, path, dpi=110)
+    return _finish(fig, path, 110)
 
 
-def plot_profile(path: str | os.PathLike, profile) -> None:
-    """The profile likelihood of one parameter: `Δχ²` against its value, the 95 % level
-    and the interval it gives. Written atomically in the format of `path`'s extension."""
-    import matplotlib
+def plot_profile(profile, *, ax=None, path=None):
+    """A `Profile`'s figure: `Δχ²` against the parameter's value, the 95 % level and the
+    interval it gives. `ax`: axes to draw into (default: a new figure); `path`: if
+    given, also saved there, atomically.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    **Returns:** the `matplotlib.figure.Figure` holding the axes.
+    """
     from .._physics._parameters import PARAMETERS
-    from ._io import save_figure
 
     name = profile.label.partition("@")[0]
     unit = PARAMETERS[name].unit if name in PARAMETERS else ""
-    fig, ax = plt.subplots(figsize=(6, 4))
+    ax = _axes(ax, (6, 4))
     d = np.where(np.isfinite(profile.delta_chi2), profile.delta_chi2, np.nan)
     ax.plot(profile.values, d, "o-", ms=3)
     ax.axhline(profile.threshold, color="tab:red", lw=0.8, label="95 % level")
@@ -264,5 +342,4 @@ def plot_profile(path: str | os.PathLike, profile) -> None:
         ax.set_xscale("log")
     ax.set_title(f"profile likelihood of {profile.label}: 95 % interval [{lo}, {hi}] {unit}")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, path)
+    return _finish(ax.figure, path, 120)

@@ -292,7 +292,10 @@ def frf(
       (`coordinate_labels`) that each receive a unit generalised force.
     - `outputs`: `"pose"` (default; `x … phi`), `"all"`, or coordinate names.
 
-    **Returns:** a `FrequencyResponse`.
+    **Returns:** a `FrequencyResponse`; its `response` is ordered `(f, out, in)` over
+    frequencies in Hz. python-control and `scipy.signal` order a MIMO response
+    `(out, in, ω)` over ω in rad/s: `np.moveaxis(r.response, 0, -1)` at `ω = 2π f`.
+    `to_state_space` gives the same system as `(A, B, C, D)`.
 
     The inputs `"drive"` and `"base"` enter as in the equations of motion: the rod force
     `C e + b_r ė` with `e = u_0 + d`, and for the base also the inertial terms
