@@ -144,6 +144,7 @@ def sweep_command(args) -> int:
         workdir=args.workdir,
         rtol=args.rtol,
         atol=args.atol,
+        progress=True,  # the library is silent by default; the command line reports
     )
     main = jax.process_index() == 0  # in a multi-process run only process 0 writes
     if main:

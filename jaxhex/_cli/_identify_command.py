@@ -112,6 +112,7 @@ def identify_command(args) -> int:
         starts=args.starts,
         strategy=strategy,
         options=options,
+        progress=True,  # the library is silent by default; the command line reports
     )
     truth = records[0].truth if len(records) == 1 else None
     profiles = []
@@ -204,7 +205,7 @@ def _identify_each(args, records, models, free, start, strategy, options) -> int
         file=sys.stderr,
     )
     result = jaxhex.identify_ensemble(
-        records, free, model=models, start=start, windows=windows, options=options
+        records, free, model=models, start=start, windows=windows, options=options, progress=True
     )
     report = result.to_dict([r.truth for r in records])
     labels = set(result.labels)

@@ -57,7 +57,7 @@ def rodtest_command(args) -> int:
         file=sys.stderr,
     )
     options = jaxhex.FitOptions(max_steps=args.max_steps)
-    result = jaxhex.rodtest(records, model=model, start=start, options=options)
+    result = jaxhex.rodtest(records, model=model, start=start, options=options, progress=True)
     truths = jaxhex.rodtest_truths(records, result)
     report = result.to_dict(truths)
     report["records"] = [str(r.path) for r in records]
@@ -192,7 +192,14 @@ def design_command(args) -> int:
         file=sys.stderr,
     )
     report = design_experiment(
-        model, free, like, space, baseline=baseline, check=args.check, seed=args.seed
+        model,
+        free,
+        like,
+        space,
+        baseline=baseline,
+        check=args.check,
+        seed=args.seed,
+        progress=True,
     )
     jaxhex.write_json(args.out, report.to_dict())
     print()

@@ -384,7 +384,7 @@ def optimise_design(
     space: DesignSpace | None = None,
     *,
     max_steps: int = 30,
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ):
     """Search every (kind, rod) of `space` from `candidate(kind, rod, like, space)` and

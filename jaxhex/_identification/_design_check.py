@@ -66,7 +66,7 @@ def check_design(
     seed: int = 0,
     start_offset: float = 0.1,
     options: FitOptions | None = None,
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ) -> dict:
     """Fit `n` noisy records of `design` (`simulate_readings`, the model's values as the
@@ -227,7 +227,7 @@ def design_experiment(
     seed: int = 0,
     max_steps: int = 30,
     options: FitOptions | None = None,
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ) -> DesignReport:
     """Design a platform experiment (`optimise_design` from `like`'s sensors and timing),

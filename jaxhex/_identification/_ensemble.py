@@ -172,7 +172,7 @@ def identify_ensemble(
     start: dict[str, float] | None = None,
     windows: Sequence[float] = (0.25, 0.5, 1.0),
     options: FitOptions | None = None,
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ) -> EnsembleIdentification:
     """Identify `free` on each record of `records` separately, all records at once.
@@ -190,7 +190,7 @@ def identify_ensemble(
     - `windows`: window continuation — fractions of the record fitted in turn, each
       stage starting from the last (`(1.0,)` fits the whole record at once).
     - `options`: `FitOptions` (solver and simulation settings, the path).
-    - `progress`: print one line per stage to `stream` (default stderr).
+    - `progress`: print one line per stage to `stream` (default stderr); off by default.
 
     **Returns:** an `EnsembleIdentification` with each record's outcome. Raises
     `ValueError` for an empty ensemble, records of different structure, a record without

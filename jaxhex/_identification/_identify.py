@@ -148,7 +148,7 @@ def identify(
     strategy: Sequence[str] = DEFAULT_STRATEGY,
     windows: Sequence[float] = (0.25, 0.5, 1.0),
     options: FitOptions | None = None,
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ) -> Identification:
     """Identify `free` parameters from `records` (jointly, parameters shared).
@@ -171,7 +171,8 @@ def identify(
       `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the whole
       record once.
     - `options`: `FitOptions` (solver and simulation settings, the path).
-    - `progress`: print the stages and one line per iteration to `stream` (stderr).
+    - `progress`: print the stages and one line per iteration to `stream` (stderr);
+      off by default, the library is silent (the command line turns it on).
 
     **Returns:** an `Identification`, whatever the outcome: read `outcome` and `message`
     (and `summary()`); nothing is raised for a fit that does not converge, a parameter

@@ -254,7 +254,7 @@ def rodtest(
     model: Hexapod,
     start: Mapping[str, float] | None = None,
     options: FitOptions | None = None,
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ) -> RodTest:
     """Fit `E` and `ξ_1 … ξ_N` of the tested rod from rod-test records (module docstring).

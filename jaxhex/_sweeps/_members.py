@@ -215,7 +215,7 @@ def evaluate_members(
     atol: float = 1e-12,
     max_steps: int = 200_000,
     path: str = "auto",
-    progress: bool = True,
+    progress: bool = False,
     stream=None,
 ) -> tuple[np.ndarray, int]:
     """Simulate every parameter set in `members` (M, m) in vmapped chunks.
