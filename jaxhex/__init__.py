@@ -20,6 +20,8 @@ from ._base._errors import FitError as FitError
 from ._base._errors import InputError as InputError
 from ._base._errors import OutputError as OutputError
 from ._base._errors import RecordError as RecordError
+from ._base._frames import to_dataframe as to_dataframe
+from ._base._frames import to_xarray as to_xarray
 from ._base._version import __version__ as __version__
 from ._data._config import config_from_dict as config_from_dict
 from ._data._config import load_config as load_config
@@ -65,6 +67,7 @@ from ._identification._ensemble import identify_ensemble as identify_ensemble
 from ._identification._identify import identify as identify
 from ._identification._outcome import Outcome as Outcome
 from ._identification._problem import FreeParameter as FreeParameter
+from ._identification._problem import free_parameters as free_parameters
 from ._identification._problem import parse_free as parse_free
 from ._identification._problem import predict_records as predict_records
 from ._identification._profile import Profile as Profile

@@ -23,9 +23,17 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._base._errors import RecordError
+from .._base._frames import check_units, frame_times, pose_unit, time_frame
 from .._base._validation import shorten
 from .._physics._excitation import Excitation
-from .._physics._observation import POSE_CHANNELS, Observation, RodSensor, Sensor, observation
+from .._physics._observation import (
+    POSE_CHANNELS,
+    ROD_KINDS,
+    Observation,
+    RodSensor,
+    Sensor,
+    observation,
+)
 from .._solution._rig import AbstractSetup, RobotSetup
 from ._csv import (
     MEASURED,
@@ -222,6 +230,38 @@ class Record(eqx.Module):
         raise KeyError(
             f"{self.path}: no column {name!r}; columns: t, {self.channels + self.inputs}"
         )
+
+    def channel_units(self) -> dict[str, str]:
+        """Each measured channel's SI unit (m, rad; a rod channel's kind's unit)."""
+        rod = {s.name: ROD_KINDS[s.kind] for s in self.rod_sensors}
+        return {c: rod.get(c, pose_unit(c)) for c in self.channels}
+
+    def to_dataframe(self, *, inputs: bool = False):
+        """The record as a `pandas.DataFrame` indexed by `t` (s), one column per measured
+        channel (and, with `inputs=True`, per sampled input), SI units in
+        `attrs["units"]`. Needs the `frames` extra (pandas); `Record.from_dataframe`
+        reads it back."""
+        columns = {c: np.asarray(self.values[:, k]) for k, c in enumerate(self.channels)}
+        units = self.channel_units()
+        if inputs:
+            columns |= {c: np.asarray(self.input_values[:, k]) for k, c in enumerate(self.inputs)}
+            units |= {c: "m" for c in self.inputs}
+        return time_frame(self.ts, columns, units, name=str(self.path))
+
+    @classmethod
+    def from_dataframe(cls, frame, **kwargs) -> Record:
+        """A record from a `pandas.DataFrame`: times in its index named `t` or a column
+        `t` (s), every other column a measured channel (as `from_arrays`' `channels`).
+        Units stated in `frame.attrs["units"]` must be the SI ones (`InputError`
+        otherwise: convert µm to m first). Other keyword arguments go to `from_arrays`
+        (`excitation`, `sensors`, `pose_noise`, `config`, …)."""
+        name = kwargs.pop("name", frame.attrs.get("name", "<data frame>"))
+        ts = frame_times(frame, name)
+        names = [str(c) for c in frame.columns if c != "t"]
+        rod = {s.name: ROD_KINDS[s.kind] for s in (kwargs.get("rod_sensors") or {}).values()}
+        check_units(frame, {c: rod.get(c, pose_unit(c)) for c in names}, name)
+        channels = {c: np.asarray(frame[c], dtype=float) for c in names}
+        return cls.from_arrays(ts, channels, name=name, **kwargs)
 
 
 # --------------------------------------------------------------------------------------

@@ -69,7 +69,7 @@ from ._least_squares import (
     solve_all,
 )
 from ._outcome import Outcome, misfit_band
-from ._problem import FreeParameter, Problem, make_problem
+from ._problem import FreeParameter, Problem, free_parameters, make_problem
 from ._reach import reach_tests
 from ._result import FitOptions, Identification
 from ._starts import (
@@ -136,7 +136,7 @@ def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dic
 
 def identify(
     records: Sequence[Record],
-    free: Sequence[FreeParameter],
+    free: Sequence[FreeParameter | str] | Mapping[str, float | None] | str,
     *,
     model: Hexapod,
     start: Mapping[str, float] | None = None,
@@ -156,7 +156,8 @@ def identify(
     **Arguments:**
 
     - `records`: loaded `Record`s (`load_record`).
-    - `free`: `FreeParameter`s (see `parse_free`).
+    - `free`: the parameters to fit: labels (`["C", "c_h"]`), a mapping label → start
+      (`{"C": 1.3e6, "c_h": None}`), `FreeParameter`s, or `"C,c_h"` (`free_parameters`).
     - `model`: the starting model (e.g. `jaxhex.record_model(records[0])`, or a robot
       configuration); the free parameters are set on it.
     - `start`: starting values by label (default: the model's values).
@@ -182,7 +183,7 @@ def identify(
     stream = sys.stderr if stream is None else stream
     t_start = time.perf_counter()
     options = FitOptions() if options is None else options
-    records, free = list(records), tuple(free)
+    records, (free, named) = list(records), free_parameters(free)
     priors = dict(priors or {})
     insist = set(insist)
     strategy = tuple(strategy)
@@ -211,7 +212,7 @@ def identify(
             raise ValueError(f"{p.label}: record index {p.record} but only {len(records)} records")
         if p.name == "offset" and p.channel not in records[p.record].channels:
             raise ValueError(f"{p.label}: record has no channel {p.channel!r}")
-    start = dict(start or {})
+    start = {**named, **(start or {})}  # `start` wins over starts named in `free`
     values = [float(start.get(p.label, p.value_in(model))) for p in free]
     start_point(free, values)  # validates each start against its transform's domain
     path = choose_path(options.path, model)

@@ -11,6 +11,7 @@ masked to the samples of the current window.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import equinox as eqx
 import jax
@@ -187,6 +188,37 @@ def parse_free(spec: str) -> list[FreeParameter]:
     if not out:
         raise ValueError("no free parameters given")
     return out
+
+
+def free_parameters(free) -> tuple[tuple[FreeParameter, ...], dict[str, float]]:
+    """The free parameters however they are named, and the starts named with them.
+
+    `free` may be `FreeParameter`s; labels (`"C"`, `"C@1/2"`, `"xi[0.001:0.05]"`,
+    `"offset:s1"`), alone or mixed with `FreeParameter`s; a mapping label → start value
+    (`{"C": 1.3e6, "c_h": None}`, None: the model's value); or one string in the command
+    line's grammar (`"C,c_h"`, `parse_free`). **Returns** `(parameters, starts)`.
+    """
+    if isinstance(free, FreeParameter):
+        free = [free]
+    if isinstance(free, str):
+        return tuple(parse_free(free)), {}
+    starts: dict[str, float] = {}
+    items = free.items() if isinstance(free, Mapping) else ((p, None) for p in free)
+    out = []
+    for key, value in items:
+        if isinstance(key, str):
+            parsed = parse_free(key)
+            if len(parsed) != 1:
+                raise ValueError(f"free parameter {key!r}: name one parameter per entry")
+            key = parsed[0]
+        if not isinstance(key, FreeParameter):
+            raise ValueError(
+                f"free parameters are FreeParameter objects or labels, got {type(key).__name__}"
+            )
+        out.append(key)
+        if value is not None:
+            starts[key.label] = float(value)
+    return tuple(out), starts
 
 
 class RecordData(eqx.Module):

@@ -143,6 +143,47 @@ class Identification(eqx.Module):
         out.update({lab: float(h["value"]) for lab, h in self.held.items()})
         return out
 
+    def to_dataframe(self):
+        """The estimates as a `pandas.DataFrame` (the `frames` extra), one row per fitted
+        parameter (index `parameter`, its label): `estimate`, `standard_error`, the 95 %
+        interval `lower`, `upper` (nominal), their σ-scaled twins (`*_scaled`), `start`
+        and `unit`; held parameters follow with `held` True and their start as estimate.
+        `attrs`: `outcome`, `chi2_per_dof`, `error_basis`, `units`."""
+        from .._base._frames import pandas
+
+        pd = pandas()
+        rows = {
+            "estimate": np.asarray(self.estimate, dtype=float),
+            "standard_error": np.asarray(self.standard_error, dtype=float),
+            "lower": np.asarray(self.interval, dtype=float)[:, 0],
+            "upper": np.asarray(self.interval, dtype=float)[:, 1],
+            "standard_error_scaled": np.asarray(self.standard_error_scaled, dtype=float),
+            "lower_scaled": np.asarray(self.interval_scaled, dtype=float)[:, 0],
+            "upper_scaled": np.asarray(self.interval_scaled, dtype=float)[:, 1],
+            "start": np.asarray(self.start, dtype=float),
+            "unit": [parameter_unit(lab) for lab in self.labels],
+            "held": [False] * len(self.labels),
+        }
+        frame = pd.DataFrame(rows, index=pd.Index(list(self.labels), name="parameter"))
+        if self.held:
+            held = pd.DataFrame(
+                {
+                    "estimate": [float(h["value"]) for h in self.held.values()],
+                    "start": [float(h["value"]) for h in self.held.values()],
+                    "unit": [parameter_unit(lab) for lab in self.held],
+                    "held": [True] * len(self.held),
+                },
+                index=pd.Index(list(self.held), name="parameter"),
+            )
+            frame = pd.concat([frame, held])
+        frame.attrs.update(
+            outcome=self.outcome.value,
+            chi2_per_dof=float(self.chi2 / self.dof) if self.dof else float("nan"),
+            error_basis=self.error_basis,
+            units=dict(zip(frame.index, frame["unit"])),
+        )
+        return frame
+
     def to_dict(self, truth: dict | None = None) -> dict:
         """The JSON report (strict JSON once written with `write_identification_json`);
         with `truth` (a record's `[truth]` table) each parameter also has its truth, the

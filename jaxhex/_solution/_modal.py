@@ -90,6 +90,34 @@ class Modes(eqx.Module):
         """The platform rows `x … phi` of `shape`."""
         return self.shape[:6]
 
+    def to_dataframe(self, *, shapes: bool = False):
+        """The modes as a `pandas.DataFrame` (the `frames` extra), one row per mode
+        (index `mode`, 1…r): `frequency` and `damped_frequency` (Hz), `damping_ratio`
+        and `platform_share` (1), `dominant` (the coordinate with most of the mode's
+        kinetic energy); with `shapes=True` also the complex platform shape entries
+        `shape_x … shape_phi`. Units in `attrs["units"]`."""
+        from .._base._frames import pandas
+
+        pd = pandas()
+        energy = np.asarray(self.energy)
+        columns = {
+            "frequency": np.asarray(self.frequency),
+            "damped_frequency": np.asarray(self.damped_frequency),
+            "damping_ratio": np.asarray(self.damping_ratio),
+            "platform_share": np.asarray(self.platform_share),
+            "dominant": [self.labels[int(i)] for i in np.argmax(energy, axis=0)],
+        }
+        units = {"frequency": "Hz", "damped_frequency": "Hz", "damping_ratio": "1"}
+        units |= {"platform_share": "1", "dominant": ""}
+        if shapes:
+            for k, name in enumerate(self.labels[:6]):
+                columns[f"shape_{name}"] = np.asarray(self.shape[k])
+                units[f"shape_{name}"] = "φᴴMφ = 1"  # mass-normalised, SI
+        index = pd.Index(np.arange(1, len(self.frequency) + 1), name="mode")
+        frame = pd.DataFrame(columns, index=index)
+        frame.attrs["units"] = units
+        return frame
+
     def summary(self, max_modes: int | None = None) -> str:
         """A table: mode, `f_n` (Hz), `ζ` (%), platform energy share (%), and the
         coordinate that carries most of the mode's kinetic energy."""

@@ -13,8 +13,11 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from .._base._compile import jit
+from .._base._errors import InputError
+from .._base._frames import channel_dataset, check_units, frame_times, pose_unit, time_frame
 from .._physics._excitation import Excitation
 from .._physics._model import Hexapod, State
+from .._physics._observation import POSE_CHANNELS
 from .._physics._stiffness import AbstractStiffness, LinearStiffness
 
 OUTPUTS = ("hinge_force", "midsection", "elongation", "state")
@@ -48,6 +51,91 @@ class Trajectory(eqx.Module):
     ok: Array
     num_steps: Int[Array, ""]
     num_rejected: Int[Array, ""]
+
+    def _columns(self) -> tuple[dict, dict]:
+        """`({name: samples}, {name: unit})`: `x … phi`, then each requested per-rod
+        output as `hinge_force1 … 6` (N), `midsection1 …` (m), `elongation1 …` (m)."""
+        columns = {c: np.asarray(self.X[:, k]) for k, c in enumerate(POSE_CHANNELS)}
+        units = {c: pose_unit(c) for c in POSE_CHANNELS}
+        for field, unit in _ROD_OUTPUTS.items():
+            value = getattr(self, field)
+            if value is not None:
+                for k in range(6):
+                    columns[f"{field}{k + 1}"] = np.asarray(value[:, k])
+                    units[f"{field}{k + 1}"] = unit
+        return columns, units
+
+    def to_dataframe(self):
+        """The trajectory as a `pandas.DataFrame` indexed by `t` (s): `x … phi` (m,
+        rad) and the requested rod outputs, SI units in `attrs["units"]` (the `frames`
+        extra). `Trajectory.from_dataframe` reads it back."""
+        columns, units = self._columns()
+        return time_frame(self.ts, columns, units)
+
+    def to_xarray(self):
+        """The trajectory as an `xarray.Dataset`: `X` over `(t, channel)` (channels
+        `x … phi`, each with its `unit` coordinate), rod outputs over `(t, rod)`, `t`
+        in s (the `frames` extra). `Trajectory.from_xarray` reads it back."""
+        variables = {"X": (("t", "channel"), np.asarray(self.X))}
+        units = {"X": "m, rad (see unit)"}
+        for field, unit in _ROD_OUTPUTS.items():
+            if getattr(self, field) is not None:
+                variables[field] = (("t", "rod"), np.asarray(getattr(self, field)))
+                units[field] = unit
+        coords = {"t": np.asarray(self.ts), "channel": list(POSE_CHANNELS)}
+        if len(variables) > 1:
+            coords["rod"] = np.arange(1, 7)
+        ds = channel_dataset(
+            coords, variables, [pose_unit(c) for c in POSE_CHANNELS], variable_units=units
+        )
+        ds["t"].attrs["units"] = "s"
+        return ds
+
+    @classmethod
+    def from_dataframe(cls, frame) -> Trajectory:
+        """A `Trajectory` of data (times in the index `t` or a column `t`, s; columns
+        `x … phi` and optional rod outputs, SI as `to_dataframe` writes them). Not a
+        solve: `ok` is True and the step counts are 0."""
+        columns, units = {c: None for c in POSE_CHANNELS}, {c: pose_unit(c) for c in POSE_CHANNELS}
+        check_units(frame, units, "Trajectory.from_dataframe")
+        missing = [c for c in columns if c not in frame.columns]
+        if missing:
+            raise InputError(f"Trajectory.from_dataframe: no column(s) {missing}")
+        ts = frame_times(frame, "Trajectory.from_dataframe")
+        rods = {
+            f: np.column_stack([frame[f"{f}{k}"] for k in range(1, 7)])
+            for f in _ROD_OUTPUTS
+            if f"{f}1" in frame.columns
+        }
+        X = np.column_stack([frame[c] for c in POSE_CHANNELS])
+        return _data_trajectory(ts, X, rods)
+
+    @classmethod
+    def from_xarray(cls, ds) -> Trajectory:
+        """The inverse of `to_xarray` (channels in `x … phi` order, SI)."""
+        X = ds["X"].transpose("t", "channel").sel(channel=list(POSE_CHANNELS))
+        if "unit" in X.coords and list(X.coords["unit"].values) != [
+            pose_unit(c) for c in POSE_CHANNELS
+        ]:
+            raise InputError(f"Trajectory.from_xarray: units {list(X.coords['unit'].values)}")
+        rods = {f: np.asarray(ds[f].transpose("t", "rod")) for f in _ROD_OUTPUTS if f in ds}
+        return _data_trajectory(np.asarray(ds["t"]), np.asarray(X), rods)
+
+
+_ROD_OUTPUTS = {"hinge_force": "N", "midsection": "m", "elongation": "m"}
+
+
+def _data_trajectory(ts, X, rods) -> Trajectory:
+    return Trajectory(
+        jnp.asarray(ts, dtype=float),
+        jnp.asarray(X, dtype=float),
+        *(None if rods.get(f) is None else jnp.asarray(rods[f], dtype=float) for f in _ROD_OUTPUTS),
+        None,
+        diffrax.RESULTS.successful,
+        jnp.asarray(True),
+        jnp.asarray(0),
+        jnp.asarray(0),
+    )
 
 
 def _flat_vector_field(unravel):

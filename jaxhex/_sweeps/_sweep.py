@@ -34,6 +34,7 @@ import optax
 from .._base import _validation as check
 from .._base._compile import jit
 from .._base._errors import InputError
+from .._base._frames import channel_dataset
 from .._data._io import save_npz
 from .._physics._excitation import Excitation
 from .._physics._model import Hexapod
@@ -109,6 +110,54 @@ class SweepResult(eqx.Module):
 
     def __repr__(self) -> str:
         return f"SweepResult(\n{self.summary()}\n)"
+
+    def to_xarray(self):
+        """The sweep as an `xarray.Dataset` (the `frames` extra): `lower`, `upper` over
+        `(alpha, t, channel)` (each channel's SI unit in the `unit` coordinate),
+        `influence` over `(alpha, parameter, channel)` (1), `members` over
+        `(member, parameter)`; `t` in s. Large sweeps go to netCDF with
+        `ds.to_netcdf(path)`; `SweepResult.from_xarray` reads it back."""
+        units = ["rad" if c in ("psi", "theta", "phi") else "m" for c in self.channels]
+        ds = channel_dataset(
+            {
+                "alpha": self.alphas,
+                "t": self.ts,
+                "channel": list(self.channels),
+                "parameter": list(self.labels),
+            },
+            {
+                "lower": (("alpha", "t", "channel"), self.lower),
+                "upper": (("alpha", "t", "channel"), self.upper),
+                "influence": (("alpha", "parameter", "channel"), self.influence),
+                "members": (("member", "parameter"), self.members),
+            },
+            units,
+            variable_units={"lower": "see unit", "upper": "see unit", "influence": "1"},
+            n_evaluated=int(self.n_evaluated),
+            wall_time=float(self.wall_time),
+        )
+        ds["t"].attrs["units"] = "s"
+        ds["alpha"].attrs["units"] = "1"
+        return ds
+
+    @classmethod
+    def from_xarray(cls, ds) -> SweepResult:
+        """The inverse of `to_xarray`."""
+        def array(name, *dims):
+            return np.asarray(ds[name].transpose(*dims))
+
+        return cls(
+            alphas=np.asarray(ds["alpha"], dtype=float),
+            ts=np.asarray(ds["t"], dtype=float),
+            channels=tuple(str(c) for c in ds["channel"].values),
+            labels=tuple(str(c) for c in ds["parameter"].values),
+            lower=array("lower", "alpha", "t", "channel"),
+            upper=array("upper", "alpha", "t", "channel"),
+            influence=array("influence", "alpha", "parameter", "channel"),
+            members=array("members", "member", "parameter"),
+            n_evaluated=int(ds.attrs.get("n_evaluated", 0)),
+            wall_time=float(ds.attrs.get("wall_time", 0.0)),
+        )
 
     def save(self, path) -> Path:
         """Write the result to `.npz` (deterministic bytes; no pickle)."""
