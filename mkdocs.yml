@@ -44,6 +44,11 @@ not_in_nav: |
 
 nav:
   - Home: index.md
+  - Workflows:
+      - Simulate: workflows/simulate.md
+      - Identify from arrays: workflows/identify.md
+      - Fuzzy sweep: workflows/sweep.md
+      - Modes and state space: workflows/modal.md
   - The model: model.md
   - Parameters: parameters.md
   - Files: files.md
