@@ -33,6 +33,12 @@ _DEBUG = argparse.ArgumentParser(add_help=False)
 _DEBUG.add_argument(
     "--debug", action="store_true", help="on an error, also print the Python traceback"
 )
+_DEBUG.add_argument(
+    "--no-compile-cache",
+    action="store_true",
+    help="do not use JAX's persistent compilation cache in the user's cache directory "
+    "(also: JAXHEX_NO_COMPILE_CACHE=1)",
+)
 
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
 

@@ -72,3 +72,57 @@ def configure_cpu_threads(environ=os.environ, version: str | None = None) -> str
         return None
     environ["PJRT_NPROC"] = "1"
     return "1"
+
+
+# --------------------------------------------------------------------------------------
+# The persistent compilation cache of the command line
+# --------------------------------------------------------------------------------------
+
+CACHE_OFF = "JAXHEX_NO_COMPILE_CACHE"  # set (to anything but "" or "0") to turn it off
+CACHE_DIR = "JAXHEX_COMPILE_CACHE"  # where the cache lives (default: user_cache_dir())
+
+
+def user_cache_dir(environ=os.environ) -> str:
+    """jaxhex's compilation cache in the user's cache directory: `$XDG_CACHE_HOME` (or
+    `~/.cache`) on Linux, `~/Library/Caches` on macOS, `%LOCALAPPDATA%` on Windows, then
+    `jaxhex/jax-<jax version>` (a new JAX starts a new cache)."""
+    import sys
+
+    import jax
+
+    if sys.platform == "darwin":
+        base = os.path.expanduser("~/Library/Caches")
+    elif sys.platform == "win32":
+        base = environ.get("LOCALAPPDATA") or os.path.expanduser("~\\AppData\\Local")
+    else:
+        base = environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
+    return os.path.join(base, "jaxhex", f"jax-{jax.__version__}")
+
+
+def enable_compilation_cache(disabled: bool = False, environ=os.environ) -> str | None:
+    """Turn on JAX's persistent compilation cache for this process (the command line
+    calls it before it computes): compiled programs are stored on disk and a second run
+    of the same command loads them instead of compiling again.
+
+    Off when `disabled` (the `--no-compile-cache` flag), when `$JAXHEX_NO_COMPILE_CACHE`
+    is set (not "" or "0"), or when JAX's own `JAX_COMPILATION_CACHE_DIR` already chose a
+    directory (then JAX's settings stand). The directory is `$JAXHEX_COMPILE_CACHE` or
+    `user_cache_dir()`. Programs are stored when they took at least 0.5 s to compile
+    (`jax_persistent_cache_min_compile_time_secs`; smaller ones cost about as much to
+    load); programs with host callbacks (progress lines compiled into a solve) are never
+    stored by JAX. Returns the directory, or None when off. A directory that cannot be
+    created leaves the cache off (the run is only slower)."""
+    if disabled or environ.get(CACHE_OFF, "") not in ("", "0"):
+        return None
+    if environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return environ["JAX_COMPILATION_CACHE_DIR"]
+    import jax
+
+    path = environ.get(CACHE_DIR) or user_cache_dir(environ)
+    try:
+        os.makedirs(path, mode=0o700, exist_ok=True)  # trusted: only the user writes it
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return path

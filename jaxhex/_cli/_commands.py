@@ -20,6 +20,18 @@ from ._specs import (
 )
 
 
+def start_computing(args) -> None:
+    """Before a command computes: JAX's persistent compilation cache, so that a second
+    run loads its programs instead of compiling them (off with `--no-compile-cache` or
+    `$JAXHEX_NO_COMPILE_CACHE`, see `_runtime.enable_compilation_cache`), and the solvers'
+    per-iteration progress lines compiled in (the command line reports them)."""
+    from .._base._runtime import enable_compilation_cache
+    from .._identification._least_squares import compile_progress
+
+    enable_compilation_cache(getattr(args, "no_compile_cache", False))
+    compile_progress(True)
+
+
 def _load_model(config):
     """The robot of a CONFIG argument (a path or `jaxhex:NAME`), or the prototype."""
     import jaxhex
@@ -95,6 +107,7 @@ def _spec_files(specs) -> list[str]:
 
 
 def sweep_command(args) -> int:
+    start_computing(args)
     import jax
 
     import jaxhex
@@ -258,6 +271,7 @@ def solve_in_segments(
 
 
 def simulate_command(args) -> int:
+    start_computing(args)
     import diffrax
     import numpy as np
 
@@ -327,6 +341,7 @@ def simulate_command(args) -> int:
 def modes_command(args) -> int:
     """`jaxhex modes`: the damped modes of the linearised model, a table (stdout), and
     optionally a JSON file and a figure."""
+    start_computing(args)
     import numpy as np
 
     import jaxhex

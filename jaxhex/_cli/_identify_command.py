@@ -14,6 +14,7 @@ from ._commands import (
     _config_path,
     _record_inputs,
     _record_path,
+    start_computing,
 )
 from ._specs import (
     parse_free_spec,
@@ -54,6 +55,7 @@ def _check_identify_args(args) -> None:
 
 
 def identify_command(args) -> int:
+    start_computing(args)
     import jax
 
     import jaxhex

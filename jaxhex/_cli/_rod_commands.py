@@ -17,11 +17,13 @@ from ._commands import (
     _load_model,
     _record_inputs,
     _record_path,
+    start_computing,
 )
 from ._specs import parse_bounds, parse_free_spec, parse_rod_channel, parse_start
 
 
 def rodtest_command(args) -> int:
+    start_computing(args)
     import jaxhex
 
     from .._data._plot import plot_fit
@@ -138,6 +140,7 @@ def _design_flags(args):
 
 
 def design_command(args) -> int:
+    start_computing(args)
     import jax.numpy as jnp
 
     import jaxhex

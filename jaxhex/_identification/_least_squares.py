@@ -95,6 +95,17 @@ def gain_and_scale(
     return gain, s2, chi2
 
 
+_PROGRESS = {"compiled": False}
+
+
+def compile_progress(on: bool) -> None:
+    """Compile the per-iteration progress callback into every solver from now on
+    (`on=True`; the command line, which reports), or only into solvers asked for
+    progress (`False`, the default: the library's programs carry no host callback, so
+    the persistent compilation cache can hold them)."""
+    _PROGRESS["compiled"] = bool(on)
+
+
 def _quiet(**kwargs) -> None:
     del kwargs
 
@@ -172,6 +183,10 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
       the first evaluation (a probe of the start: its residuals and Jacobian).
     - `patience`: stop after this many rejected trials in a row (a stall).
     - `progress`: print one line per iteration to standard error (a host callback).
+      The callback is compiled in only for a solver asked for progress, or for every
+      solver once `compile_progress(True)` (the command line) has been called: a program
+      with a host callback is never stored in JAX's persistent compilation cache, and
+      progress as data lets the verbose and quiet solvers share one compilation.
     - `max_step`: the trust region's largest radius in the unconstrained coordinates
       (default 1: a factor e in a log-transformed parameter; `CappedDescent`).
 
@@ -191,6 +206,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
     gain_tol: Array
     patience: Array
     progress: Array
+    report: bool = eqx.field(static=True)
 
     def __init__(
         self,
@@ -211,6 +227,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         self.gain_tol = jnp.asarray(gain_tol, dtype=float)
         self.patience = jnp.asarray(patience, dtype=int)
         self.progress = jnp.asarray(progress, dtype=bool)
+        self.report = bool(progress) or _PROGRESS["compiled"]
 
     def terminate(self, fn, y, args, options, state, tags):
         r = state.f_info.residual
@@ -223,16 +240,17 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         converged = started & (jnp.isinf(self.gain_tol) | (finite & (gain <= self.gain_tol * s2)))
         stalled = started & (state.num_steps_since_acceptance >= self.patience)
         failed = started & jnp.invert(finite)
-        jax.debug.callback(  # always compiled in: `progress` is data, not structure
-            _print_iteration_if,
-            started & self.progress,
-            state.num_steps,
-            state.num_accepted_steps,
-            state.num_steps_since_acceptance,
-            0.5 * chi2,
-            gain / s2,
-            jnp.sqrt(chi2 / n_data),
-        )
+        if self.report:  # compiled in when asked: `progress` is data, not structure
+            jax.debug.callback(
+                _print_iteration_if,
+                started & self.progress,
+                state.num_steps,
+                state.num_accepted_steps,
+                state.num_steps_since_acceptance,
+                0.5 * chi2,
+                gain / s2,
+                jnp.sqrt(chi2 / n_data),
+            )
         return converged | stalled | failed, optx.RESULTS.successful
 
 

@@ -143,6 +143,7 @@ class SweepResult(eqx.Module):
     @classmethod
     def from_xarray(cls, ds) -> SweepResult:
         """The inverse of `to_xarray`."""
+
         def array(name, *dims):
             return np.asarray(ds[name].transpose(*dims))
 
