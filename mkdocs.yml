@@ -44,6 +44,9 @@ not_in_nav: |
 
 nav:
   - Home: index.md
+  - Python use: guide.md
+  - The command line: cli.md
+  - Performance and solver choice: performance.md
   - Workflows:
       - Simulate: workflows/simulate.md
       - Identify from arrays: workflows/identify.md

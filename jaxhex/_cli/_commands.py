@@ -23,13 +23,16 @@ from ._specs import (
 def start_computing(args) -> None:
     """Before a command computes: JAX's persistent compilation cache, so that a second
     run loads its programs instead of compiling them (off with `--no-compile-cache` or
-    `$JAXHEX_NO_COMPILE_CACHE`, see `_runtime.enable_compilation_cache`), and the solvers'
-    per-iteration progress lines compiled in (the command line reports them)."""
+    `$JAXHEX_NO_COMPILE_CACHE`; `_runtime.enable_compilation_cache`). With the cache on,
+    equinox's in-program error checks return NaN instead of raising through a host
+    callback, which JAX never caches: jaxhex's checks of the results (non-finite
+    outputs, the fit's `failed` outcome) report such a failure instead."""
     from .._base._runtime import enable_compilation_cache
-    from .._identification._least_squares import compile_progress
 
-    enable_compilation_cache(getattr(args, "no_compile_cache", False))
-    compile_progress(True)
+    if enable_compilation_cache(getattr(args, "no_compile_cache", False)) is not None:
+        import equinox._errors
+
+        equinox._errors.EQX_ON_ERROR = "nan"  # read when a program is traced
 
 
 def _load_model(config):

@@ -95,17 +95,6 @@ def gain_and_scale(
     return gain, s2, chi2
 
 
-_PROGRESS = {"compiled": False}
-
-
-def compile_progress(on: bool) -> None:
-    """Compile the per-iteration progress callback into every solver from now on
-    (`on=True`; the command line, which reports), or only into solvers asked for
-    progress (`False`, the default: the library's programs carry no host callback, so
-    the persistent compilation cache can hold them)."""
-    _PROGRESS["compiled"] = bool(on)
-
-
 def _quiet(**kwargs) -> None:
     del kwargs
 
@@ -183,14 +172,14 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
       the first evaluation (a probe of the start: its residuals and Jacobian).
     - `patience`: stop after this many rejected trials in a row (a stall).
     - `progress`: print one line per iteration to standard error (a host callback).
-      The callback is compiled in only for a solver asked for progress, or for every
-      solver once `compile_progress(True)` (the command line) has been called: a program
-      with a host callback is never stored in JAX's persistent compilation cache, and
-      progress as data lets the verbose and quiet solvers share one compilation.
+      The callback is compiled in only for a solver asked for progress: JAX never
+      stores a program with a host callback in its persistent compilation cache, so
+      the quiet solvers (the library's default) stay cacheable.
     - `max_step`: the trust region's largest radius in the unconstrained coordinates
       (default 1: a factor e in a log-transformed parameter; `CappedDescent`).
 
-    All four are array leaves, so solvers that differ in them share one compilation.
+    `gain_tol`, `patience` and `max_step` are array leaves, so solvers that differ in them
+    share one compilation; `progress` decides whether the callback is compiled in.
 
     Options (the `options` of `optimistix.least_squares`): `n_data` — the number of
     data residuals (default: all residuals); `noise_known` — whether the residuals are
@@ -227,7 +216,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         self.gain_tol = jnp.asarray(gain_tol, dtype=float)
         self.patience = jnp.asarray(patience, dtype=int)
         self.progress = jnp.asarray(progress, dtype=bool)
-        self.report = bool(progress) or _PROGRESS["compiled"]
+        self.report = bool(progress)
 
     def terminate(self, fn, y, args, options, state, tags):
         r = state.f_info.residual
