@@ -107,6 +107,44 @@ def test_sensor_outputs_are_the_linearised_readings(prototype):
     # pose terms cancel to about 1/5 of the largest (measured 1.1e-10 there, 1e-14 below).
     assert _relative(ss.frequency_response(FREQS), want) < 1e-9
     assert np.abs(ss.C[:, 6:]).max() == 0  # the sensors see the platform only
-    rods = jaxhex.load_record(jaxhex.example_record("rods/joint_impulse")).observation()
-    with pytest.raises(jaxhex.InputError, match="rod channels"):
-        jaxhex.to_state_space(prototype, outputs=rods)
+
+
+def test_rod_channel_outputs_follow_the_rod_field(prototype):
+    """Rod channels: the displacement at x/l is u_0(1 − ξ) + u_R ξ + Σ q φ(x), so with
+    drive inputs its response is the field's combination of frf's `u_k` and `q_k_i`
+    responses; a rod's acceleration channel under force inputs is −ω² times it."""
+    record = jaxhex.load_record(jaxhex.example_record("rods/joint_impulse"))
+    obs = record.observation()
+    rods = [s for s in obs.rod_sensors]
+    ss = jaxhex.to_state_space(prototype, inputs="drive", outputs=obs)
+    assert ss.outputs == obs.channels
+    H = np.asarray(jaxhex.frf(prototype, FREQS, inputs="drive", outputs="all").response)
+    n_modes, labels = prototype.n_modes, jaxhex.coordinate_labels(prototype)
+    from jaxhex._physics._rods._rod import rod_mass
+
+    got = ss.frequency_response(FREQS)
+    for s in rods:
+        k, xi = s.rod - 1, float(s.position)
+        shape, _ = prototype.variant.mode_shapes(n_modes, jnp.asarray([xi]))
+        root = np.sqrt(2.0 / float(rod_mass(prototype.rods, prototype.rod_lengths)[k]))
+        q = [labels.index(f"q{k + 1}_{i}") for i in range(1, n_modes + 1)]
+        want = xi * H[:, labels.index(f"u{k + 1}")] + np.einsum(
+            "i,fij->fj", root * np.asarray(shape)[0], H[:, q]
+        )
+        row = obs.channels.index(s.name)
+        # 1e-8: the field sums u_R and modal terms that nearly cancel at 2 kHz (measured
+        # 4e-9 there); a wrong shape, scale or position would be off by O(1).
+        assert _relative(got[:, row : row + 1], want[:, None]) < 1e-8, s.name
+    acc = jaxhex.RodSensor("r9", rod=2, kind="acceleration", position=0.5)
+    disp = jaxhex.RodSensor("r9", rod=2, kind="displacement", position=0.5)
+    one = [
+        jaxhex.Record.from_arrays([0.0, 1.0], {"r9": [0.0, 0.0]}, rod_sensors={"r9": x})
+        for x in (acc, disp)
+    ]
+    a = jaxhex.to_state_space(prototype, inputs="force", outputs=one[0].observation())
+    d = jaxhex.to_state_space(prototype, inputs="force", outputs=one[1].observation())
+    w2 = (2 * np.pi * FREQS) ** 2
+    want = -w2[:, None, None] * d.frequency_response(FREQS)
+    assert _relative(a.frequency_response(FREQS), want) < 1e-9
+    with pytest.raises(jaxhex.InputError, match="acceleration channels"):
+        jaxhex.to_state_space(prototype, inputs="drive", outputs=one[0].observation())

@@ -22,7 +22,8 @@ import numpy as np
 
 from .._base._errors import InputError
 from .._physics._model import Hexapod
-from .._physics._observation import Observation
+from .._physics._observation import ROD_KINDS, Observation
+from .._physics._rods._rod import RodInputs
 from ._modal import POSE_LABELS, _assemble, _input_forces, _select, coordinate_labels
 
 
@@ -60,20 +61,57 @@ class StateSpace(eqx.Module):
         )
 
 
-def _output_matrix(model: Hexapod, outputs, labels) -> tuple[np.ndarray, tuple[str, ...]]:
-    """`(S, names)`: the outputs as rows over the coordinates `z`."""
+def _rod_rows(model: Hexapod, rod_sensors):
+    """The rod channels' readings as `G_z z + G_a z̈ + G_d d + G_b u_0 + G_ab ü_0`
+    (the rod model's axial field is linear in all of them): the five matrices."""
+    from ._discrete import vector_to_state
+
+    variant = model.variant
+    if not hasattr(variant, "field"):
+        raise InputError(f"to_state_space: rod channels need a modal rod model, not {variant.name}")
+    n_c = variant.n_coordinates(model.n_modes)
+    rods = jnp.array([s.rod - 1 for s in rod_sensors])
+    positions = jnp.stack([jnp.asarray(s.position, dtype=float) for s in rod_sensors])
+    pick = jnp.array([list(ROD_KINDS).index(s.kind) for s in rod_sensors])
+
+    def reading(z, z_acc, drive, base, base_acc):
+        zero = jnp.zeros_like(z)
+        state = vector_to_state(jnp.concatenate([z, zero]), n_c).rods
+        rates = vector_to_state(jnp.concatenate([zero, z_acc]), n_c).rods  # ü_R, q̈
+        inputs = RodInputs(drive, jnp.zeros(6), base, jnp.zeros(6), base_acc)
+        fields = variant.field(model.rods, model.rod_lengths, state, inputs, rates, rods, positions)
+        return jnp.stack(fields)[pick, jnp.arange(len(rod_sensors))]
+
+    n = 12 + 6 * n_c
+    args = (jnp.zeros(n), jnp.zeros(n), jnp.zeros(6), jnp.zeros(6), jnp.zeros(6))
+    return [np.asarray(g) for g in jax.jacfwd(reading, argnums=(0, 1, 2, 3, 4))(*args)]
+
+
+def _output_matrix(model: Hexapod, outputs, labels, inputs):
+    """`(S, S_acc, S_in, names)`: the outputs as `S z + S_acc z̈ + S_in u`."""
     n = len(labels)
     if isinstance(outputs, Observation):
-        if outputs.needs_state:
-            raise InputError(
-                "to_state_space: rod channels are not available as outputs yet; use pose "
-                "and laser-sensor channels, or coordinate names (u1…u6, q1_1…)"
-            )
         # The channels' Jacobian at rest: pose channels copy X, sensors are linearised.
-        jac = jax.jacfwd(lambda x: outputs.predict(x[None])[0])(jnp.zeros(6))
-        S = np.zeros((jac.shape[0], n))
-        S[:, :6] = np.asarray(jac)
-        return S, tuple(outputs.channels)
+        pose = [c for c in outputs.channels if c not in {s.name for s in outputs.rod_sensors}]
+        obs = Observation(tuple(pose), outputs.sensors, jnp.ones(len(pose)))  # σ unused
+        jac = jax.jacfwd(lambda x: obs.predict(x[None])[0])(jnp.zeros(6))
+        rows = {
+            c: np.concatenate([np.asarray(jac[k]), np.zeros(n - 6)]) for k, c in enumerate(pose)
+        }
+        zero_in = np.zeros(6 if isinstance(inputs, str) else len(inputs))
+        acc = {c: np.zeros(n) for c in pose}
+        direct = {c: zero_in for c in pose}
+        if outputs.rod_sensors:
+            g_z, g_a, g_d, g_b, g_ab = _rod_rows(model, outputs.rod_sensors)
+            g_in = g_d if inputs == "drive" else g_b if inputs == "base" else None
+            for k, s in enumerate(outputs.rod_sensors):
+                rows[s.name], acc[s.name] = g_z[k], g_a[k]
+                direct[s.name] = zero_in if g_in is None else g_in[k]
+                if inputs == "base" and np.any(g_ab[k]):
+                    acc[s.name] = np.nan * g_a[k]  # ü_0 feeds through: not proper
+        names = tuple(outputs.channels)
+        stack = [np.stack([d[c] for c in names]) for d in (rows, acc, direct)]
+        return (*stack, names)
     if isinstance(outputs, str):
         if outputs not in ("pose", "all"):
             raise InputError(
@@ -89,7 +127,7 @@ def _output_matrix(model: Hexapod, outputs, labels) -> tuple[np.ndarray, tuple[s
         raise InputError(str(e).replace("frf:", "to_state_space:")) from None
     S = np.zeros((len(rows), n))
     S[np.arange(len(rows)), rows] = 1.0
-    return S, names
+    return S, np.zeros_like(S), 0.0, names
 
 
 def to_state_space(
@@ -108,8 +146,10 @@ def to_state_space(
       (drive length changes `d1…d6`, m), `"base"` (base-end displacements `u01…u06`, m),
       or coordinate names that each receive a unit generalised force.
     - `outputs`: `"pose"` (`x … phi`, m and rad), `"all"` coordinates, coordinate names,
-      or an `Observation` (a record's `observation()`: pose and laser-sensor channels,
-      linearised about rest).
+      or an `Observation` (a record's `observation()`): pose and laser-sensor channels
+      (linearised about rest) and rod channels — displacement (m) and strain (1) with
+      any input, acceleration (m/s²) with force inputs (with drive or base inputs its
+      response grows with frequency: `InputError`).
 
     **Returns:** a `StateSpace` (unpacks to `A, B, C, D`). Its frequency response
     equals `frf(model, f, inputs=…, outputs=…)` at every `f` (Hz); python-control's
@@ -131,7 +171,16 @@ def to_state_space(
         raise InputError(str(e).replace("frf:", "to_state_space:")) from None
     M, Dm, K = (np.asarray(a) for a in (system.M, system.D, system.K))
     b0, b1, b2 = (np.asarray(b) for b in (b0, b1, b2))
-    S, out_names = _output_matrix(model, outputs, labels)
+    S, S_acc, S_in, out_names = _output_matrix(model, outputs, labels, inputs)
+    accelerations = np.any(S_acc != 0, axis=1)
+    if np.any(accelerations) and (np.any(b1) or np.any(b2) or np.any(np.isnan(S_acc))):
+        bad = [c for c, a in zip(out_names, accelerations) if a]
+        raise InputError(
+            f"to_state_space: acceleration channels {bad} respond to {inputs!r} inputs "
+            "through their rate or acceleration, which no (A, B, C, D) can hold (the "
+            "response grows with frequency); use force inputs, or displacement and strain "
+            "channels"
+        )
     n = M.shape[0]
     shift2 = np.linalg.solve(M, b2)  # z = w + M⁻¹B₂ u
     b1p = b1 - Dm @ shift2
@@ -139,7 +188,9 @@ def to_state_space(
     shift1 = np.linalg.solve(M, b1p)  # ẇ = v + M⁻¹B₁' u
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, Dm)]])
     B = np.concatenate([shift1, np.linalg.solve(M, b0p - Dm @ shift1)])
-    C = np.concatenate([S, np.zeros_like(S)], axis=1)
-    D = S @ shift2
+    # y = S z + S_acc z̈ + S_in u, with z = w + M⁻¹B₂u and (force inputs only, when
+    # S_acc ≠ 0) z̈ = −M⁻¹K z − M⁻¹D ż + M⁻¹B₀ u.
+    C = np.concatenate([S, np.zeros_like(S)], axis=1) + S_acc @ A[n:]
+    D = S @ shift2 + S_in + S_acc @ B[n:]
     states = labels + tuple(f"d{c}" for c in labels)
     return StateSpace(A, B, C, D, states, tuple(in_names), tuple(out_names), tuple(in_units))
