@@ -44,6 +44,14 @@ not_in_nav: |
 
 nav:
   - Home: index.md
+  - Python use: guide.md
+  - The command line: cli.md
+  - Performance and solver choice: performance.md
+  - Workflows:
+      - Simulate: workflows/simulate.md
+      - Identify from arrays: workflows/identify.md
+      - Fuzzy sweep: workflows/sweep.md
+      - Modes and state space: workflows/modal.md
   - The model: model.md
   - Parameters: parameters.md
   - Files: files.md

@@ -20,6 +20,8 @@ from ._base._errors import FitError as FitError
 from ._base._errors import InputError as InputError
 from ._base._errors import OutputError as OutputError
 from ._base._errors import RecordError as RecordError
+from ._base._frames import to_dataframe as to_dataframe
+from ._base._frames import to_xarray as to_xarray
 from ._base._version import __version__ as __version__
 from ._data._config import config_from_dict as config_from_dict
 from ._data._config import load_config as load_config
@@ -40,8 +42,11 @@ from ._data._io import write_json as write_json
 from ._data._io import write_trajectory_csv as write_trajectory_csv
 from ._data._plot import plot_fit as plot_fit
 from ._data._plot import plot_modes as plot_modes
+from ._data._plot import plot_profile as plot_profile
+from ._data._plot import plot_spectrum as plot_spectrum
 from ._data._plot import plot_sweep as plot_sweep
 from ._data._plot import plot_trajectory as plot_trajectory
+from ._data._plot import residual_spectrum as residual_spectrum
 from ._data._records import Record as Record
 from ._data._records import load_record as load_record
 from ._data._records import write_record as write_record
@@ -62,6 +67,7 @@ from ._identification._ensemble import identify_ensemble as identify_ensemble
 from ._identification._identify import identify as identify
 from ._identification._outcome import Outcome as Outcome
 from ._identification._problem import FreeParameter as FreeParameter
+from ._identification._problem import free_parameters as free_parameters
 from ._identification._problem import parse_free as parse_free
 from ._identification._problem import predict_records as predict_records
 from ._identification._profile import Profile as Profile
@@ -190,6 +196,8 @@ from ._solution._simulate import default_solver as default_solver
 from ._solution._simulate import simulate as simulate
 from ._solution._split_solver import SplitExponential as SplitExponential
 from ._solution._split_solver import SplitState as SplitState
+from ._solution._state_space import StateSpace as StateSpace
+from ._solution._state_space import to_state_space as to_state_space
 from ._solution._stop import StopDrive as StopDrive
 from ._solution._stop import stop_ode_rhs as stop_ode_rhs
 from ._solution._stop import stop_response as stop_response

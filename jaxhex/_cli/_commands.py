@@ -20,6 +20,21 @@ from ._specs import (
 )
 
 
+def start_computing(args) -> None:
+    """Before a command computes: JAX's persistent compilation cache, so that a second
+    run loads its programs instead of compiling them (off with `--no-compile-cache` or
+    `$JAXHEX_NO_COMPILE_CACHE`; `_runtime.enable_compilation_cache`). With the cache on,
+    equinox's in-program error checks return NaN instead of raising through a host
+    callback, which JAX never caches: jaxhex's checks of the results (non-finite
+    outputs, the fit's `failed` outcome) report such a failure instead."""
+    from .._base._runtime import enable_compilation_cache
+
+    if enable_compilation_cache(getattr(args, "no_compile_cache", False)) is not None:
+        import equinox._errors
+
+        equinox._errors.EQX_ON_ERROR = "nan"  # read when a program is traced
+
+
 def _load_model(config):
     """The robot of a CONFIG argument (a path or `jaxhex:NAME`), or the prototype."""
     import jaxhex
@@ -95,6 +110,7 @@ def _spec_files(specs) -> list[str]:
 
 
 def sweep_command(args) -> int:
+    start_computing(args)
     import jax
 
     import jaxhex
@@ -144,6 +160,7 @@ def sweep_command(args) -> int:
         workdir=args.workdir,
         rtol=args.rtol,
         atol=args.atol,
+        progress=True,  # the library is silent by default; the command line reports
     )
     main = jax.process_index() == 0  # in a multi-process run only process 0 writes
     if main:
@@ -160,7 +177,7 @@ def sweep_command(args) -> int:
         )
         print(f"  α = {a:g}: influence on x, y, z: {shares}", file=sys.stderr)
     if args.plot and main:
-        plot_sweep(args.plot, result, params)
+        plot_sweep(result, params, path=args.plot)
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0
 
@@ -257,6 +274,7 @@ def solve_in_segments(
 
 
 def simulate_command(args) -> int:
+    start_computing(args)
     import diffrax
     import numpy as np
 
@@ -313,9 +331,9 @@ def simulate_command(args) -> int:
     if args.plot:
         _, axes = jaxhex.principal_stiffness_axes(model.geometry, model.series_stiffness())
         plot_trajectory(
-            args.plot,
             ts,
             X,
+            path=args.plot,
             axes=np.asarray(axes),
             title=f"{Path(source).name}: {', '.join(s['kind'] for s in specs)}",
         )
@@ -326,6 +344,7 @@ def simulate_command(args) -> int:
 def modes_command(args) -> int:
     """`jaxhex modes`: the damped modes of the linearised model, a table (stdout), and
     optionally a JSON file and a figure."""
+    start_computing(args)
     import numpy as np
 
     import jaxhex
@@ -364,6 +383,6 @@ def modes_command(args) -> int:
         )
         print(f"  wrote {args.out}", file=sys.stderr)
     if args.plot:
-        plot_modes(args.plot, modes, max_modes=count, title=f"{Path(source).name}: modes")
+        plot_modes(modes, max_modes=count, title=f"{Path(source).name}: modes", path=args.plot)
         print(f"  wrote {args.plot}", file=sys.stderr)
     return 0

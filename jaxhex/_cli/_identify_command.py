@@ -14,6 +14,7 @@ from ._commands import (
     _config_path,
     _record_inputs,
     _record_path,
+    start_computing,
 )
 from ._specs import (
     parse_free_spec,
@@ -54,6 +55,7 @@ def _check_identify_args(args) -> None:
 
 
 def identify_command(args) -> int:
+    start_computing(args)
     import jax
 
     import jaxhex
@@ -112,6 +114,7 @@ def identify_command(args) -> int:
         starts=args.starts,
         strategy=strategy,
         options=options,
+        progress=True,  # the library is silent by default; the command line reports
     )
     truth = records[0].truth if len(records) == 1 else None
     profiles = []
@@ -141,12 +144,14 @@ def identify_command(args) -> int:
             f"{lab} = {v:.4g} ± {se:.2g} {jaxhex.parameter_unit(lab)}"
             for lab, v, se in zip(result.labels, result.estimate, result.standard_error)
         ]
+        obs = r0.observation()
         plot_fit(
-            args.plot,
             r0.ts,
             r0.channels,
             r0.values,
             fitted,
+            sigma=obs.sigma if obs.noise_known else None,
+            path=args.plot,
             title=f"{r0.path.name} ({result.outcome.value}): " + ", ".join(parts),
         )
         print(f"  wrote {args.plot}", file=sys.stderr)
@@ -154,7 +159,7 @@ def identify_command(args) -> int:
             target = Path(args.plot)
             tag = pr.label.replace("@", "_").replace("/", "-")
             out = target.with_name(f"{target.stem}.profile_{tag}{target.suffix}")
-            plot_profile(out, pr)
+            plot_profile(pr, path=out)
             print(f"  wrote {out}", file=sys.stderr)
     if args.save_config and main:
         _save_fitted(args.save_config, model, free, result, records)
@@ -202,7 +207,7 @@ def _identify_each(args, records, models, free, start, strategy, options) -> int
         file=sys.stderr,
     )
     result = jaxhex.identify_ensemble(
-        records, free, model=models, start=start, windows=windows, options=options
+        records, free, model=models, start=start, windows=windows, options=options, progress=True
     )
     report = result.to_dict([r.truth for r in records])
     labels = set(result.labels)

@@ -17,11 +17,13 @@ from ._commands import (
     _load_model,
     _record_inputs,
     _record_path,
+    start_computing,
 )
 from ._specs import parse_bounds, parse_free_spec, parse_rod_channel, parse_start
 
 
 def rodtest_command(args) -> int:
+    start_computing(args)
     import jaxhex
 
     from .._data._plot import plot_fit
@@ -57,7 +59,7 @@ def rodtest_command(args) -> int:
         file=sys.stderr,
     )
     options = jaxhex.FitOptions(max_steps=args.max_steps)
-    result = jaxhex.rodtest(records, model=model, start=start, options=options)
+    result = jaxhex.rodtest(records, model=model, start=start, options=options, progress=True)
     truths = jaxhex.rodtest_truths(records, result)
     report = result.to_dict(truths)
     report["records"] = [str(r.path) for r in records]
@@ -76,11 +78,12 @@ def rodtest_command(args) -> int:
         rec = next(r for r in records if str(r.path) == level.records[0])
         fit = level.identification
         plot_fit(
-            args.plot,
             rec.ts,
             rec.channels,
             rec.values,
             fit.fitted[0],
+            sigma=rec.observation().sigma if rec.observation().noise_known else None,
+            path=args.plot,
             title=f"{rec.path.name} ({fit.outcome.value}): E = {level.modulus:.5g} Pa, "
             + ", ".join(f"ξ_{i + 1} = {x:.3g}" for i, x in enumerate(level.damping)),
         )
@@ -137,6 +140,7 @@ def _design_flags(args):
 
 
 def design_command(args) -> int:
+    start_computing(args)
     import jax.numpy as jnp
 
     import jaxhex
@@ -191,7 +195,14 @@ def design_command(args) -> int:
         file=sys.stderr,
     )
     report = design_experiment(
-        model, free, like, space, baseline=baseline, check=args.check, seed=args.seed
+        model,
+        free,
+        like,
+        space,
+        baseline=baseline,
+        check=args.check,
+        seed=args.seed,
+        progress=True,
     )
     jaxhex.write_json(args.out, report.to_dict())
     print()

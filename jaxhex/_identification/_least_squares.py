@@ -172,10 +172,14 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
       the first evaluation (a probe of the start: its residuals and Jacobian).
     - `patience`: stop after this many rejected trials in a row (a stall).
     - `progress`: print one line per iteration to standard error (a host callback).
+      The callback is compiled in only for a solver asked for progress: JAX never
+      stores a program with a host callback in its persistent compilation cache, so
+      the quiet solvers (the library's default) stay cacheable.
     - `max_step`: the trust region's largest radius in the unconstrained coordinates
       (default 1: a factor e in a log-transformed parameter; `CappedDescent`).
 
-    All four are array leaves, so solvers that differ in them share one compilation.
+    `gain_tol`, `patience` and `max_step` are array leaves, so solvers that differ in them
+    share one compilation; `progress` decides whether the callback is compiled in.
 
     Options (the `options` of `optimistix.least_squares`): `n_data` — the number of
     data residuals (default: all residuals); `noise_known` — whether the residuals are
@@ -191,6 +195,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
     gain_tol: Array
     patience: Array
     progress: Array
+    report: bool = eqx.field(static=True)
 
     def __init__(
         self,
@@ -211,6 +216,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         self.gain_tol = jnp.asarray(gain_tol, dtype=float)
         self.patience = jnp.asarray(patience, dtype=int)
         self.progress = jnp.asarray(progress, dtype=bool)
+        self.report = bool(progress)
 
     def terminate(self, fn, y, args, options, state, tags):
         r = state.f_info.residual
@@ -223,16 +229,17 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         converged = started & (jnp.isinf(self.gain_tol) | (finite & (gain <= self.gain_tol * s2)))
         stalled = started & (state.num_steps_since_acceptance >= self.patience)
         failed = started & jnp.invert(finite)
-        jax.debug.callback(  # always compiled in: `progress` is data, not structure
-            _print_iteration_if,
-            started & self.progress,
-            state.num_steps,
-            state.num_accepted_steps,
-            state.num_steps_since_acceptance,
-            0.5 * chi2,
-            gain / s2,
-            jnp.sqrt(chi2 / n_data),
-        )
+        if self.report:  # compiled in when asked: `progress` is data, not structure
+            jax.debug.callback(
+                _print_iteration_if,
+                started & self.progress,
+                state.num_steps,
+                state.num_accepted_steps,
+                state.num_steps_since_acceptance,
+                0.5 * chi2,
+                gain / s2,
+                jnp.sqrt(chi2 / n_data),
+            )
         return converged | stalled | failed, optx.RESULTS.successful
 
 
