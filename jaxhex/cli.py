@@ -10,24 +10,39 @@ error (a bug). No Python traceback is printed unless `--debug` is given.
 
 from __future__ import annotations
 
+# Only the standard library here: the parser, `--help` and `--version` need no JAX, and
+# main() installs its Ctrl-C handler before a command's modules (and JAX) are imported.
+import _thread
 import argparse
 import contextlib
 import io
+import os
 import signal
 import sys
 import threading
 import traceback
+from typing import TYPE_CHECKING
 
-from ._cli._commands import (
-    join_processes,
-    modes_command,
-    simulate_command,
-    sweep_command,
-)
-from ._cli._identify_command import identify_command
-from ._cli._rod_commands import design_command, rodtest_command
-from ._cli._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
-from ._identification._identify import DEFAULT_STRATEGY, STRATEGIES
+if TYPE_CHECKING:
+    from ._cli._specs import parse_excitation, parse_fuzzy, parse_start
+
+# The choices the parser offers; the modules that use them hold the same tuples
+# (`_cli._specs.SOLVERS`, `_identification._identify.STRATEGIES` and
+# `DEFAULT_STRATEGY`; tests/test_cli_errors.py checks they agree).
+SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
+STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+
+# Each command's function, imported only when the command runs.
+_COMMANDS = {
+    "simulate": "_commands:simulate_command",
+    "sweep": "_commands:sweep_command",
+    "modes": "_commands:modes_command",
+    "identify": "_identify_command:identify_command",
+    "rodtest": "_rod_commands:rodtest_command",
+    "design": "_rod_commands:design_command",
+}
+_SPECS = ("parse_excitation", "parse_fuzzy", "parse_start")
 
 _DEBUG = argparse.ArgumentParser(add_help=False)
 _DEBUG.add_argument(
@@ -35,6 +50,14 @@ _DEBUG.add_argument(
 )
 
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
+
+
+def __getattr__(name):  # the specification parsers, imported when first asked for
+    if name in _SPECS:
+        from ._cli import _specs
+
+        return getattr(_specs, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _add_distributed_arguments(parser) -> None:
@@ -49,6 +72,13 @@ def _add_distributed_arguments(parser) -> None:
     )
     group.add_argument("--num-processes", type=int, metavar="N", help="number of processes")
     group.add_argument("--process-id", type=int, metavar="I", help="this process, 0…N−1")
+    group.add_argument(
+        "--coordinator-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="seconds a process other than 0 waits for the coordinator, default 120",
+    )
     group.add_argument(
         "--distributed",
         action="store_true",
@@ -103,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--plot", help="output figure (.png, .pdf or .svg): x–y trajectory and time histories"
     )
-    sim.set_defaults(func=simulate_command)
+    sim.set_defaults(func=None)
 
     sw = sub.add_parser(
         "sweep",
@@ -136,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="output figure (.png, .pdf or .svg): nested envelopes and membership functions",
     )
     _add_distributed_arguments(sw)
-    sw.set_defaults(func=sweep_command)
+    sw.set_defaults(func=None)
 
     ide = sub.add_parser(
         "identify",
@@ -214,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
         "configuration with the fitted values; read it with load_config or pass it as CONFIG)",
     )
     _add_distributed_arguments(ide)
-    ide.set_defaults(func=identify_command)
+    ide.set_defaults(func=None)
 
     rt = sub.add_parser(
         "rodtest",
@@ -234,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     rt.add_argument("--out", required=True, help="output JSON")
     rt.add_argument("--toml", help="also write the robot-configuration tables to this file")
     rt.add_argument("--plot", help="output PNG: measured vs fitted of the first level")
-    rt.set_defaults(func=rodtest_command)
+    rt.set_defaults(func=None)
 
     de = sub.add_parser(
         "design",
@@ -282,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--seed", type=int, default=0, help="seed of the check's noise")
     de.add_argument("--out", required=True, help="output JSON")
     de.add_argument("--sidecar", help="write the design's sidecar tables (TOML) here")
-    de.set_defaults(func=design_command)
+    de.set_defaults(func=None)
 
     mo = sub.add_parser(
         "modes",
@@ -299,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     mo.add_argument(
         "--plot", help="output figure (.png, .pdf or .svg): f_n against ζ, platform modes"
     )
-    mo.set_defaults(func=modes_command)
+    mo.set_defaults(func=None)
     return parser
 
 
@@ -321,53 +351,151 @@ def _user_error(e: BaseException) -> str | None:
     return None
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run one command; returns the exit status (0 success, 2 an error in the user's
-    input, 130 interrupted, 1 an internal error, which is a bug)."""
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
-        return e.code if isinstance(e.code, int) else 2
-    interrupted: list[bool] = []
-    previous = None
-    if threading.current_thread() is threading.main_thread():
+class _Interrupt:
+    """Ctrl-C from the first instant to the last, a SIGINT handler installed before any
+    heavy import. Its phases:
 
-        def on_sigint(signum, frame):  # an error raised after Ctrl-C is the interrupt's
-            interrupted.append(True)
+    - `"startup"`, while the command's modules (JAX among them) load: when `main` is
+      the program (`exit_now`), the process ends at once with exit 130 and the one
+      line. A `KeyboardInterrupt` raised there would surface inside JAX's compiled
+      extensions, which abort the process (C++ `terminate`) or print tracebacks; no
+      output exists yet, so there is nothing to clean up.
+    - `"running"`: `KeyboardInterrupt` is raised, and `main` removes the outputs
+      written so far. Python ignores an exception raised inside some callbacks (XLA's
+      garbage-collector callback prints "Exception ignored in _xla_gc_callback" and
+      carries on); such an interrupt is raised again in the main flow, and `seen`
+      stays set so that a command that ran on anyway writes nothing.
+    - `"committing"`, while the outputs are renamed into place: only remembered.
+    """
+
+    def __init__(self, name: str, exit_now: bool) -> None:
+        self.name = name
+        self.exit_now = exit_now
+        self.phase = "startup"
+        self.seen = False
+        self._previous = None
+        self._hook = None
+
+    @property
+    def message(self) -> str:
+        return f"{self.name}: interrupted; no output file was written"
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return  # signals reach the main thread only; nothing to install
+        self._previous = signal.signal(signal.SIGINT, self._on_sigint)
+        self._hook = sys.unraisablehook
+        sys.unraisablehook = self._on_unraisable
+
+    def restore(self) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            sys.unraisablehook = self._hook
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.seen = True
+        if self.phase == "startup" and self.exit_now:
+            sys.stderr.write(self.message + "\n")
+            sys.stderr.flush()
+            os._exit(130)
+        if self.phase != "committing":
             raise KeyboardInterrupt
 
-        previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
-        if hasattr(args, "coordinator") and not join_processes(args):
+    def _on_unraisable(self, info) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            if self.phase != "committing":  # raise it again once this callback is over
+                threading.Timer(0.01, _thread.interrupt_main).start()
+            return
+        self._hook(info)
+
+
+def _command_name(argv) -> str:
+    """`jaxhex COMMAND` from the arguments, before they are parsed."""
+    words = sys.argv[1:] if argv is None else argv
+    command = next((w for w in words if not str(w).startswith("-")), None)
+    return f"jaxhex {command}" if command in _COMMANDS else "jaxhex"
+
+
+def _command_function(args):
+    """The function of `args.command`, its module imported now (JAX with it)."""
+    if args.func is not None:
+        return args.func
+    import importlib
+
+    module, _, name = _COMMANDS[args.command].partition(":")
+    func = getattr(importlib.import_module(f"{__package__}._cli.{module}"), name)
+    # The whole public API now, while an interrupt still ends the process at once,
+    # rather than module by module as the command reaches for it.
+    package = importlib.import_module(__package__)
+    for public in package._EXPORTS:
+        getattr(package, public)
+    return func
+
+
+def _run(func, args) -> int:
+    if hasattr(args, "coordinator"):
+        from ._cli._commands import join_processes
+
+        if not join_processes(args):
             # The other processes of a multi-process run compute their share quietly.
             quiet = io.StringIO()
             with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
-                return args.func(args)
-        return args.func(args)
+                return func(args)
+    return func(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns the exit status (0 success, 2 an error in the user's
+    input, 130 interrupted, 1 an internal error, which is a bug)."""
+    stop = _Interrupt(_command_name(argv), exit_now=argv is None)
+    stop.install()
+    try:
+        return _main(argv, stop)
+    finally:
+        stop.restore()
+
+
+def _main(argv, stop: _Interrupt) -> int:
+    args = None
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
+            return e.code if isinstance(e.code, int) else 2
+        stop.name = f"jaxhex {args.command}"
+        from ._data._io import output_transaction
+
+        func = _command_function(args)
+        stop.phase = "running"
+        # Every output of the command is renamed into place at the end, or removed.
+        with output_transaction() as outputs:
+            status = _run(func, args)
+            if stop.seen:  # an interrupt that a callback swallowed: the run is void
+                raise KeyboardInterrupt
+            stop.phase = "committing"
+            outputs.commit()
+        return status
     except KeyboardInterrupt:
-        print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
+        print(stop.message, file=sys.stderr)
         return 130
     except Exception as e:
         if getattr(args, "debug", False):
             traceback.print_exc()
-        if interrupted:
-            what = f"jaxhex {args.command}: interrupted; no output file was written"
-            print(what, file=sys.stderr)
+        if stop.seen:
+            print(stop.message, file=sys.stderr)
             return 130
+        name = stop.name
         message = _user_error(e)
         if message is not None:
-            print(f"jaxhex {args.command}: error: {message}", file=sys.stderr)
+            print(f"{name}: error: {message}", file=sys.stderr)
             return 2
         print(
-            f"jaxhex {args.command}: internal error ({type(e).__name__}: {e}); no output "
+            f"{name}: internal error ({type(e).__name__}: {e}); no output "
             "file was written. This is a bug in jaxhex: rerun with --debug for the traceback "
             "and report it",
             file=sys.stderr,
         )
         return 1
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":

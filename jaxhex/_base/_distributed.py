@@ -32,6 +32,7 @@ module.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 
 import equinox as eqx
@@ -55,17 +56,52 @@ def is_main_process() -> bool:
     return jax.process_index() == 0
 
 
+# Seconds a process other than 0 waits for the coordinator (process 0) to answer.
+COORDINATOR_TIMEOUT = 120.0
+
+
+def wait_for_coordinator(address: str, timeout: float) -> None:
+    """Wait until a TCP connection to `address` (HOST:PORT, process 0's coordinator)
+    succeeds, for at most `timeout` seconds; then `ValueError` saying so. JAX's own
+    wait for an absent coordinator ends by aborting the process (a C++ fatal error, no
+    message a user can act on), so the other processes check first."""
+    import socket
+    import time
+
+    host, _, port = address.rpartition(":")
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            with socket.create_connection((host.strip("[]"), int(port)), timeout=1.0):
+                return
+        except OSError as e:
+            if time.monotonic() >= deadline:
+                raise ValueError(
+                    f"--coordinator {address}: no coordinator answered within {timeout:g} s "
+                    f"({e.strerror or e}); start process 0 (it runs the coordinator) with the "
+                    "same --coordinator, check the address and port, or raise "
+                    "--coordinator-timeout"
+                ) from None
+            time.sleep(0.2)
+
+
 def initialize(
     coordinator_address: str | None = None,
     num_processes: int | None = None,
     process_id: int | None = None,
+    timeout: float = COORDINATOR_TIMEOUT,
 ) -> None:
     """Join JAX's multi-process runtime (`jax.distributed.initialize`).
 
     Settings left `None` are detected by JAX from the environment (SLURM, Open MPI;
     `JAX_COORDINATOR_ADDRESS` for the coordinator). Must run before any JAX computation.
+    A process other than 0 waits at most `timeout` seconds (> 0) for the coordinator.
     Raises `ValueError` naming a bad setting, or when the runtime cannot be joined.
     """
+    if not (isinstance(timeout, int | float) and 0 < timeout < float("inf")):
+        raise ValueError(
+            f"coordinator timeout must be a positive number of seconds, got {timeout!r}"
+        )
     if num_processes is not None and num_processes < 1:
         raise ValueError(f"number of processes must be ≥ 1, got {num_processes}")
     if process_id is not None and not (
@@ -74,8 +110,15 @@ def initialize(
         raise ValueError(f"process id must lie in 0…N−1 for N = {num_processes}, got {process_id}")
     if coordinator_address is not None and not coordinator_address.rpartition(":")[2].isdigit():
         raise ValueError(f"coordinator address must be HOST:PORT, got {coordinator_address!r}")
+    if coordinator_address is not None and process_id not in (None, 0):
+        wait_for_coordinator(coordinator_address, timeout)
     try:
-        jax.distributed.initialize(coordinator_address, num_processes, process_id)
+        jax.distributed.initialize(
+            coordinator_address,
+            num_processes,
+            process_id,
+            initialization_timeout=max(1, int(math.ceil(timeout))),
+        )
     except (RuntimeError, ValueError) as e:
         raise ValueError(
             f"cannot join the multi-process run (coordinator {coordinator_address!r}, "

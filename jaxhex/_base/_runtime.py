@@ -22,9 +22,8 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 import warnings
-
-import jaxlib
 
 # The releases whose CPU LAPACK kernels split a batch over the worker pool.
 AFFECTED = ((0, 10, 0), (0, 11, 1))
@@ -43,6 +42,8 @@ def batched_lapack_can_deadlock(version: str) -> bool:
 
 
 def _backends_initialised() -> bool:
+    if "jax" not in sys.modules:  # no backend without JAX (and no JAX import to ask)
+        return False
     try:
         from jax._src import xla_bridge
     except ImportError:  # a JAX without the private module: assume not yet
@@ -57,7 +58,10 @@ def configure_cpu_threads(environ=os.environ, version: str | None = None) -> str
     Returns the value set, or None when nothing was changed (not an affected release,
     a value already given, or a backend already running — then with a warning).
     """
-    version = jaxlib.__version__ if version is None else version
+    if version is None:
+        import jaxlib  # here, not at the top: after the command line's interrupt handler
+
+        version = jaxlib.__version__
     if "PJRT_NPROC" in environ or not batched_lapack_can_deadlock(version):
         return None
     if _backends_initialised():
@@ -72,3 +76,40 @@ def configure_cpu_threads(environ=os.environ, version: str | None = None) -> str
         return None
     environ["PJRT_NPROC"] = "1"
     return "1"
+
+
+def enable_x64() -> None:
+    """float64 in JAX: set now if JAX is imported, else through `JAX_ENABLE_X64`, which
+    JAX reads when it loads (so `import jaxhex` need not import JAX)."""
+    if "jax" in sys.modules:
+        sys.modules["jax"].config.update("jax_enable_x64", True)
+    else:
+        os.environ["JAX_ENABLE_X64"] = "1"
+
+
+def command_line_interrupts(argv: list[str] | None = None) -> bool:
+    """When this process is the `jaxhex` command (its console script, or `python -m
+    jaxhex` while Python locates the module, when `sys.argv[0]` is `"-m"`), make Ctrl-C
+    end it at once with exit 130 and one line from the first instant: the package's
+    own imports come before `jaxhex.cli.main` installs its handler, and Python's
+    default one would print a traceback from inside them. Nothing has been written
+    yet. A library import is left alone. Returns whether the handler was installed."""
+    import signal
+    import threading
+
+    argv = sys.argv if argv is None else argv
+    program = os.path.splitext(os.path.basename(argv[0]))[0] if argv else ""
+    if not argv or (argv[0] != "-m" and program != "jaxhex"):
+        return False
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    command = next((w for w in argv[1:] if not w.startswith("-")), None)
+    name = f"jaxhex {command}" if command else "jaxhex"
+
+    def on_sigint(signum, frame):
+        sys.stderr.write(f"{name}: interrupted; no output file was written\n")
+        sys.stderr.flush()
+        os._exit(130)
+
+    signal.signal(signal.SIGINT, on_sigint)
+    return True

@@ -41,6 +41,11 @@ MAX_OUTPUTS = 50_000_000
 MAX_STEPS = 100_000_000
 # A run may plan to use at most this share of the machine's memory.
 MEMORY_SHARE = 0.5
+# A plausibility bound on stiffnesses (N/m): a steel bar 1 m long and 1 m² in section
+# has E·A/l ≈ 2e11 N/m; fifty times that is no rod or hinge of a hexapod, and a value
+# beyond it is a typo (C = 1e300 puts the rod modes near 1e149 Hz, which no solver
+# steps).
+MAX_STIFFNESS = 1e13
 DOMAINS = ("positive", "nonnegative", "unit", "open_unit", "any")
 
 
@@ -109,6 +114,25 @@ def check_domain(x: float, domain: str, what: str, value=None, fix: str | None =
     if problem:
         raise _fail(what, x if value is None else value, problem, fix)
     return x
+
+
+def bounds_in_domain(lower, upper, domain: str, what: str) -> None:
+    """Bounds `(lower, upper)` of a parameter (None: unbounded) lie in the closure of its
+    `domain`: a parameter that must be > 0 may have the lower bound 0 (the bounded map
+    never reaches its ends) but not −5. Each bound is finite."""
+    low = {"positive": 0.0, "nonnegative": 0.0, "unit": 0.0, "open_unit": 0.0}.get(domain)
+    high = 1.0 if domain in ("unit", "open_unit") else None
+    for name, x in (("lower", lower), ("upper", upper)):
+        if x is None:
+            continue
+        x = real(x, f"{what}: {name} bound")
+        if (low is not None and x < low) or (high is not None and x > high):
+            where = f"in [{low:g}, {high:g}]" if high is not None else f"≥ {low:g}"
+            raise _fail(
+                f"{what}: {name} bound",
+                x,
+                f"lies outside the parameter's domain ({domain}); a bound must be {where}",
+            )
 
 
 def real(value, what: str, domain: str = "any", fix: str | None = None) -> float:
@@ -203,33 +227,48 @@ def memory_available() -> int:
         return 0
 
 
-def check_memory(n_bytes: float, what: str) -> None:
-    """Refuse a run that would need more than `MEMORY_SHARE` of the machine's memory."""
+def check_memory(n_bytes: float, what: str, fix: str | None = None) -> None:
+    """Refuse a run that would need more than `MEMORY_SHARE` of the machine's memory;
+    `what` says what needs it, `fix` how to need less."""
     total = memory_available()
     if total and n_bytes > MEMORY_SHARE * total:
+        fix = fix or "shorten the duration, raise the output step or split the run"
         raise InputError(
-            f"{what} would need ≈ {n_bytes / 2**30:.3g} GiB of memory, more than "
-            f"{MEMORY_SHARE:.0%} of this machine's {total / 2**30:.3g} GiB; shorten the "
-            "duration, raise the output step or split the run"
+            f"{what}, which would need ≈ {n_bytes / 2**30:.3g} GiB of memory, more than "
+            f"{MEMORY_SHARE:.0%} of this machine's {total / 2**30:.3g} GiB; {fix}"
         )
 
 
-def output_times(duration, dt, *, bytes_per_sample: float = 200.0, members: int = 1) -> int:
+def output_times(
+    duration,
+    dt,
+    *,
+    bytes_per_sample: float = 200.0,
+    members: int = 1,
+    names: tuple[str, str] = ("--duration", "--dt"),
+) -> int:
     """The number of output samples `round(duration/dt) + 1` of a run, after checking
     `0 < dt ≤ duration` (finite, s), the `MAX_OUTPUTS` bound and the memory estimate
-    `samples × bytes_per_sample × members`."""
-    d = real(duration, "--duration", "positive", "the simulated time in seconds, e.g. 0.2")
-    h = real(dt, "--dt", "positive", "the output interval in seconds, e.g. 5e-4")
+    `samples × bytes_per_sample × members`. `names` are the flags (or arguments) of the
+    duration and the step, as the messages name them."""
+    d_name, h_name = names
+    d = real(duration, d_name, "positive", "the simulated time in seconds, e.g. 0.2")
+    h = real(dt, h_name, "positive", "the output interval in seconds, e.g. 5e-4")
     if h > d:
-        raise _fail("--dt", dt, f"must be <= --duration = {shorten(duration)}")
+        raise _fail(h_name, dt, f"must be <= {d_name} = {shorten(duration)}")
     n = d / h + 1
     if not n <= MAX_OUTPUTS:
         raise InputError(
-            f"--duration {shorten(duration)} / --dt {shorten(dt)} asks for {n:.3g} output "
-            f"samples, more than {MAX_OUTPUTS:.0e}; raise --dt or shorten --duration"
+            f"{d_name} {shorten(duration)} / {h_name} {shorten(dt)} asks for {n:.3g} output "
+            f"samples, more than {MAX_OUTPUTS:.0e}; raise {h_name} or shorten {d_name}"
         )
     n = int(round(d / h)) + 1
-    check_memory(n * bytes_per_sample * members, f"{n} output samples × {members} member(s)")
+    check_memory(
+        n * bytes_per_sample * members,
+        f"{d_name} {shorten(duration)} / {h_name} {shorten(dt)}: {n} output samples × "
+        f"{members} member(s)",
+        f"shorten {d_name}, raise {h_name} or split the run",
+    )
     return n
 
 
@@ -287,6 +326,16 @@ def rods(value, what: str = "rods") -> tuple[int, ...]:
 # --------------------------------------------------------------------------------------
 
 
+def _plausible_stiffness(values: np.ndarray, what: str) -> None:
+    if np.any(values > MAX_STIFFNESS):
+        raise _fail(
+            what,
+            values.tolist(),
+            f"exceeds {MAX_STIFFNESS:.0e} N/m, fifty times a 1 m steel bar of 1 m² section",
+            "give the stiffness in N/m (a rod of the prototype is ≈ 1e6 N/m)",
+        )
+
+
 def check_platform(mass, inertia_tensor, where: str = "RigidPlatform") -> None:
     if is_traced(mass, inertia_tensor):
         return
@@ -309,19 +358,24 @@ def check_rods(rods_, where: str = "Rods") -> None:
         ("drive_damping", "nonnegative"),
         ("modal_damping", "unit"),
     ):
-        array(getattr(rods_, field), f"{where}: {field}", domain)
+        values = array(getattr(rods_, field), f"{where}: {field}", domain)
+        if field == "hinge_stiffness":
+            _plausible_stiffness(values, f"{where}: {field}")
 
 
 def check_stiffness(law, where: str = "stiffness") -> None:
-    """A stiffness law's values: `C > 0`; for a fuzzy law `C_m, C_a > 0`,
+    """A stiffness law's values: `0 < C ≤ MAX_STIFFNESS`; for a fuzzy law `C_m, C_a > 0`,
     `0 ≤ ΔC < C`, `0 ≤ A_1 < A_2` and a secant stiffness `C + shift·ΔC > 0`."""
     if is_traced(law):
         return
     if hasattr(law, "C"):
-        array(law.C, f"{where}: C", "positive", "the rod stiffness in N/m is positive")
+        c = array(law.C, f"{where}: C", "positive", "the rod stiffness in N/m is positive")
+        _plausible_stiffness(c, f"{where}: C")
         return
     c_m = array(law.C_m, f"{where}: C_m", "positive")
     c_a = array(law.C_a, f"{where}: C_a", "positive")
+    _plausible_stiffness(c_m, f"{where}: C_m")
+    _plausible_stiffness(c_a, f"{where}: C_a")
     dc_m = array(law.dC_m, f"{where}: dC_m", "nonnegative")
     dc_a = array(law.dC_a, f"{where}: dC_a", "nonnegative")
     a1 = array(law.A_1, f"{where}: A_1", "nonnegative")

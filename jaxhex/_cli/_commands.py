@@ -86,7 +86,17 @@ def join_processes(args) -> bool:
 
     given = (args.coordinator, args.num_processes, args.process_id)
     if args.distributed or any(v is not None for v in given):
-        _distributed.initialize(*given)
+        timeout = check.real(
+            args.coordinator_timeout, "--coordinator-timeout", "positive", "seconds, e.g. 120"
+        )
+        if args.process_id not in (None, 0):
+            print(
+                f"jaxhex {args.command}: process {args.process_id} joining the run of "
+                f"{args.coordinator or 'the cluster'} (waiting up to {timeout:g} s)…",
+                file=sys.stderr,
+                flush=True,
+            )
+        _distributed.initialize(*given, timeout=timeout)
     return _distributed.is_main_process()
 
 
@@ -100,6 +110,7 @@ def sweep_command(args) -> int:
     import jaxhex
 
     from .._data._plot import plot_sweep
+    from .._sweeps._sweep import check_sweep_size
 
     check.tolerances(args.rtol, args.atol)
     check.integer(args.chunk, "--chunk", 1, 1_000_000, "members per chunk, e.g. 64")
@@ -126,6 +137,8 @@ def sweep_command(args) -> int:
     alphas = parse_alphas(args.alpha)
     specs, excitation, ts = _excitation_and_times(args)
     n = ts.shape[0]
+    # The member count and memory, from the arguments alone, before anything is built.
+    check_sweep_size(params, alphas, args.method, n * 6, names=("--fuzzy", "--alpha"))
     print(
         f"jaxhex sweep: {len(params)} fuzzy parameter(s) "
         f"({', '.join(p.label for p in params)}), α = {alphas}, method {args.method}, "
@@ -154,6 +167,9 @@ def sweep_command(args) -> int:
         file=sys.stderr,
     )
     for j, a in enumerate(result.alphas):
+        if not result.influence[j, :, :3].any():  # α = 1: no spread, nothing to share
+            print(f"  α = {a:g}: no spread (every parameter at its peak)", file=sys.stderr)
+            continue
         shares = ", ".join(
             f"{lab} {100 * result.influence[j, k, :3].mean():.0f} %"
             for k, lab in enumerate(result.labels)
@@ -332,6 +348,7 @@ def modes_command(args) -> int:
 
     from .._data._plot import plot_modes
 
+    check.integer(args.max, "--max", 1, None, "the number of modes in the table, e.g. 24")
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     check_outputs({"--out": args.out, "--plot": args.plot}, inputs)
     _check_out(args.out, "JSON")

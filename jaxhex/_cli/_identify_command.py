@@ -28,12 +28,14 @@ def _check_identify_args(args) -> None:
     and that no output is one of the inputs (records, their sidecars, configurations)
     and every output can be written."""
 
-    parse_free_spec(args.free)
+    free = parse_free_spec(args.free)
+    _check_profiles(args.profile, free, args.free)
     parse_start(args.start)
     parse_strategy(args.strategy)
     parse_priors(args.prior)
     check.integer(args.starts, "--starts", 1, 100_000, "the number of starts, e.g. 8")
     check.step_limit(args.max_steps)
+    _check_distinct(args.records)
     inputs = _record_inputs([_record_path(r) for r in args.records])
     if args.config:
         inputs.append(_config_path(args.config))
@@ -51,6 +53,43 @@ def _check_identify_args(args) -> None:
         from .._data._io import figure_format
 
         figure_format(args.plot)
+
+
+def _check_distinct(records) -> None:
+    """Each record once: a record given twice would count its samples twice (every
+    standard error ÷ √2) with no new information, so it is refused."""
+    import os
+
+    from .._base._errors import InputError
+
+    seen: dict[str, str] = {}
+    for r in records:
+        real = os.path.realpath(_record_path(r))
+        if real in seen:
+            raise InputError(
+                f"records: {r} is given twice (also as {seen[real]}); a record fitted twice "
+                "counts its samples twice (standard errors ÷ √2) with no new information: "
+                "give each record once"
+            )
+        seen[real] = r
+
+
+def _check_profiles(names, free, spec) -> None:
+    """Each `--profile NAME` is a free model parameter with another free one beside it
+    (the profile re-fits the others at each grid value)."""
+    from .._base._errors import InputError
+
+    labels = {p.label: p for p in free}
+    for name in names or []:
+        if name not in labels:
+            raise InputError(f"--profile {name}: not a free parameter (--free {spec})")
+        if labels[name].is_nuisance:
+            raise InputError(f"--profile {name}: a nuisance parameter; profile a model parameter")
+        if len(free) < 2:
+            raise InputError(
+                f"--profile {name}: needs another free parameter to re-fit at each value "
+                f"(--free {spec} has one); free another or drop --profile"
+            )
 
 
 def identify_command(args) -> int:
@@ -92,9 +131,6 @@ def identify_command(args) -> int:
     insist = [s.strip() for s in (args.insist or "").split(",") if s.strip()]
     if args.each:
         return _identify_each(args, records, models, free, start, strategy, options)
-    for name in args.profile or []:
-        if name not in {p.label for p in free}:
-            raise ValueError(f"--profile {name}: not a free parameter ({args.free})")
     print(
         f"jaxhex identify: {', '.join(r.path.name for r in records)}; free "
         f"{', '.join(p.label for p in free)}; {args.starts} start(s); strategy "

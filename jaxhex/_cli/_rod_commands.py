@@ -122,7 +122,7 @@ def _design_flags(args):
             space[key] = parse_bounds(f"--{key}", spec)
     if "positions" in space and space["positions"][1] > 1:
         raise InputError(f"--positions = {check.shorten(args.positions)}: ξ = x/l is at most 1")
-    check.output_times(args.length, args.dt, bytes_per_sample=2000.0)
+    check.output_times(args.length, args.dt, bytes_per_sample=2000.0, names=("--length", "--dt"))
     check.real(args.start, "--start", "nonnegative", "the pulse start in seconds, e.g. 2e-3")
     if args.start >= args.length:
         raise InputError(f"--start = {check.shorten(args.start)}: must be < --length")

@@ -20,27 +20,102 @@ import numpy as np
 POSE_COLUMNS = ("x", "y", "z", "psi", "theta", "phi")
 
 
+class OutputTransaction:
+    """The outputs of one command, written as one transaction: inside
+    `output_transaction()`, `atomic_path` (and so every writer here) leaves each
+    finished file under its temporary name; `commit()` renames them all to their final
+    names at the end, and leaving the block without a commit (an error, Ctrl-C) removes
+    them, so either every output of the command exists or none was written."""
+
+    def __init__(self) -> None:
+        self.pending: dict[Path, Path] = {}  # final path -> finished temporary
+
+    def add(self, tmp: Path, path: Path) -> None:
+        old = self.pending.pop(path, None)
+        if old is not None and old.exists():  # the same output written twice: keep the last
+            old.unlink()
+        self.pending[path] = tmp
+
+    def commit(self) -> list[Path]:
+        """Rename every finished temporary to its final name (in the order written)."""
+        done = []
+        while self.pending:
+            path, tmp = next(iter(self.pending.items()))
+            _replace(tmp, path)
+            del self.pending[path]
+            done.append(path)
+        return done
+
+    def discard(self) -> None:
+        for tmp in self.pending.values():
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        self.pending.clear()
+
+
+def _replace(tmp: Path, path: Path) -> None:
+    """`os.replace(tmp, path)`; an error names `path`, the file the user asked for, not
+    the temporary."""
+    try:
+        os.replace(tmp, path)
+    except OSError as e:
+        raise OSError(e.errno, e.strerror, os.fspath(path)) from None
+
+
+_TRANSACTIONS: list[OutputTransaction | None] = []
+
+
+@contextlib.contextmanager
+def output_transaction() -> Iterator[OutputTransaction]:
+    """Collect the outputs written inside the block (see `OutputTransaction`); the
+    caller calls `commit()` when the command has finished. Leaving the block without a
+    commit removes every output written in it."""
+    tx = OutputTransaction()
+    _TRANSACTIONS.append(tx)
+    try:
+        yield tx
+    finally:
+        _TRANSACTIONS.pop()
+        tx.discard()
+
+
+@contextlib.contextmanager
+def immediate_writes() -> Iterator[None]:
+    """Inside an `output_transaction`, write files at once (each still atomically):
+    for files that must survive an interruption, such as a sweep's saved chunks."""
+    _TRANSACTIONS.append(None)
+    try:
+        yield
+    finally:
+        _TRANSACTIONS.pop()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success rename it to `path`.
 
     On an exception (or interruption) the temporary file is removed and `path` is
-    left as it was.
+    left as it was. Inside an `output_transaction` the rename waits for the
+    transaction's commit.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
+    tx = _TRANSACTIONS[-1] if _TRANSACTIONS else None
     try:
         yield tmp_path
         # mkstemp creates 0600; give the result the permissions a plain open() would.
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)
-        os.replace(tmp_path, path)
+        if tx is None:
+            _replace(tmp_path, path)
+        else:
+            tx.add(tmp_path, Path(os.path.abspath(path)))
     finally:
-        if tmp_path.exists():
+        if tmp_path.exists() and (tx is None or tmp_path not in tx.pending.values()):
             tmp_path.unlink()
 
 
@@ -68,8 +143,8 @@ def check_outputs(
     of the `inputs` and to no other output, is not a directory or a special file, and a
     file can be created in its directory (or in its nearest existing ancestor, which
     must be a directory). `workdir`, a directory a computation saves into, must be a
-    directory or not exist, and be writable. Raises `OutputError` naming the flag, the
-    path and the fix."""
+    directory or not exist, be writable, and hold none of the outputs. Raises
+    `OutputError` naming the flag, the path and the fix."""
     from .._base._errors import OutputError
 
     resolved = {}
@@ -97,6 +172,11 @@ def check_outputs(
             )
         if target.exists() and not target.is_file():
             raise OutputError(f"{flag} {path}: is not a regular file (a device or a pipe)")
+        if target.is_file() and _read_only(target):
+            raise OutputError(
+                f"{flag} {path}: exists and is read-only; make it writable, remove it or give "
+                "another path"
+            )
         _check_directory(flag, path, target.parent)
     if workdir is not None:
         w = Path(os.path.realpath(workdir))
@@ -108,6 +188,18 @@ def check_outputs(
         if os.fspath(w) in resolved:
             raise OutputError(f"--workdir {workdir}: is the input {resolved[os.fspath(w)]}")
         _check_directory("--workdir", workdir, w if w.exists() else w.parent)
+        for flag, real in ((f, r) for r, f in seen.items()):
+            if Path(real).parent == w:  # the workdir's files are the sweep's own state
+                raise OutputError(
+                    f"{flag} {outputs[flag]}: lies in --workdir {workdir}, whose files (chunks, "
+                    "manifest) the computation writes and reads; put the output elsewhere"
+                )
+
+
+def _read_only(path: Path) -> bool:
+    """An existing file its owner marked read-only (no write permission for anyone) or
+    one this process may not write (`os.access`, which also sees an immutable file)."""
+    return not (path.stat().st_mode & 0o222) or not os.access(path, os.W_OK)
 
 
 def _check_directory(flag, path, directory: Path) -> None:

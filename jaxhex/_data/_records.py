@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._base._errors import RecordError
+from .._base import _validation as check
+from .._base._errors import InputError, RecordError
 from .._base._validation import shorten
 from .._physics._excitation import Excitation
 from .._physics._observation import POSE_CHANNELS, Observation, RodSensor, Sensor, observation
@@ -49,6 +50,23 @@ from ._sidecar import (
     read_setup,
 )
 from ._toml import toml_dumps
+
+
+def _numbers(values, what: str) -> np.ndarray:
+    """`values` as a float array; strings, booleans and ragged lists are refused with
+    `_validation.array`'s message (naming `what` and the bad element) as a
+    `RecordError`."""
+    try:
+        arr = np.asarray(values)
+    except ValueError:  # ragged
+        arr = None
+    if arr is not None and arr.dtype.kind in "iuf":
+        return arr.astype(float)  # finiteness: the caller's check, with its message
+    try:
+        check.array(values, what)
+    except InputError as e:
+        raise RecordError(str(e)) from None
+    return np.asarray(values, dtype=float)
 
 
 class Record(eqx.Module):
@@ -135,7 +153,7 @@ class Record(eqx.Module):
         """
         from .._physics._model import Hexapod
 
-        ts = np.asarray(ts, dtype=float)
+        ts = _numbers(ts, f"{name}: ts")
         if ts.ndim != 1 or ts.shape[0] < 2:
             raise RecordError(f"{name}: ts must be 1-D with at least 2 samples, got {ts.shape}")
         if not np.all(np.isfinite(ts)):
@@ -162,7 +180,7 @@ class Record(eqx.Module):
                     f"{name}: channel {c!r} is not a measured channel (x, y, z, psi, theta, "
                     "phi, s1…sK, r1…rK)"
                 )
-            col = np.asarray(channels[c], dtype=float)
+            col = _numbers(channels[c], f"{name}: channel {c!r}")
             if col.shape != ts.shape:
                 raise RecordError(f"{name}: channel {c!r} has shape {col.shape}, ts {ts.shape}")
             if not np.all(np.isfinite(col)):

@@ -357,6 +357,12 @@ def config_reference(side: Sidecar | None, warnings) -> tuple[Path | dict | None
         path = Path(config)
         if not path.is_absolute():
             path = side.path.parent / path
+        if path.is_dir():
+            raise side.fail(
+                f"config = {shorten(config)}: {path} is a directory; name the robot "
+                "configuration's TOML file",
+                key="config",
+            )
         if not path.is_file():
             raise side.fail(
                 f"config = {shorten(config)}: robot configuration not found ({path})", key="config"

@@ -52,6 +52,7 @@ from .._physics._model import Hexapod
 from .._physics._parameters import PARAMETERS
 from .._physics._stiffness import FuzzyStiffness
 from .._solution._discrete import choose_path
+from ._arguments import identify_arguments
 from ._assessment import (
     assess,
     small_angle_bias,
@@ -156,7 +157,7 @@ def identify(
     **Arguments:**
 
     - `records`: loaded `Record`s (`load_record`).
-    - `free`: `FreeParameter`s (see `parse_free`).
+    - `free`: `FreeParameter`s, or a `--free` string such as `"C,xi[0:0.1]"` (`parse_free`).
     - `model`: the starting model (e.g. `jaxhex.record_model(records[0])`, or a robot
       configuration); the free parameters are set on it.
     - `start`: starting values by label (default: the model's values).
@@ -181,7 +182,7 @@ def identify(
     stream = sys.stderr if stream is None else stream
     t_start = time.perf_counter()
     options = FitOptions() if options is None else options
-    records, free = list(records), tuple(free)
+    records, free, windows = identify_arguments(records, free, windows, starts, start_spread)
     priors = dict(priors or {})
     insist = set(insist)
     strategy = tuple(strategy)
@@ -203,8 +204,6 @@ def identify(
     bad = sorted(set(strategy) - set(STRATEGIES))
     if bad:
         raise ValueError(f"identify: unknown strategy {bad}; choose from {list(STRATEGIES)}")
-    if int(starts) < 1:
-        raise ValueError(f"identify: starts must be >= 1, got {starts}")
     for p in free:
         if p.record >= len(records):
             raise ValueError(f"{p.label}: record index {p.record} but only {len(records)} records")

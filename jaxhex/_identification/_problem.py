@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._base import _validation as check
 from .._base._compile import jit
 from .._data._records import Record
 from .._physics._excitation import Delayed, Excitation
@@ -96,6 +97,8 @@ class FreeParameter(eqx.Module):
             lower is not None and upper is not None and float(lower) < float(upper)
         ):
             raise ValueError(f"free parameter {name}: bounded needs lower < upper")
+        if name in PARAMETERS:
+            check.bounds_in_domain(lower, upper, PARAMETERS[name].domain, f"free parameter {name}")
         self.name, self.rods, self.transform = name, rods, transform
         self.lower = None if lower is None else float(lower)
         self.upper = None if upper is None else float(upper)

@@ -23,10 +23,15 @@ import lineax as lx
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._base import _validation as check
 from ._rods._rod import RodInputs
 
 
-def _vec(x) -> Array:
+def _vec(x, what: str | None = None, domain: str = "any") -> Array:
+    """`x` broadcast to `(6,)`; with `what`, first checked to be numbers in `domain`
+    (`_validation.array`: concrete values only, a traced one passes as it is)."""
+    if what is not None:
+        check.array(x, what, domain)
     return jnp.broadcast_to(jnp.asarray(x, dtype=float), (6,))
 
 
@@ -72,9 +77,9 @@ class HalfSine(AbstractSignal):
 
     def __init__(self, amplitude, start, duration):
         self.amplitude, self.start, self.duration = (
-            _vec(amplitude),
-            _vec(start),
-            _vec(duration),
+            _vec(amplitude, "HalfSine: amplitude"),
+            _vec(start, "HalfSine: start", "nonnegative"),
+            _vec(duration, "HalfSine: duration", "positive"),
         )
 
     def __call__(self, t):
@@ -102,9 +107,9 @@ class Tap(AbstractSignal):
 
     def __init__(self, amplitude, start, duration):
         self.amplitude, self.start, self.duration = (
-            _vec(amplitude),
-            _vec(start),
-            _vec(duration),
+            _vec(amplitude, "Tap: amplitude"),
+            _vec(start, "Tap: start", "nonnegative"),
+            _vec(duration, "Tap: duration", "positive"),
         )
 
     def __call__(self, t):
@@ -125,9 +130,9 @@ class Harmonic(AbstractSignal):
 
     def __init__(self, amplitude, omega, phase=0.0):
         self.amplitude, self.omega, self.phase = (
-            _vec(amplitude),
-            _vec(omega),
-            _vec(phase),
+            _vec(amplitude, "Harmonic: amplitude"),
+            _vec(omega, "Harmonic: omega", "positive"),
+            _vec(phase, "Harmonic: phase"),
         )
 
     def __call__(self, t):
@@ -144,9 +149,9 @@ class Step(AbstractSignal):
 
     def __init__(self, amplitude, start=0.0, rise_time=0.0):
         self.amplitude, self.start, self.rise_time = (
-            _vec(amplitude),
-            _vec(start),
-            _vec(rise_time),
+            _vec(amplitude, "Step: amplitude"),
+            _vec(start, "Step: start", "nonnegative"),
+            _vec(rise_time, "Step: rise_time", "nonnegative"),
         )
 
     def __call__(self, t):
@@ -277,8 +282,7 @@ class Excitation(eqx.Module):
 
 
 def _rod_mask(rod: int) -> np.ndarray:
-    if not (isinstance(rod, int | np.integer) and 1 <= int(rod) <= 6):
-        raise ValueError(f"rod must be an integer 1…6, got {rod!r}")
+    check.integer(rod, "rod", 1, 6, "rods are numbered 1…6")
     mask = np.zeros(6)
     mask[int(rod) - 1] = 1.0
     return mask

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from .._base import _validation as check
 from .._base._compile import jit
 from .._physics._excitation import Excitation
 from .._physics._model import Hexapod, State
@@ -222,6 +223,10 @@ def simulate(
     unknown = set(outputs) - set(OUTPUTS)
     if unknown:
         raise ValueError(f"simulate: unknown outputs {sorted(unknown)}; choose from {OUTPUTS}")
+    # The command line's rules for the same arguments (concrete values only).
+    check.array(rtol, "simulate: rtol", "open_unit", "a relative tolerance such as 1e-8")
+    check.array(atol, "simulate: atol", "positive", "an absolute tolerance such as 1e-12")
+    check.step_limit(max_steps, "simulate: max_steps")
     if not isinstance(ts, jax.core.Tracer):
         ts_np = np.asarray(ts, dtype=float)
         if ts_np.ndim != 1 or ts_np.shape[0] < 2:

@@ -27,7 +27,7 @@ from .._base import _distributed
 from .._base import _validation as check
 from .._base._compile import jit
 from .._base._errors import InputError
-from .._data._io import atomic_path, load_npz, save_npz
+from .._data._io import atomic_path, immediate_writes, load_npz, save_npz
 from .._physics._excitation import Excitation
 from .._physics._fuzzy import TriangularFuzzyNumber
 from .._physics._model import Hexapod
@@ -197,7 +197,9 @@ def _read_manifest(path: Path) -> dict:
 
 
 def _write_manifest(path: Path, info: dict, sums: dict) -> None:
-    with atomic_path(path) as tmp:
+    # A workdir's files are the resume state: written at once even inside a command's
+    # output transaction, so that an interrupted sweep keeps its finished chunks.
+    with immediate_writes(), atomic_path(path) as tmp:
         tmp.write_text(json.dumps({**info, "sha256": dict(sorted(sums.items()))}, indent=1))
 
 
@@ -361,7 +363,8 @@ def evaluate_members(
                 "rtol/atol"
             )
         if chunk_file is not None and main:
-            save_npz(chunk_file, outputs=out)
+            with immediate_writes():  # resume state (see _write_manifest)
+                save_npz(chunk_file, outputs=out)
             sums[chunk_file.name] = _file_sha256(chunk_file)
             _write_manifest(directory / "manifest.json", info, sums)
         results.append(out)

@@ -62,15 +62,69 @@ def _cut_points(params, alphas, method) -> list[np.ndarray]:
     return out
 
 
+# More sweep members than this is a typo or a combinatorial explosion (m parameters at
+# L α-levels give (2L − 1)^m members with the transformation method): beyond it a run
+# takes days whatever the memory.
+MAX_MEMBERS = 10_000_000
+
+
+def member_count(params, alphas, method: str) -> tuple[int, int]:
+    """`(members, rows)`: the distinct parameter sets a sweep simulates and the rows of
+    its per-level tables, counted from the α-cuts alone (nothing is built). With the
+    transformation method the lowest level's grid holds every other level's points, so
+    the members are the product over parameters of that level's point counts."""
+    alphas = sorted(float(a) for a in alphas)
+    per_level, corners = [], []
+    for a in alphas:
+        grid = corner = 1
+        for p in params:
+            lo, hi = (float(v) for v in p.alpha_cut(a))
+            k = 2 if hi > lo else 1
+            if method != "vertex":
+                pts = {float(p.number.peak)}
+                for b in alphas:
+                    if b >= a:
+                        pts.update(float(v) for v in p.alpha_cut(b))
+                k_grid = len(pts)
+            else:
+                k_grid = k
+            grid *= k_grid
+            corner *= k
+        per_level.append(grid)
+        corners.append(corner)
+    members = per_level[0] if method != "vertex" else sum(corners)
+    return members, sum(per_level) + sum(corners)
+
+
+def check_sweep_size(params, alphas, method, n_outputs: int, names=("params", "alphas")):
+    """Refuse, before anything is built, a sweep with more than `MAX_MEMBERS` members or
+    one whose envelopes would not fit in memory (`n_outputs` values per member: samples
+    × channels). `names` are the arguments (or flags) the message names."""
+    members, rows = member_count(params, alphas, method)
+    what = (
+        f"{names[0]} × {names[1]}: {len(params)} fuzzy parameter(s) at {len(alphas)} "
+        f"α-level(s) give {members:,} sweep members (method {method})"
+    )
+    fix = "use fewer α-levels or fewer fuzzy parameters" + (
+        ", or the vertex method (2^m corners per level)" if method != "vertex" else ""
+    )
+    if members > MAX_MEMBERS:
+        raise InputError(f"{what}, more than {MAX_MEMBERS:,}; {fix}")
+    need = 3 * 8 * members * n_outputs + 8 * rows * len(params)
+    check.check_memory(need, what, fix)
+    return members
+
+
 class SweepResult(eqx.Module):
     """Envelopes of a fuzzy sweep.
 
     - `alphas` (L,), `ts` (n,), `channels`: output names.
     - `lower`, `upper` (L, n, k): response envelope per α-level, time and channel.
-    - `influence` (L, m, k): Hanss-style influence shares of each parameter (sum to 1
-      over parameters): the mean |change of the output| when the parameter goes from
-      the lower to the upper end of its α-cut with the others at corners, summed over
-      time, normalised.
+    - `influence` (L, m, k): Hanss-style influence shares of each parameter: the mean
+      |change of the output| when the parameter goes from the lower to the upper end of
+      its α-cut with the others at corners, summed over time, normalised to sum to 1
+      over parameters. Where the output does not spread at all (at α = 1 every cut is
+      its peak) there is nothing to share and every share is 0.
     - `members` (M, m): the distinct parameter sets simulated; `n_evaluated`: members
       computed in this call (the rest were loaded from saved chunks).
     """
@@ -169,13 +223,13 @@ def fuzzy_sweep(
         raise ValueError(f"alpha levels must lie in [0, 1], got {alphas.tolist()}")
     if not params:
         raise ValueError("fuzzy_sweep: no fuzzy parameters given")
+    n_out = np.asarray(ts).shape[0] * len(channels)
+    check_sweep_size(params, alphas, method, n_out)
     start = time.perf_counter()
     per_level = _cut_points(params, alphas, method)
     corners = _cut_points(params, alphas, "vertex")
     check_members(model, params, corners[0])
     members, inverse = np.unique(np.concatenate(per_level + corners), axis=0, return_inverse=True)
-    n_out = np.asarray(ts).shape[0] * len(channels)
-    check.check_memory(3 * 8 * members.shape[0] * n_out, f"{members.shape[0]} sweep members")
     outputs, computed = evaluate_members(
         model, excitation, ts, params, members, output=output, **kwargs
     )

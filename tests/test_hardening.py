@@ -1,0 +1,492 @@
+"""Guards that run before any work, the library as strict as the command line, and
+every command's outputs written as one transaction.
+
+Each case is one a careless or hostile user tried: a sweep whose member count explodes,
+a read-only output, a profile with nothing to re-fit, bounds outside a parameter's
+domain, a record given twice, an absent coordinator, an implausible stiffness, and
+the same bad values handed to the Python API instead of the command line.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import shutil
+import signal
+import socket
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxhex
+from jaxhex._data._io import immediate_writes, output_transaction
+from jaxhex._sweeps._sweep import _cut_points, member_count
+from jaxhex.cli import main
+
+from .test_cli_errors import PROTOTYPE, RECORD, digests, run_rejected
+
+ROOT = Path(__file__).resolve().parents[1]
+SEVEN = (
+    "C=0.9e6/1e6/1.1e6;c_h=2.5e6/3e6/3.5e6;xi=0.001/0.002/0.003;m_j=0.1/0.2/0.3;"
+    "mass=1/2/3;h_h=1/2/3;b_r=1/2/3"
+)
+FIVE = ";".join(SEVEN.split(";")[:5])
+ELEVEN = ",".join(f"{a / 10:g}" for a in range(11))
+
+
+@pytest.fixture
+def work(tmp_path, monkeypatch):
+    """A scratch directory with a robot config and a record (as in test_cli_errors)."""
+    shutil.copy(PROTOTYPE, tmp_path / "robot.toml")
+    (tmp_path / "records").mkdir()
+    shutil.copy(RECORD, tmp_path / "records" / "rec.csv")
+    side = RECORD.with_suffix(".toml").read_text().replace("../prototype.toml", "../robot.toml")
+    (tmp_path / "records" / "rec.toml").write_text(side)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+# Guards before work -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "spec, fragment", [(FIVE, "4,084,101 sweep members"), (SEVEN, "more than")]
+)
+def test_sweep_member_guard_runs_first_and_names_the_cause(work, capsys, spec, fragment):
+    """Five fuzzy parameters at eleven α-levels (21^5 members) were refused after 66 s
+    and 2.2 GB with advice about the duration; seven (21^7 ≈ 1.8e9) hung."""
+    start = time.perf_counter()
+    argv = ["sweep", "--fuzzy", spec, "--alpha", ELEVEN, "--out", "s.npz"]
+    err = run_rejected(argv, "--fuzzy × --alpha", fragment, capsys=capsys, directory=work)
+    assert "α-level" in err and "fewer α-levels" in err
+    assert time.perf_counter() - start < 10
+
+
+def test_sweep_member_guard_in_the_library(prototype):
+    params = [
+        jaxhex.FuzzyParameter(t.split("=")[0], *map(float, t.split("=")[1].split("/")))
+        for t in SEVEN.split(";")
+    ]
+    start = time.perf_counter()
+    with pytest.raises(jaxhex.InputError, match="params × alphas: 7 fuzzy parameter"):
+        jaxhex.fuzzy_sweep(
+            prototype, jaxhex.Excitation(), np.linspace(0, 0.01, 21), params, np.linspace(0, 1, 11)
+        )
+    assert time.perf_counter() - start < 5
+
+
+@pytest.mark.parametrize("method", ["transformation", "vertex"])
+def test_member_count_is_the_number_of_distinct_members(method):
+    """The count from the α-cuts alone equals the distinct rows the sweep builds."""
+    params = [
+        jaxhex.FuzzyParameter("C", 0.9e6, 1e6, 1.1e6),
+        jaxhex.FuzzyParameter("xi", 0.001, 0.002, 0.004),
+        jaxhex.FuzzyParameter("c_h", 2e6, 3e6, 3e6 + 1.0),
+    ]
+    alphas = [0.0, 0.3, 0.5, 1.0]
+    per_level = _cut_points(params, alphas, method)
+    corners = _cut_points(params, alphas, "vertex")
+    rows = np.concatenate(per_level + corners)
+    members, n_rows = member_count(params, alphas, method)
+    assert members == np.unique(rows, axis=0).shape[0]
+    assert n_rows == rows.shape[0]
+    if method == "transformation":
+        assert members == 7**3  # 2·4 − 1 points per parameter
+
+
+def test_read_only_output_is_refused_before_solving(work, capsys):
+    out = work / "a.csv"
+    out.write_text("keep me\n")
+    out.chmod(stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
+    start = time.perf_counter()
+    err = run_rejected(
+        ["simulate", "--out", "a.csv"],
+        "--out a.csv: exists and is read-only",
+        capsys=capsys,
+        directory=work,
+    )
+    assert ".tmp" not in err and time.perf_counter() - start < 5
+    assert out.read_text() == "keep me\n"
+
+
+def test_a_failed_rename_names_the_output_not_the_temporary(tmp_path, monkeypatch):
+    target = tmp_path / "out.json"
+
+    def refuse(src, dst):
+        raise PermissionError(1, "Operation not permitted", os.fspath(src), os.fspath(dst))
+
+    monkeypatch.setattr(os, "replace", refuse)
+    with pytest.raises(OSError) as info:
+        jaxhex.write_json(target, {"a": 1})
+    assert info.value.filename == os.fspath(target)
+    assert not list(tmp_path.iterdir())
+
+
+def test_profile_with_one_free_parameter_is_refused_before_the_fit(work, capsys):
+    start = time.perf_counter()
+    run_rejected(
+        ["identify", "records/rec.csv", "--free", "C", "--profile", "C", "--out", "f.json"],
+        "--profile C: needs another free parameter",
+        capsys=capsys,
+        directory=work,
+    )
+    assert time.perf_counter() - start < 5
+
+
+@pytest.mark.parametrize(
+    "spec, fragment",
+    [
+        ("C[-5:2e6]", "lower bound = -5.0: lies outside the parameter's domain"),
+        ("C[-1:1e6]", "lower bound = -1.0"),
+        ("xi[0:1.5]", "upper bound = 1.5"),
+        ("h_h[-1:5]", "lower bound = -1.0"),
+    ],
+)
+def test_bounds_outside_the_domain_are_refused(work, capsys, spec, fragment):
+    err = run_rejected(
+        ["identify", "records/rec.csv", "--free", spec, "--out", "f.json"],
+        f"--free '{spec}'",
+        fragment,
+        capsys=capsys,
+        directory=work,
+    )
+    assert "start" not in err
+
+
+def test_bounds_in_the_domain_closure_are_accepted():
+    assert jaxhex.FreeParameter("C", lower=0.0, upper=2e6).lower == 0.0
+    assert jaxhex.FreeParameter("xi", lower=0.0, upper=1.0).upper == 1.0
+    with pytest.raises(jaxhex.InputError, match="free parameter C: lower bound"):
+        jaxhex.FreeParameter("C", lower=-5.0, upper=2e6)
+
+
+# The smaller cases --------------------------------------------------------------------
+
+
+def test_design_length_is_named_as_length(work, capsys):
+    err = run_rejected(
+        ["design", "--length", "1e9", "--out", "d.json"], "--length", capsys=capsys, directory=work
+    )
+    assert "--duration" not in err
+
+
+def test_modes_max_must_be_positive(work, capsys):
+    run_rejected(
+        ["modes", "--max", "-5"], "--max = -5: must be >= 1", capsys=capsys, directory=work
+    )
+
+
+def test_sidecar_config_that_is_a_directory(work, capsys):
+    (work / "robots").mkdir()
+    side = work / "records" / "rec.toml"
+    side.write_text(side.read_text().replace("../robot.toml", "../robots"))
+    err = run_rejected(
+        ["identify", "records/rec.csv", "--free", "C", "--out", "f.json"],
+        "is a directory",
+        capsys=capsys,
+        directory=work,
+    )
+    assert "not found" not in err
+
+
+def test_the_same_record_twice_is_refused(work, capsys):
+    """Refused, not warned about: the fit would count the samples twice and report
+    standard errors √2 too small, and no warning makes that result right."""
+    run_rejected(
+        ["identify", "records/rec.csv", "./records/../records/rec.csv", "--out", "f.json"],
+        "is given twice",
+        "÷ √2",
+        capsys=capsys,
+        directory=work,
+    )
+
+
+def test_the_same_record_twice_is_refused_by_the_library(prototype):
+    record = jaxhex.load_record(ROOT / "data" / "records" / "impulse_linear.csv")
+    again = jaxhex.load_record(ROOT / "data" / "records" / "impulse_linear.csv")
+    with pytest.raises(jaxhex.InputError, match=r"records\[0\] and records\[1\] are the same"):
+        jaxhex.identify([record, again], "C", model=prototype)
+
+
+def test_an_output_inside_the_workdir_is_refused(work, capsys):
+    (work / "wd").mkdir()
+    run_rejected(
+        ["sweep", "--fuzzy", "C=0.9e6/1e6/1.1e6", "--workdir", "wd", "--out", "wd/chunk_00000.npz"],
+        "--out wd/chunk_00000.npz: lies in --workdir wd",
+        capsys=capsys,
+        directory=work,
+    )
+
+
+def test_an_absent_coordinator_times_out_with_a_message(work, capsys):
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.perf_counter()
+    argv = ["sweep", "--fuzzy", "C=0.9e6/1e6/1.1e6", "--out", "s.npz"]
+    argv += ["--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", "1"]
+    run_rejected(
+        [*argv, "--coordinator-timeout", "1"],
+        f"--coordinator 127.0.0.1:{port}: no coordinator answered within 1 s",
+        "start process 0",
+        capsys=capsys,
+        directory=work,
+    )
+    assert time.perf_counter() - start < 10
+
+
+def test_an_implausible_stiffness_is_refused(tmp_path):
+    text = PROTOTYPE.read_text()
+    assert "C = 1.0e6" in text
+    path = tmp_path / "robot.toml"
+    path.write_text(text.replace("C = 1.0e6", "C = 1e300", 1))
+    with pytest.raises(ValueError, match=r"C = \[1e\+300, .*\]: exceeds 1e\+13 N/m"):
+        jaxhex.load_config(path)
+    with pytest.raises(jaxhex.InputError, match="exceeds"):
+        jaxhex.LinearStiffness(1e14)
+    jaxhex.LinearStiffness(5e12)  # stiff but possible
+
+
+def test_influence_at_the_peak_level_is_zero_as_documented():
+    """At α = 1 every cut is its peak: one member, no spread, every share 0 (the docs
+    said the shares sum to 1; they do where the output spreads)."""
+    from jaxhex._sweeps._sweep import _influence
+
+    corners = np.array(list(itertools.product([1.0, 2.0], [3.0, 4.0])))
+    outputs = np.stack([np.full((5, 2), 2 * a + b) for a, b in corners])  # 2a + b
+    shares = _influence(outputs, corners, 2)
+    np.testing.assert_allclose(shares, [[2 / 3, 2 / 3], [1 / 3, 1 / 3]], rtol=1e-12)
+    peak = _influence(outputs[:1], corners[:1], 2)
+    assert np.array_equal(peak, np.zeros((2, 2)))
+    doc = (ROOT / "docs" / "files.md").read_text()
+    assert "at α = 1 every parameter is at its peak" in doc
+
+
+# The library as strict as the command line ------------------------------------------
+
+
+def test_impulse_with_a_negative_duration():
+    with pytest.raises(jaxhex.InputError, match=r"HalfSine: duration = -0.0005: must be > 0"):
+        jaxhex.impulse(1, 1e-5, -5e-4)
+    with pytest.raises(jaxhex.InputError, match="rod = 7"):
+        jaxhex.impulse(7, 1e-5, 5e-4)
+    with pytest.raises(jaxhex.InputError, match="Tap: amplitude"):
+        jaxhex.Tap("big", 0.0, 1e-3)
+
+
+def test_simulate_with_a_negative_rtol(prototype):
+    ts = np.linspace(0.0, 0.01, 11)
+    with pytest.raises(jaxhex.InputError, match=r"simulate: rtol = -1.0: must lie in \(0, 1\)"):
+        jaxhex.simulate(prototype, jaxhex.Excitation(), ts, rtol=-1.0)
+    with pytest.raises(jaxhex.InputError, match="simulate: max_steps"):
+        jaxhex.simulate(prototype, jaxhex.Excitation(), ts, max_steps=0)
+
+
+@pytest.fixture(scope="module")
+def record():
+    return jaxhex.load_record(ROOT / "data" / "records" / "impulse_linear.csv")
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"windows": (0.0, -1.0)}, "identify: windows = 0.0: must be > 0"),
+        ({"windows": (0.5, 0.25)}, "must increase"),
+        ({"windows": (0.5, 2.0)}, "exceeds 1"),
+        ({"starts": 0}, "identify: starts = 0: must be >= 1"),
+        ({"starts": 2.5}, "must be an integer"),
+    ],
+)
+def test_identify_arguments_are_checked_at_the_entry(prototype, record, kwargs, fragment):
+    start = time.perf_counter()
+    with pytest.raises(jaxhex.InputError, match=fragment):
+        jaxhex.identify([record], "C", model=prototype, **kwargs)
+    assert time.perf_counter() - start < 5
+
+
+def test_identify_reads_a_free_string_with_the_command_line_grammar(prototype, record):
+    from jaxhex._identification._arguments import free_parameters
+
+    assert [p.label for p in free_parameters("C,c_h@1/2,xi[0:0.1]")] == ["C", "c_h@1/2", "xi"]
+    assert [p.label for p in free_parameters(["C", jaxhex.FreeParameter("xi")])] == ["C", "xi"]
+    for bad, fragment in ((42, "free = 42"), ([jaxhex.FreeParameter("C"), 3], r"free\[1\] = 3")):
+        with pytest.raises(jaxhex.InputError, match=fragment):
+            jaxhex.identify([record], bad, model=prototype)
+    with pytest.raises(jaxhex.InputError, match="lower bound = -5.0"):
+        jaxhex.identify([record], "C[-5:2e6]", model=prototype)
+    with pytest.raises(jaxhex.InputError, match=r"records\[0\] = 'rec.csv': not a Record"):
+        jaxhex.identify(["rec.csv"], "C", model=prototype)
+
+
+def test_from_arrays_with_strings_names_the_channel():
+    ts = np.arange(5) * 1e-3
+    with pytest.raises(jaxhex.RecordError, match=r"channel 'x'.*every element must be a number"):
+        jaxhex.Record.from_arrays(ts, {"x": ["a", "b", "c", "d", "e"]})
+    with pytest.raises(jaxhex.RecordError, match=r"ts.*every element must be a number, got 'a'"):
+        jaxhex.Record.from_arrays(["a"] * 5, {"x": np.zeros(5)})
+    with pytest.raises(jaxhex.RecordError, match="channel 'x'.*True"):
+        jaxhex.Record.from_arrays(ts, {"x": [True] * 5})
+
+
+# Outputs as one transaction -----------------------------------------------------------
+
+
+def test_outputs_are_renamed_together_at_the_commit(tmp_path):
+    a, b, keep = tmp_path / "a.json", tmp_path / "b.npz", tmp_path / "chunk.npz"
+    with output_transaction() as tx:
+        jaxhex.write_json(a, {"x": 1})
+        jaxhex.save_npz(b, x=np.arange(3))
+        with immediate_writes():
+            jaxhex.save_npz(keep, x=np.arange(2))
+        assert keep.exists() and not a.exists() and not b.exists()
+        assert tx.commit() == [a, b]
+    assert a.exists() and b.exists()
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_outputs_are_removed_when_the_transaction_is_left_early(tmp_path):
+    a = tmp_path / "a.json"
+    with pytest.raises(KeyboardInterrupt), output_transaction():
+        jaxhex.write_json(a, {"x": 1})
+        raise KeyboardInterrupt
+    assert not list(tmp_path.iterdir())
+
+
+def _interrupt_in(target: str, monkeypatch, swallowed: bool = False):
+    """Patch `target` (module:function, a figure writer) to deliver SIGINT to this
+    process as it runs: after the command's first output was written. With `swallowed`,
+    the signal arrives inside a finaliser, where Python ignores the KeyboardInterrupt
+    (as it does in XLA's garbage-collector callback)."""
+    import importlib
+
+    module, _, name = target.partition(":")
+
+    class Finalised:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, inside __del__
+
+    def interrupted(*args, **kwargs):
+        if swallowed:
+            Finalised()
+        else:
+            os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+        raise AssertionError("the interrupt was not raised")
+
+    monkeypatch.setattr(importlib.import_module(module), name, interrupted)
+
+
+@pytest.mark.parametrize("swallowed", [False, True], ids=["plain", "in-a-finaliser"])
+def test_ctrl_c_between_output_writes_leaves_no_output(work, capsys, monkeypatch, swallowed):
+    """`modes --out m.json --plot m.png` interrupted while writing the figure, after
+    the JSON: exit 130, one line, and neither file (the JSON used to stay)."""
+    _interrupt_in("jaxhex._data._plot:plot_modes", monkeypatch, swallowed)
+    before = digests(work)
+    assert main(["modes", "--out", "m.json", "--plot", "m.png"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == "jaxhex modes: interrupted; no output file was written"
+    assert "Traceback" not in err and "Exception ignored" not in err
+    assert digests(work) == before
+
+
+# Start-up -----------------------------------------------------------------------------
+
+
+def _jaxhex(*argv, **kwargs):
+    """`python -m jaxhex ARGV` on this source tree."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen(
+        [sys.executable, "-m", "jaxhex", *argv],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
+
+
+def test_help_and_version_do_not_import_jax():
+    code = (
+        "import sys, contextlib, io\n"
+        "from jaxhex.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['--version']) == 0 and main(['--help']) == 0\n"
+        "    assert main(['sweep', '--help']) == 0\n"
+        "heavy = sorted(m for m in ('jax', 'jaxlib.xla_client', 'numpy', 'diffrax') "
+        "if m in sys.modules)\n"
+        "print(heavy)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_cli_choices_match_the_modules_that_use_them():
+    import jaxhex.cli as cli
+    from jaxhex._cli._specs import SOLVERS
+    from jaxhex._identification._identify import DEFAULT_STRATEGY, STRATEGIES
+
+    assert (cli.SOLVERS, cli.STRATEGIES, cli.DEFAULT_STRATEGY) == (
+        SOLVERS,
+        STRATEGIES,
+        DEFAULT_STRATEGY,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.3, 1.0, 2.5, 5.0])
+def test_ctrl_c_at_startup(tmp_path, delay):
+    """SIGINT while the command's modules and JAX load (the issue: at ≈ 1 s "Exception
+    ignored in _xla_gc_callback", exit 0 and the CSV written; at 2.5 s a traceback):
+    exit 130, one line on stderr, no output file."""
+    proc = _jaxhex("simulate", "--duration", "0.05", "--out", "a.csv", cwd=tmp_path)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == (
+        "jaxhex simulate: interrupted; no output file was written"
+    )
+    assert "Traceback" not in err and "Exception ignored" not in err
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_ctrl_c_mid_solve_with_two_outputs(tmp_path):
+    """SIGINT while a long simulation with `--out` and `--plot` solves: exit 130 within
+    seconds, neither file, no temporary."""
+    proc = _jaxhex(
+        "simulate",
+        "--duration",
+        "60",
+        "--progress",
+        "--out",
+        "p.csv",
+        "--plot",
+        "p.png",
+        cwd=tmp_path,
+    )
+    segments = 0
+    while segments < 2:
+        line = proc.stderr.readline()
+        assert line, "the simulation ended before it was interrupted"
+        segments += "segment" in line
+    sent = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, rest = proc.communicate(timeout=60)
+    print(f"Ctrl-C response {time.perf_counter() - sent:.2f} s (load {os.getloadavg()[0]:.1f})")
+    assert proc.returncode == 130
+    assert rest.strip().splitlines()[-1] == (
+        "jaxhex simulate: interrupted; no output file was written"
+    )
+    assert "Traceback" not in rest
+    assert not list(tmp_path.iterdir())
