@@ -187,6 +187,18 @@ def array(value, what: str, domain: str = "any", fix: str | None = None) -> np.n
     return arr
 
 
+def per_rod(value, what: str, domain: str = "any"):
+    """`value` (one number, or one per rod) checked with `array` and broadcast to the
+    six rods, `(6,)` floats (JAX; a traced value is broadcast unchecked)."""
+    import jax.numpy as jnp
+
+    array(value, what, domain)
+    try:
+        return jnp.broadcast_to(jnp.asarray(value, dtype=float), (6,))
+    except (ValueError, TypeError):
+        raise _fail(what, value, "must be one number or one per rod (6)") from None
+
+
 def _leaves(value):
     for v in value:
         if isinstance(v, list | tuple):

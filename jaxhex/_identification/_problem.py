@@ -20,6 +20,7 @@ from jaxtyping import Array, Float
 
 from .._base import _validation as check
 from .._base._compile import jit
+from .._base._errors import InputError
 from .._data._records import Record
 from .._physics._excitation import Delayed, Excitation
 from .._physics._model import Hexapod
@@ -36,6 +37,17 @@ def _namespace(*xs):
     concrete values (starts, uncertainty, reports) should not compile one XLA program
     per elementary operation."""
     return jnp if any(isinstance(x, jax.core.Tracer) for x in xs) else np
+
+
+def _rod_numbers(rods, what: str) -> tuple[int, ...]:
+    """Distinct rods 1…6 (integers), else `InputError`."""
+    ok = isinstance(rods, list | tuple) and all(
+        isinstance(r, int | np.integer) and not isinstance(r, bool) for r in rods
+    )
+    out = tuple(int(r) for r in rods) if ok else ()
+    if not out or any(not 1 <= r <= 6 for r in out) or len(set(out)) != len(out):
+        raise InputError(f"{what}: rods must be distinct 1…6, got {check.shorten(rods)}")
+    return out
 
 
 class FreeParameter(eqx.Module):
@@ -75,12 +87,14 @@ class FreeParameter(eqx.Module):
                 f"unknown free parameter {name!r}; choose from {listed} or xi_1, xi_2, … "
                 "(the damping of one mode)"
             )
-        if name == "offset" and channel is None:
-            raise ValueError("free parameter 'offset' needs a channel")
+        if name == "offset" and not (isinstance(channel, str) and channel):
+            raise ValueError("free parameter 'offset' needs a channel (its name, e.g. 's1')")
         if rods is not None:
-            rods = tuple(int(r) for r in rods)
-            if not rods or any(not 1 <= r <= 6 for r in rods) or len(set(rods)) != len(rods):
-                raise ValueError(f"free parameter {name}: rods must be distinct 1…6, got {rods}")
+            rods = _rod_numbers(rods, f"free parameter {name}")
+        for key, bound in (("lower", lower), ("upper", upper)):
+            if bound is not None:
+                check.real(bound, f"free parameter {name}: {key} bound")
+        check.integer(record, f"free parameter {name}: record", 0)
         if PARAMETERS.get(name) is not None and PARAMETERS[name].schema == "modal_damping":
             lower = 0.0 if lower is None else lower
             upper = 1.0 if upper is None else upper

@@ -29,9 +29,9 @@ from ._rods._rod import RodInputs
 
 def _vec(x, what: str | None = None, domain: str = "any") -> Array:
     """`x` broadcast to `(6,)`; with `what`, first checked to be numbers in `domain`
-    (`_validation.array`: concrete values only, a traced one passes as it is)."""
+    (`_validation.per_rod`: concrete values only, a traced one passes as it is)."""
     if what is not None:
-        check.array(x, what, domain)
+        return check.per_rod(x, what, domain)
     return jnp.broadcast_to(jnp.asarray(x, dtype=float), (6,))
 
 

@@ -14,7 +14,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from .._base._validation import check_stiffness
+from .._base._validation import check_stiffness, per_rod
 from ._fuzzy import small_amplitude_weight
 
 
@@ -41,7 +41,7 @@ class LinearStiffness(AbstractStiffness):
     C: Float[Array, "6"]
 
     def __init__(self, C: ArrayLike):
-        self.C = jnp.broadcast_to(jnp.asarray(C, dtype=float), (6,))
+        self.C = per_rod(C, "LinearStiffness: C")
 
     def __check_init__(self):
         check_stiffness(self, "LinearStiffness")
@@ -80,13 +80,13 @@ class FuzzyStiffness(AbstractStiffness):
     smooth: bool = eqx.field(static=True)
 
     def __init__(self, C_m, C_a, dC_m, dC_a, A_1, A_2, shift=0.0, smooth=False):
-        def vec(x):
-            return jnp.broadcast_to(jnp.asarray(x, dtype=float), (6,))
+        def vec(x, name):  # numbers first; the rules between them in __check_init__
+            return per_rod(x, f"FuzzyStiffness: {name}")
 
-        self.C_m, self.C_a = vec(C_m), vec(C_a)
-        self.dC_m, self.dC_a = vec(dC_m), vec(dC_a)
-        self.A_1, self.A_2 = vec(A_1), vec(A_2)
-        self.shift = vec(shift)
+        self.C_m, self.C_a = vec(C_m, "C_m"), vec(C_a, "C_a")
+        self.dC_m, self.dC_a = vec(dC_m, "dC_m"), vec(dC_a, "dC_a")
+        self.A_1, self.A_2 = vec(A_1, "A_1"), vec(A_2, "A_2")
+        self.shift = vec(shift, "shift")
         self.smooth = bool(smooth)
 
     def __check_init__(self):
