@@ -215,22 +215,17 @@ if TYPE_CHECKING:
 
 
 def _exports() -> dict[str, tuple[str, str]]:
-    """Public name -> (module, name in it), read from the `TYPE_CHECKING` block above."""
-    import ast
+    """Public name -> (module, name in it), read from the `TYPE_CHECKING` block above
+    (a regular expression over its `from .module import name as name` lines: `ast`
+    would cost more than the rest of `import jaxhex`; tests/test_hardening.py checks
+    the two agree)."""
+    import re
     from pathlib import Path
 
-    tree = ast.parse(Path(__file__).read_text(encoding="utf-8"))
-    block = next(
-        node
-        for node in tree.body
-        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING"
-    )
-    return {
-        alias.asname or alias.name: ("." * node.level + (node.module or ""), alias.name)
-        for node in block.body
-        if isinstance(node, ast.ImportFrom)
-        for alias in node.names
-    }
+    text = Path(__file__).read_text(encoding="utf-8")
+    block = text[text.index("if TYPE_CHECKING:") : text.index("def _exports")]
+    found = re.findall(r"from (\.[\w.]+) import \(?\s*(\w+) as (\w+)", block)
+    return {alias: (module, name) for module, name, alias in found}
 
 
 _EXPORTS = _exports()

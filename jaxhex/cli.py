@@ -87,6 +87,20 @@ def _add_distributed_arguments(parser) -> None:
     )
 
 
+class _Version(argparse.Action):
+    """`--version`, the package metadata read only when asked for (it costs more than
+    the rest of the parser)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ._base._version import __version__
+
+        print(f"jaxhex {__version__}")  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxhex",
@@ -96,9 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
         "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
         "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
     )
-    from ._base._version import __version__
-
-    parser.add_argument("--version", action="version", version=f"jaxhex {__version__}")
+    parser.add_argument("--version", action=_Version, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser(
         "simulate",

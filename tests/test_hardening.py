@@ -490,3 +490,25 @@ def test_ctrl_c_mid_solve_with_two_outputs(tmp_path):
     )
     assert "Traceback" not in rest
     assert not list(tmp_path.iterdir())
+
+
+def test_the_lazy_export_table_is_the_type_checking_block():
+    """`jaxhex._EXPORTS` (read with a regular expression for speed) names exactly the
+    imports of the `TYPE_CHECKING` block, and each resolves."""
+    import ast
+
+    tree = ast.parse(Path(jaxhex.__file__).read_text(encoding="utf-8"))
+    block = next(
+        n
+        for n in tree.body
+        if isinstance(n, ast.If) and getattr(n.test, "id", None) == "TYPE_CHECKING"
+    )
+    expected = {
+        a.asname or a.name: ("." * n.level + n.module, a.name) for n in block.body for a in n.names
+    }
+    assert jaxhex._EXPORTS == expected and len(expected) > 100
+    for name in expected:
+        assert getattr(jaxhex, name) is not None
+    assert set(expected) <= set(dir(jaxhex))
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        jaxhex.nope  # noqa: B018
