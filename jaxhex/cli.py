@@ -11,24 +11,21 @@ error (a bug). No Python traceback is printed unless `--debug` is given.
 from __future__ import annotations
 
 # Only the standard library here: the parser, `--help` and `--version` need no JAX, and
-# main() installs its Ctrl-C handler before a command's modules (and JAX) are imported.
-import _thread
+# main() installs its Ctrl-C handler (`_cli._interrupt`) before a command's modules
+# (and JAX) are imported.
 import argparse
 import contextlib
 import io
-import os
-import signal
 import sys
-import threading
 import traceback
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from ._cli._specs import parse_excitation, parse_fuzzy, parse_start
 
-# The choices the parser offers; the modules that use them hold the same tuples
-# (`_cli._specs.SOLVERS`, `_identification._identify.STRATEGIES` and
-# `DEFAULT_STRATEGY`; tests/test_cli_errors.py checks they agree).
+# The choices the parser offers. `_cli._specs.solver` maps the solver names; the
+# strategies are `_identification._identify.STRATEGIES` and `DEFAULT_STRATEGY`, copied
+# here so that the parser needs no JAX (tests/test_hardening.py checks they agree).
 SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
 STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
@@ -363,64 +360,6 @@ def _user_error(e: BaseException) -> str | None:
     return None
 
 
-class _Interrupt:
-    """Ctrl-C from the first instant to the last, a SIGINT handler installed before any
-    heavy import. Its phases:
-
-    - `"startup"`, while the command's modules (JAX among them) load: when `main` is
-      the program (`exit_now`), the process ends at once with exit 130 and the one
-      line. A `KeyboardInterrupt` raised there would surface inside JAX's compiled
-      extensions, which abort the process (C++ `terminate`) or print tracebacks; no
-      output exists yet, so there is nothing to clean up.
-    - `"running"`: `KeyboardInterrupt` is raised, and `main` removes the outputs
-      written so far. Python ignores an exception raised inside some callbacks (XLA's
-      garbage-collector callback prints "Exception ignored in _xla_gc_callback" and
-      carries on); such an interrupt is raised again in the main flow, and `seen`
-      stays set so that a command that ran on anyway writes nothing.
-    - `"committing"`, while the outputs are renamed into place: only remembered.
-    """
-
-    def __init__(self, name: str, exit_now: bool) -> None:
-        self.name = name
-        self.exit_now = exit_now
-        self.phase = "startup"
-        self.seen = False
-        self._previous = None
-        self._hook = None
-
-    @property
-    def message(self) -> str:
-        return f"{self.name}: interrupted; no output file was written"
-
-    def install(self) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return  # signals reach the main thread only; nothing to install
-        self._previous = signal.signal(signal.SIGINT, self._on_sigint)
-        self._hook = sys.unraisablehook
-        sys.unraisablehook = self._on_unraisable
-
-    def restore(self) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            sys.unraisablehook = self._hook
-
-    def _on_sigint(self, signum, frame) -> None:
-        self.seen = True
-        if self.phase == "startup" and self.exit_now:
-            sys.stderr.write(self.message + "\n")
-            sys.stderr.flush()
-            os._exit(130)
-        if self.phase != "committing":
-            raise KeyboardInterrupt
-
-    def _on_unraisable(self, info) -> None:
-        if isinstance(info.exc_value, KeyboardInterrupt):
-            if self.phase != "committing":  # raise it again once this callback is over
-                threading.Timer(0.01, _thread.interrupt_main).start()
-            return
-        self._hook(info)
-
-
 def _command_name(argv) -> str:
     """`jaxhex COMMAND` from the arguments, before they are parsed."""
     words = sys.argv[1:] if argv is None else argv
@@ -459,7 +398,9 @@ def _run(func, args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit status (0 success, 2 an error in the user's
     input, 130 interrupted, 1 an internal error, which is a bug)."""
-    stop = _Interrupt(_command_name(argv), exit_now=argv is None)
+    from ._cli._interrupt import Interrupt  # the standard library only
+
+    stop = Interrupt(_command_name(argv), exit_now=argv is None)
     stop.install()
     try:
         return _main(argv, stop)
@@ -467,7 +408,7 @@ def main(argv: list[str] | None = None) -> int:
         stop.restore()
 
 
-def _main(argv, stop: _Interrupt) -> int:
+def _main(argv, stop) -> int:
     args = None
     try:
         try:

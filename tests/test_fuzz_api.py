@@ -1,13 +1,12 @@
-"""Property-based fuzzing of the Python API's constructors and `identify`'s arguments
-(hypothesis, fixed seed), the companion of `test_fuzz.py` (the command line).
+"""Property-based fuzzing of the Python API's constructors (hypothesis, fixed seed),
+the companion of `test_fuzz.py` (the command line); `identify`'s arguments are fuzzed
+in `test_arguments.py`.
 
 Every argument is drawn from hostile values: NaN, infinities, negative and huge
 numbers, booleans, strings, None, dicts, ragged and wrong-length lists. For every case
 the call must either succeed with values in their domain or raise a `ValueError` kin
 (`jaxhex.InputError`, `RecordError`, …) with a message naming the argument, never
-another exception (a `TypeError`, `AttributeError`, a bare NumPy error). `identify`'s
-entry must refuse exactly what its validation layer refuses, with the same message,
-before any computation.
+another exception (a `TypeError`, `AttributeError`, a bare NumPy error).
 """
 
 from __future__ import annotations
@@ -16,12 +15,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import jaxhex
-from jaxhex._identification._arguments import identify_arguments
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -184,58 +181,3 @@ def test_fuzz_record_from_arrays(ts, channel, values):
         r = made["r"]
         assert _finite(r.ts, r.values) and r.values.shape == (r.ts.shape[0], 1)
         assert np.all(np.diff(np.asarray(r.ts)) > 0)
-
-
-@pytest.fixture(scope="module")
-def record():
-    return jaxhex.load_record(ROOT / "data" / "records" / "impulse_linear.csv")
-
-
-@pytest.fixture(scope="module")
-def robot(record):
-    return jaxhex.record_model(record)
-
-
-FREE = st.one_of(
-    st.sampled_from(["C", "C,c_h", "xi[0:0.1]", "C[-5:2e6]", "C[1:0]", "nope", "", "C@9"]),
-    st.lists(st.sampled_from(["C", "xi", 3, None]), max_size=3),
-    JUNK,
-    NUMBERS,
-)
-WINDOWS = st.one_of(
-    st.lists(NUMBERS, max_size=4),
-    st.sampled_from([(0.25, 0.5, 1.0), (0.0, -1.0), (0.5, 0.25), (1.0,)]),
-    JUNK,
-)
-
-
-@fuzz_settings(120)
-@given(
-    which=st.sampled_from(["one", "twice", "junk"]),
-    free=FREE,
-    windows=WINDOWS,
-    starts=st.one_of(st.integers(-2, 5), NUMBERS, JUNK),
-    spread=st.one_of(NUMBERS, JUNK),
-)
-def test_fuzz_identify_arguments(record, robot, which, free, windows, starts, spread):
-    """Whatever `identify` is handed, its entry refuses it as the validation layer
-    does (same type, same message) or the layer accepts it; accepted cases are not
-    fitted (a fit costs seconds)."""
-    records = {"one": [record], "twice": [record, record], "junk": [record, "rec.csv"]}[which]
-    try:
-        identify_arguments(records, free, windows, starts, spread)
-    except ValueError as e:
-        assert isinstance(e, jaxhex.InputError), type(e)
-        with pytest.raises(jaxhex.InputError) as info:
-            jaxhex.identify(
-                records,
-                free,
-                model=robot,
-                windows=windows,
-                starts=starts,
-                start_spread=spread,
-                progress=False,
-            )
-        assert str(info.value) == str(e)
-        return
-    assert which == "one"

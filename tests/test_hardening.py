@@ -9,7 +9,6 @@ the same bad values handed to the Python API instead of the command line.
 
 from __future__ import annotations
 
-import itertools
 import os
 import shutil
 import signal
@@ -24,8 +23,6 @@ import numpy as np
 import pytest
 
 import jaxhex
-from jaxhex._data._io import immediate_writes, output_transaction
-from jaxhex._sweeps._sweep import _cut_points, member_count
 from jaxhex.cli import main
 
 from .test_cli_errors import PROTOTYPE, RECORD, digests, run_rejected
@@ -67,38 +64,6 @@ def test_sweep_member_guard_runs_first_and_names_the_cause(work, capsys, spec, f
     assert time.perf_counter() - start < 10
 
 
-def test_sweep_member_guard_in_the_library(prototype):
-    params = [
-        jaxhex.FuzzyParameter(t.split("=")[0], *map(float, t.split("=")[1].split("/")))
-        for t in SEVEN.split(";")
-    ]
-    start = time.perf_counter()
-    with pytest.raises(jaxhex.InputError, match="params × alphas: 7 fuzzy parameter"):
-        jaxhex.fuzzy_sweep(
-            prototype, jaxhex.Excitation(), np.linspace(0, 0.01, 21), params, np.linspace(0, 1, 11)
-        )
-    assert time.perf_counter() - start < 5
-
-
-@pytest.mark.parametrize("method", ["transformation", "vertex"])
-def test_member_count_is_the_number_of_distinct_members(method):
-    """The count from the α-cuts alone equals the distinct rows the sweep builds."""
-    params = [
-        jaxhex.FuzzyParameter("C", 0.9e6, 1e6, 1.1e6),
-        jaxhex.FuzzyParameter("xi", 0.001, 0.002, 0.004),
-        jaxhex.FuzzyParameter("c_h", 2e6, 3e6, 3e6 + 1.0),
-    ]
-    alphas = [0.0, 0.3, 0.5, 1.0]
-    per_level = _cut_points(params, alphas, method)
-    corners = _cut_points(params, alphas, "vertex")
-    rows = np.concatenate(per_level + corners)
-    members, n_rows = member_count(params, alphas, method)
-    assert members == np.unique(rows, axis=0).shape[0]
-    assert n_rows == rows.shape[0]
-    if method == "transformation":
-        assert members == 7**3  # 2·4 − 1 points per parameter
-
-
 def test_read_only_output_is_refused_before_solving(work, capsys):
     out = work / "a.csv"
     out.write_text("keep me\n")
@@ -112,19 +77,6 @@ def test_read_only_output_is_refused_before_solving(work, capsys):
     )
     assert ".tmp" not in err and time.perf_counter() - start < 5
     assert out.read_text() == "keep me\n"
-
-
-def test_a_failed_rename_names_the_output_not_the_temporary(tmp_path, monkeypatch):
-    target = tmp_path / "out.json"
-
-    def refuse(src, dst):
-        raise PermissionError(1, "Operation not permitted", os.fspath(src), os.fspath(dst))
-
-    monkeypatch.setattr(os, "replace", refuse)
-    with pytest.raises(OSError) as info:
-        jaxhex.write_json(target, {"a": 1})
-    assert info.value.filename == os.fspath(target)
-    assert not list(tmp_path.iterdir())
 
 
 def test_profile_with_one_free_parameter_is_refused_before_the_fit(work, capsys):
@@ -252,21 +204,6 @@ def test_an_implausible_stiffness_is_refused(tmp_path):
     jaxhex.LinearStiffness(5e12)  # stiff but possible
 
 
-def test_influence_at_the_peak_level_is_zero_as_documented():
-    """At α = 1 every cut is its peak: one member, no spread, every share 0 (the docs
-    said the shares sum to 1; they do where the output spreads)."""
-    from jaxhex._sweeps._sweep import _influence
-
-    corners = np.array(list(itertools.product([1.0, 2.0], [3.0, 4.0])))
-    outputs = np.stack([np.full((5, 2), 2 * a + b) for a, b in corners])  # 2a + b
-    shares = _influence(outputs, corners, 2)
-    np.testing.assert_allclose(shares, [[2 / 3, 2 / 3], [1 / 3, 1 / 3]], rtol=1e-12)
-    peak = _influence(outputs[:1], corners[:1], 2)
-    assert np.array_equal(peak, np.zeros((2, 2)))
-    doc = (ROOT / "docs" / "files.md").read_text()
-    assert "at α = 1 every parameter is at its peak" in doc
-
-
 # The library as strict as the command line ------------------------------------------
 
 
@@ -309,20 +246,6 @@ def test_identify_arguments_are_checked_at_the_entry(prototype, record, kwargs, 
     assert time.perf_counter() - start < 5
 
 
-def test_identify_reads_a_free_string_with_the_command_line_grammar(prototype, record):
-    from jaxhex._identification._arguments import free_parameters
-
-    assert [p.label for p in free_parameters("C,c_h@1/2,xi[0:0.1]")] == ["C", "c_h@1/2", "xi"]
-    assert [p.label for p in free_parameters(["C", jaxhex.FreeParameter("xi")])] == ["C", "xi"]
-    for bad, fragment in ((42, "free = 42"), ([jaxhex.FreeParameter("C"), 3], r"free\[1\] = 3")):
-        with pytest.raises(jaxhex.InputError, match=fragment):
-            jaxhex.identify([record], bad, model=prototype)
-    with pytest.raises(jaxhex.InputError, match="lower bound = -5.0"):
-        jaxhex.identify([record], "C[-5:2e6]", model=prototype)
-    with pytest.raises(jaxhex.InputError, match=r"records\[0\] = 'rec.csv': not a Record"):
-        jaxhex.identify(["rec.csv"], "C", model=prototype)
-
-
 def test_from_arrays_with_strings_names_the_channel():
     ts = np.arange(5) * 1e-3
     with pytest.raises(jaxhex.RecordError, match=r"channel 'x'.*every element must be a number"):
@@ -334,27 +257,6 @@ def test_from_arrays_with_strings_names_the_channel():
 
 
 # Outputs as one transaction -----------------------------------------------------------
-
-
-def test_outputs_are_renamed_together_at_the_commit(tmp_path):
-    a, b, keep = tmp_path / "a.json", tmp_path / "b.npz", tmp_path / "chunk.npz"
-    with output_transaction() as tx:
-        jaxhex.write_json(a, {"x": 1})
-        jaxhex.save_npz(b, x=np.arange(3))
-        with immediate_writes():
-            jaxhex.save_npz(keep, x=np.arange(2))
-        assert keep.exists() and not a.exists() and not b.exists()
-        assert tx.commit() == [a, b]
-    assert a.exists() and b.exists()
-    assert not list(tmp_path.glob(".*.tmp"))
-
-
-def test_outputs_are_removed_when_the_transaction_is_left_early(tmp_path):
-    a = tmp_path / "a.json"
-    with pytest.raises(KeyboardInterrupt), output_transaction():
-        jaxhex.write_json(a, {"x": 1})
-        raise KeyboardInterrupt
-    assert not list(tmp_path.iterdir())
 
 
 def _interrupt_in(target: str, monkeypatch, swallowed: bool = False):
@@ -430,18 +332,6 @@ def test_help_and_version_do_not_import_jax():
     assert out.stdout.strip() == "[]"
 
 
-def test_the_cli_choices_match_the_modules_that_use_them():
-    import jaxhex.cli as cli
-    from jaxhex._cli._specs import SOLVERS
-    from jaxhex._identification._identify import DEFAULT_STRATEGY, STRATEGIES
-
-    assert (cli.SOLVERS, cli.STRATEGIES, cli.DEFAULT_STRATEGY) == (
-        SOLVERS,
-        STRATEGIES,
-        DEFAULT_STRATEGY,
-    )
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.3, 1.0, 2.5, 5.0])
 def test_ctrl_c_at_startup(tmp_path, delay):
@@ -492,23 +382,32 @@ def test_ctrl_c_mid_solve_with_two_outputs(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-def test_the_lazy_export_table_is_the_type_checking_block():
-    """`jaxhex._EXPORTS` (read with a regular expression for speed) names exactly the
-    imports of the `TYPE_CHECKING` block, and each resolves."""
+def test_the_cli_choices_match_the_library():
+    import inspect
+
+    import jaxhex.cli as cli
+
+    default = inspect.signature(jaxhex.identify).parameters["strategy"].default
+    assert tuple(default) == cli.DEFAULT_STRATEGY
+    record = jaxhex.load_record(RECORD)
+    with pytest.raises(ValueError, match="unknown strategy") as info:
+        jaxhex.identify([record], "C", model=jaxhex.load_prototype(), strategy=("bogus",))
+    assert str(list(cli.STRATEGIES)) in str(info.value)
+    with pytest.raises(SystemExit):  # argparse refuses a solver the parser does not list
+        cli.build_parser().parse_args(["simulate", "--solver", "bogus", "--out", "a.csv"])
+
+
+def test_the_lazy_public_names_are_the_type_checking_block():
+    """Every name the `TYPE_CHECKING` block imports is in `dir(jaxhex)` and resolves
+    on first use; an unknown name is an `AttributeError`."""
     import ast
 
     tree = ast.parse(Path(jaxhex.__file__).read_text(encoding="utf-8"))
-    block = next(
-        n
-        for n in tree.body
-        if isinstance(n, ast.If) and getattr(n.test, "id", None) == "TYPE_CHECKING"
-    )
-    expected = {
-        a.asname or a.name: ("." * n.level + n.module, a.name) for n in block.body for a in n.names
-    }
-    assert jaxhex._EXPORTS == expected and len(expected) > 100
+    blocks = [n for n in tree.body if isinstance(n, ast.If)]
+    block = next(n for n in blocks if getattr(n.test, "id", None) == "TYPE_CHECKING")
+    expected = {a.asname or a.name for n in block.body for a in n.names}
+    assert len(expected) > 100 and expected <= set(dir(jaxhex))
     for name in expected:
         assert getattr(jaxhex, name) is not None
-    assert set(expected) <= set(dir(jaxhex))
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         jaxhex.nope  # noqa: B018

@@ -2,6 +2,7 @@
 releases whose batched LAPACK calls can hang side by side."""
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -84,3 +85,16 @@ def test_side_by_side_batched_factorisations_finish():
     assert res.returncode == 0, res.stderr[-2000:]
     expected = "1" if _runtime.batched_lapack_can_deadlock(jaxlib.__version__) else "None"
     assert f"PJRT_NPROC {expected}" in res.stdout
+
+
+def test_the_early_interrupt_handler_is_only_the_commands():
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        others = (["/usr/bin/python"], ["script.py", "simulate"], ["jaxhex.py", "simulate"], [])
+        for argv in others:
+            assert not _runtime.command_line_interrupts(argv)
+            assert signal.getsignal(signal.SIGINT) is previous
+        assert _runtime.command_line_interrupts(["/venv/bin/jaxhex", "simulate", "--out", "a"])
+        assert signal.getsignal(signal.SIGINT) is not previous
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -1,5 +1,9 @@
 """Fuzzy sweeps: containment, the vertex method's blind spot, influence, resume."""
 
+import itertools
+import time
+from pathlib import Path
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -11,6 +15,7 @@ import jaxhex._sweeps._members as members_module
 import jaxhex._sweeps._sweep as sweep_module
 from jaxhex import FuzzyParameter
 from jaxhex._solution._discrete import compact_plan, input_plan
+from jaxhex._sweeps._sweep import _cut_points, _influence, member_count
 
 TS = jnp.linspace(0.0, 0.04, 81)  # s
 EXC = jaxhex.Excitation(jaxhex.impulse(1, 10e-6, 0.5e-3))
@@ -275,3 +280,54 @@ def test_sweep_command(tmp_path):
     assert data["lower"].shape == (2, 21, 6) and data["labels"].tolist() == ["C@1"]
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert main(["sweep", "--out", str(out)]) == 2  # prototype has no fuzzy stiffness
+
+
+SEVEN = (
+    "C=0.9e6/1e6/1.1e6;c_h=2.5e6/3e6/3.5e6;xi=0.001/0.002/0.003;m_j=0.1/0.2/0.3;"
+    "mass=1/2/3;h_h=1/2/3;b_r=1/2/3"
+)
+
+
+def test_sweep_member_guard_in_the_library(prototype):
+    params = [
+        jaxhex.FuzzyParameter(t.split("=")[0], *map(float, t.split("=")[1].split("/")))
+        for t in SEVEN.split(";")
+    ]
+    start = time.perf_counter()
+    with pytest.raises(jaxhex.InputError, match="params × alphas: 7 fuzzy parameter"):
+        jaxhex.fuzzy_sweep(
+            prototype, jaxhex.Excitation(), np.linspace(0, 0.01, 21), params, np.linspace(0, 1, 11)
+        )
+    assert time.perf_counter() - start < 5
+
+
+@pytest.mark.parametrize("method", ["transformation", "vertex"])
+def test_member_count_is_the_number_of_distinct_members(method):
+    """The count from the α-cuts alone equals the distinct rows the sweep builds."""
+    params = [
+        jaxhex.FuzzyParameter("C", 0.9e6, 1e6, 1.1e6),
+        jaxhex.FuzzyParameter("xi", 0.001, 0.002, 0.004),
+        jaxhex.FuzzyParameter("c_h", 2e6, 3e6, 3e6 + 1.0),
+    ]
+    alphas = [0.0, 0.3, 0.5, 1.0]
+    per_level = _cut_points(params, alphas, method)
+    corners = _cut_points(params, alphas, "vertex")
+    rows = np.concatenate(per_level + corners)
+    members, n_rows = member_count(params, alphas, method)
+    assert members == np.unique(rows, axis=0).shape[0]
+    assert n_rows == rows.shape[0]
+    if method == "transformation":
+        assert members == 7**3  # 2·4 − 1 points per parameter
+
+
+def test_influence_at_the_peak_level_is_zero_as_documented():
+    """At α = 1 every cut is its peak: one member, no spread, every share 0 (the docs
+    said the shares sum to 1; they do where the output spreads)."""
+    corners = np.array(list(itertools.product([1.0, 2.0], [3.0, 4.0])))
+    outputs = np.stack([np.full((5, 2), 2 * a + b) for a, b in corners])  # 2a + b
+    shares = _influence(outputs, corners, 2)
+    np.testing.assert_allclose(shares, [[2 / 3, 2 / 3], [1 / 3, 1 / 3]], rtol=1e-12)
+    peak = _influence(outputs[:1], corners[:1], 2)
+    assert np.array_equal(peak, np.zeros((2, 2)))
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "files.md").read_text()
+    assert "at α = 1 every parameter is at its peak" in doc

@@ -87,6 +87,9 @@ def enable_x64() -> None:
         os.environ["JAX_ENABLE_X64"] = "1"
 
 
+CONSOLE_SCRIPTS = ("jaxhex", "jaxhex.exe", "jaxhex-script.py")
+
+
 def command_line_interrupts(argv: list[str] | None = None) -> bool:
     """When this process is the `jaxhex` command (its console script, or `python -m
     jaxhex` while Python locates the module, when `sys.argv[0]` is `"-m"`), make Ctrl-C
@@ -98,8 +101,8 @@ def command_line_interrupts(argv: list[str] | None = None) -> bool:
     import threading
 
     argv = sys.argv if argv is None else argv
-    program = os.path.splitext(os.path.basename(argv[0]))[0] if argv else ""
-    if not argv or (argv[0] != "-m" and program != "jaxhex"):
+    # The console script's names (POSIX, Windows launchers); a user's `jaxhex.py` is not it.
+    if not argv or (argv[0] != "-m" and os.path.basename(argv[0]) not in CONSOLE_SCRIPTS):
         return False
     if threading.current_thread() is not threading.main_thread():
         return False

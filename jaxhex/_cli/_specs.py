@@ -274,12 +274,9 @@ def parse_priors(specs) -> dict[str, tuple[float, float]]:
     return out
 
 
-SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
-
-
 def solver(name: str):
-    """The diffrax solver named `name` (one of `SOLVERS`); `"auto"` is `None`, the
-    choice `simulate` makes for the model."""
+    """The diffrax solver named `name` (one of `jaxhex.cli.SOLVERS`, the parser's
+    choices); `"auto"` is `None`, the choice `simulate` makes for the model."""
     import diffrax
 
     if name == "auto":
