@@ -181,3 +181,23 @@ def test_cli_rejects_bad_distributed_settings(tmp_path, capsys):
         assert main([*base, *flags]) == 2
         assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_an_absent_coordinator_is_waited_for_with_a_deadline():
+    """A process other than 0 waits for the coordinator's port at most the timeout,
+    then says so (JAX's own wait ends in a C++ abort), and returns once it listens."""
+    import time
+
+    from jaxhex._base._distributed import wait_for_coordinator
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=f"--coordinator 127.0.0.1:{port}: no coordinator"):
+        wait_for_coordinator(f"127.0.0.1:{port}", 0.5)
+    assert 0.5 <= time.perf_counter() - start < 5
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        wait_for_coordinator(f"127.0.0.1:{server.getsockname()[1]}", 0.5)

@@ -175,21 +175,22 @@ def test_an_output_inside_the_workdir_is_refused(work, capsys):
     )
 
 
-def test_an_absent_coordinator_times_out_with_a_message(work, capsys):
+@pytest.mark.slow
+def test_an_absent_coordinator_times_out_with_a_message(tmp_path):
+    """`--process-id 1` with nobody at `--coordinator` waited silently for more than
+    100 s; now it stops after `--coordinator-timeout` with exit 2 and a message (a
+    process of its own: joining needs a JAX that has not started)."""
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    start = time.perf_counter()
-    argv = ["sweep", "--fuzzy", "C=0.9e6/1e6/1.1e6", "--out", "s.npz"]
-    argv += ["--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", "1"]
-    run_rejected(
-        [*argv, "--coordinator-timeout", "1"],
-        f"--coordinator 127.0.0.1:{port}: no coordinator answered within 1 s",
-        "start process 0",
-        capsys=capsys,
-        directory=work,
-    )
-    assert time.perf_counter() - start < 10
+    argv = ["sweep", "--fuzzy", "C=0.9e6/1e6/1.1e6", "--out", "s.npz", "--coordinator"]
+    argv += [f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", "1"]
+    proc = _jaxhex(*argv, "--coordinator-timeout", "1", cwd=tmp_path)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 2, err
+    assert f"--coordinator 127.0.0.1:{port}: no coordinator answered within 1 s" in err
+    assert "waiting up to 1 s" in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())
 
 
 def test_an_implausible_stiffness_is_refused(tmp_path):

@@ -41,6 +41,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._compile import jit
+from ._runtime import _backends_initialised
 
 AXIS = "batch"
 PARTITIONS = ("shard_map", "jit")
@@ -110,8 +111,11 @@ def initialize(
         raise ValueError(f"process id must lie in 0…N−1 for N = {num_processes}, got {process_id}")
     if coordinator_address is not None and not coordinator_address.rpartition(":")[2].isdigit():
         raise ValueError(f"coordinator address must be HOST:PORT, got {coordinator_address!r}")
+    # Wait for the coordinator only where joining can succeed: after JAX has started
+    # its backend, jax.distributed.initialize refuses at once (and says why).
     if coordinator_address is not None and process_id not in (None, 0):
-        wait_for_coordinator(coordinator_address, timeout)
+        if not _backends_initialised():
+            wait_for_coordinator(coordinator_address, timeout)
     try:
         jax.distributed.initialize(
             coordinator_address,
