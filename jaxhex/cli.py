@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 # The choices the parser offers. `_cli._specs.solver` maps the solver names; the
 # strategies are `_identification._identify.STRATEGIES` and `DEFAULT_STRATEGY`, copied
-# here so that the parser needs no JAX (tests/test_hardening.py checks they agree).
+# here so that the parser needs no JAX (test_hardening.py and test_specs.py check).
 SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
 STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")

@@ -11,7 +11,9 @@ values shortened) and what a valid value looks like. The rules:
 - durations, output steps and step limits are finite, positive and bounded, and the
   memory a run needs is estimated before anything is allocated;
 - every parameter lies in its domain (`positive`, `nonnegative`, `unit` = [0, 1),
-  `any`; the parameter table, `_physics._parameters`, applies `real` with it);
+  `any`; the parameter table, `_physics._parameters`, applies `real` with it), and a
+  parameter's bounds in the closure of its domain;
+- stiffnesses are plausible: at most `MAX_STIFFNESS` N/m;
 - at most `MAX_MODES` rod modes;
 - an inertia tensor is symmetric positive definite and its principal moments satisfy
   the triangle inequality (`I_1 ≤ I_2 + I_3`, which every real body does);
