@@ -10,24 +10,36 @@ error (a bug). No Python traceback is printed unless `--debug` is given.
 
 from __future__ import annotations
 
+# Only the standard library here: the parser, `--help` and `--version` need no JAX, and
+# main() installs its Ctrl-C handler (`_cli._interrupt`) before a command's modules
+# (and JAX) are imported.
 import argparse
 import contextlib
 import io
-import signal
 import sys
-import threading
 import traceback
+from typing import TYPE_CHECKING
 
-from ._cli._commands import (
-    join_processes,
-    modes_command,
-    simulate_command,
-    sweep_command,
-)
-from ._cli._identify_command import identify_command
-from ._cli._rod_commands import design_command, rodtest_command
-from ._cli._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
-from ._identification._identify import DEFAULT_STRATEGY, STRATEGIES
+if TYPE_CHECKING:
+    from ._cli._specs import parse_excitation, parse_fuzzy, parse_start
+
+# The choices the parser offers. `_cli._specs.solver` maps the solver names; the
+# strategies are `_identification._identify.STRATEGIES` and `DEFAULT_STRATEGY`, copied
+# here so that the parser needs no JAX (test_hardening.py and test_specs.py check).
+SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
+STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+
+# Each command's function, imported only when the command runs.
+_COMMANDS = {
+    "simulate": "_commands:simulate_command",
+    "sweep": "_commands:sweep_command",
+    "modes": "_commands:modes_command",
+    "identify": "_identify_command:identify_command",
+    "rodtest": "_rod_commands:rodtest_command",
+    "design": "_rod_commands:design_command",
+}
+_SPECS = ("parse_excitation", "parse_fuzzy", "parse_start")
 
 _DEBUG = argparse.ArgumentParser(add_help=False)
 _DEBUG.add_argument(
@@ -43,6 +55,14 @@ _DEBUG.add_argument(
 __all__ = ["build_parser", "main", "parse_excitation", "parse_fuzzy", "parse_start"]
 
 
+def __getattr__(name):  # the specification parsers, imported when first asked for
+    if name in _SPECS:
+        from ._cli import _specs
+
+        return getattr(_specs, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _add_distributed_arguments(parser) -> None:
     group = parser.add_argument_group(
         "multi-process run (docs/cluster.md)",
@@ -56,11 +76,32 @@ def _add_distributed_arguments(parser) -> None:
     group.add_argument("--num-processes", type=int, metavar="N", help="number of processes")
     group.add_argument("--process-id", type=int, metavar="I", help="this process, 0…N−1")
     group.add_argument(
+        "--coordinator-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="seconds a process other than 0 waits for the coordinator, default 120",
+    )
+    group.add_argument(
         "--distributed",
         action="store_true",
         help="join a multi-process run, the missing settings detected from the cluster "
         "environment (SLURM, Open MPI) or JAX_COORDINATOR_ADDRESS",
     )
+
+
+class _Version(argparse.Action):
+    """`--version`, the package metadata read only when asked for (it costs more than
+    the rest of the parser)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ._base._version import __version__
+
+        print(f"jaxhex {__version__}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,9 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
         "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
         "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
     )
-    from ._base._version import __version__
-
-    parser.add_argument("--version", action="version", version=f"jaxhex {__version__}")
+    parser.add_argument("--version", action=_Version, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser(
         "simulate",
@@ -109,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--plot", help="output figure (.png, .pdf or .svg): x–y trajectory and time histories"
     )
-    sim.set_defaults(func=simulate_command)
+    sim.set_defaults(func=None)
 
     sw = sub.add_parser(
         "sweep",
@@ -142,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="output figure (.png, .pdf or .svg): nested envelopes and membership functions",
     )
     _add_distributed_arguments(sw)
-    sw.set_defaults(func=sweep_command)
+    sw.set_defaults(func=None)
 
     ide = sub.add_parser(
         "identify",
@@ -220,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
         "configuration with the fitted values; read it with load_config or pass it as CONFIG)",
     )
     _add_distributed_arguments(ide)
-    ide.set_defaults(func=identify_command)
+    ide.set_defaults(func=None)
 
     rt = sub.add_parser(
         "rodtest",
@@ -240,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     rt.add_argument("--out", required=True, help="output JSON")
     rt.add_argument("--toml", help="also write the robot-configuration tables to this file")
     rt.add_argument("--plot", help="output PNG: measured vs fitted of the first level")
-    rt.set_defaults(func=rodtest_command)
+    rt.set_defaults(func=None)
 
     de = sub.add_parser(
         "design",
@@ -288,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--seed", type=int, default=0, help="seed of the check's noise")
     de.add_argument("--out", required=True, help="output JSON")
     de.add_argument("--sidecar", help="write the design's sidecar tables (TOML) here")
-    de.set_defaults(func=design_command)
+    de.set_defaults(func=None)
 
     mo = sub.add_parser(
         "modes",
@@ -305,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     mo.add_argument(
         "--plot", help="output figure (.png, .pdf or .svg): f_n against ζ, platform modes"
     )
-    mo.set_defaults(func=modes_command)
+    mo.set_defaults(func=None)
     return parser
 
 
@@ -327,53 +366,95 @@ def _user_error(e: BaseException) -> str | None:
     return None
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run one command; returns the exit status (0 success, 2 an error in the user's
-    input, 130 interrupted, 1 an internal error, which is a bug)."""
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
-        return e.code if isinstance(e.code, int) else 2
-    interrupted: list[bool] = []
-    previous = None
-    if threading.current_thread() is threading.main_thread():
+def _command_name(argv) -> str:
+    """`jaxhex COMMAND` from the arguments, before they are parsed."""
+    words = sys.argv[1:] if argv is None else argv
+    command = next((w for w in words if not str(w).startswith("-")), None)
+    return f"jaxhex {command}" if command in _COMMANDS else "jaxhex"
 
-        def on_sigint(signum, frame):  # an error raised after Ctrl-C is the interrupt's
-            interrupted.append(True)
-            raise KeyboardInterrupt
 
-        previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
-        if hasattr(args, "coordinator") and not join_processes(args):
+def _command_function(args):
+    """The function of `args.command`, its module imported now (JAX with it)."""
+    if args.func is not None:
+        return args.func
+    import importlib
+
+    module, _, name = _COMMANDS[args.command].partition(":")
+    func = getattr(importlib.import_module(f"{__package__}._cli.{module}"), name)
+    # The whole public API now, while an interrupt still ends the process at once,
+    # rather than module by module as the command reaches for it.
+    package = importlib.import_module(__package__)
+    for public in package._EXPORTS:
+        getattr(package, public)
+    return func
+
+
+def _run(func, args) -> int:
+    if hasattr(args, "coordinator"):
+        from ._cli._commands import join_processes
+
+        if not join_processes(args):
             # The other processes of a multi-process run compute their share quietly.
             quiet = io.StringIO()
             with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
-                return args.func(args)
-        return args.func(args)
+                return func(args)
+    return func(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns the exit status (0 success, 2 an error in the user's
+    input, 130 interrupted, 1 an internal error, which is a bug)."""
+    from ._cli._interrupt import Interrupt  # the standard library only
+
+    stop = Interrupt(_command_name(argv), exit_now=argv is None)
+    stop.install()
+    try:
+        return _main(argv, stop)
+    finally:
+        stop.restore()
+
+
+def _main(argv, stop) -> int:
+    args = None
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as e:  # argparse: --help (0) or a usage error (2), already printed
+            return e.code if isinstance(e.code, int) else 2
+        stop.name = f"jaxhex {args.command}"
+        from ._data._io import output_transaction
+
+        func = _command_function(args)
+        stop.phase = "running"
+        # Every output of the command is renamed into place at the end, or removed.
+        with output_transaction() as outputs:
+            status = _run(func, args)
+            if stop.seen:  # an interrupt that a callback swallowed: the run is void
+                raise KeyboardInterrupt
+            stop.phase = "committing"
+            outputs.commit()
+        return status
     except KeyboardInterrupt:
-        print(f"jaxhex {args.command}: interrupted; no output file was written", file=sys.stderr)
+        print(stop.message, file=sys.stderr)
         return 130
     except Exception as e:
         if getattr(args, "debug", False):
             traceback.print_exc()
-        if interrupted:
-            what = f"jaxhex {args.command}: interrupted; no output file was written"
-            print(what, file=sys.stderr)
+        if stop.seen:
+            print(stop.message, file=sys.stderr)
             return 130
+        name = stop.name
         message = _user_error(e)
         if message is not None:
-            print(f"jaxhex {args.command}: error: {message}", file=sys.stderr)
+            print(f"{name}: error: {message}", file=sys.stderr)
             return 2
         print(
-            f"jaxhex {args.command}: internal error ({type(e).__name__}: {e}); no output "
+            f"{name}: internal error ({type(e).__name__}: {e}); no output "
             "file was written. This is a bug in jaxhex: rerun with --debug for the traceback "
             "and report it",
             file=sys.stderr,
         )
         return 1
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":

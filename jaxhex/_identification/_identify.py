@@ -52,6 +52,7 @@ from .._physics._model import Hexapod
 from .._physics._parameters import PARAMETERS
 from .._physics._stiffness import FuzzyStiffness
 from .._solution._discrete import choose_path
+from ._arguments import identify_arguments
 from ._assessment import (
     assess,
     small_angle_bias,
@@ -69,7 +70,7 @@ from ._least_squares import (
     solve_all,
 )
 from ._outcome import Outcome, misfit_band
-from ._problem import FreeParameter, Problem, free_parameters, make_problem
+from ._problem import FreeParameter, Problem, make_problem
 from ._reach import reach_tests
 from ._result import FitOptions, Identification
 from ._starts import (
@@ -156,8 +157,8 @@ def identify(
     **Arguments:**
 
     - `records`: loaded `Record`s (`load_record`).
-    - `free`: the parameters to fit: labels (`["C", "c_h"]`), a mapping label → start
-      (`{"C": 1.3e6, "c_h": None}`), `FreeParameter`s, or `"C,c_h"` (`free_parameters`).
+    - `free`: labels (`["C", "c_h"]`), a mapping label → start (`{"C": 1.3e6, "c_h":
+      None}`), `FreeParameter`s, or a `--free` string `"C,xi[0:0.1]"` (`free_parameters`).
     - `model`: the starting model (e.g. `jaxhex.record_model(records[0])`, or a robot
       configuration); the free parameters are set on it.
     - `start`: starting values by label (default: the model's values).
@@ -183,7 +184,9 @@ def identify(
     stream = sys.stderr if stream is None else stream
     t_start = time.perf_counter()
     options = FitOptions() if options is None else options
-    records, (free, named) = list(records), free_parameters(free)
+    records, (free, named), windows = identify_arguments(
+        records, free, windows, starts, start_spread
+    )
     priors = dict(priors or {})
     insist = set(insist)
     strategy = tuple(strategy)
@@ -205,8 +208,6 @@ def identify(
     bad = sorted(set(strategy) - set(STRATEGIES))
     if bad:
         raise ValueError(f"identify: unknown strategy {bad}; choose from {list(STRATEGIES)}")
-    if int(starts) < 1:
-        raise ValueError(f"identify: starts must be >= 1, got {starts}")
     for p in free:
         if p.record >= len(records):
             raise ValueError(f"{p.label}: record index {p.record} but only {len(records)} records")

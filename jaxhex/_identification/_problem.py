@@ -11,7 +11,7 @@ masked to the samples of the current window.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import equinox as eqx
 import jax
@@ -19,7 +19,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._base import _validation as check
 from .._base._compile import jit
+from .._base._errors import InputError
 from .._data._records import Record
 from .._physics._excitation import Delayed, Excitation
 from .._physics._model import Hexapod
@@ -36,6 +38,17 @@ def _namespace(*xs):
     concrete values (starts, uncertainty, reports) should not compile one XLA program
     per elementary operation."""
     return jnp if any(isinstance(x, jax.core.Tracer) for x in xs) else np
+
+
+def _rod_numbers(rods, what: str) -> tuple[int, ...]:
+    """Distinct rods 1…6 (integers), else `InputError`."""
+    ok = isinstance(rods, list | tuple) and all(
+        isinstance(r, int | np.integer) and not isinstance(r, bool) for r in rods
+    )
+    out = tuple(int(r) for r in rods) if ok else ()
+    if not out or any(not 1 <= r <= 6 for r in out) or len(set(out)) != len(out):
+        raise InputError(f"{what}: rods must be distinct 1…6, got {check.shorten(rods)}")
+    return out
 
 
 class FreeParameter(eqx.Module):
@@ -75,12 +88,14 @@ class FreeParameter(eqx.Module):
                 f"unknown free parameter {name!r}; choose from {listed} or xi_1, xi_2, … "
                 "(the damping of one mode)"
             )
-        if name == "offset" and channel is None:
-            raise ValueError("free parameter 'offset' needs a channel")
+        if name == "offset" and not (isinstance(channel, str) and channel):
+            raise ValueError("free parameter 'offset' needs a channel (its name, e.g. 's1')")
         if rods is not None:
-            rods = tuple(int(r) for r in rods)
-            if not rods or any(not 1 <= r <= 6 for r in rods) or len(set(rods)) != len(rods):
-                raise ValueError(f"free parameter {name}: rods must be distinct 1…6, got {rods}")
+            rods = _rod_numbers(rods, f"free parameter {name}")
+        for key, bound in (("lower", lower), ("upper", upper)):
+            if bound is not None:
+                check.real(bound, f"free parameter {name}: {key} bound")
+        check.integer(record, f"free parameter {name}: record", 0)
         if PARAMETERS.get(name) is not None and PARAMETERS[name].schema == "modal_damping":
             lower = 0.0 if lower is None else lower
             upper = 1.0 if upper is None else upper
@@ -97,6 +112,8 @@ class FreeParameter(eqx.Module):
             lower is not None and upper is not None and float(lower) < float(upper)
         ):
             raise ValueError(f"free parameter {name}: bounded needs lower < upper")
+        if name in PARAMETERS:
+            check.bounds_in_domain(lower, upper, PARAMETERS[name].domain, f"free parameter {name}")
         self.name, self.rods, self.transform = name, rods, transform
         self.lower = None if lower is None else float(lower)
         self.upper = None if upper is None else float(upper)
@@ -194,30 +211,48 @@ def free_parameters(free) -> tuple[tuple[FreeParameter, ...], dict[str, float]]:
     """The free parameters however they are named, and the starts named with them.
 
     `free` may be `FreeParameter`s; labels (`"C"`, `"C@1/2"`, `"xi[0.001:0.05]"`,
-    `"offset:s1"`), alone or mixed with `FreeParameter`s; a mapping label → start value
-    (`{"C": 1.3e6, "c_h": None}`, None: the model's value); or one string in the command
-    line's grammar (`"C,c_h"`, `parse_free`). **Returns** `(parameters, starts)`.
+    `"offset:s1"`), alone or mixed with `FreeParameter`s, one parameter per entry; a
+    mapping label → start value (`{"C": 1.3e6, "c_h": None}`, None: the model's value);
+    or one string in the command line's grammar (`"C,c_h"`, `parse_free`).
+    **Returns** `(parameters, starts)`. Raises `InputError` naming the entry.
     """
     if isinstance(free, FreeParameter):
         free = [free]
     if isinstance(free, str):
-        return tuple(parse_free(free)), {}
+        try:
+            return tuple(parse_free(free)), {}
+        except InputError:
+            raise
+        except ValueError as e:
+            raise InputError(f"identify: free = {check.shorten(free)}: {e}") from None
+    if not isinstance(free, Mapping | Sequence):
+        raise InputError(
+            f"identify: free = {check.shorten(free)}: give FreeParameter objects or labels "
+            "(a list, a mapping label → start, or a string such as 'C,c_h,xi')"
+        )
     starts: dict[str, float] = {}
     items = free.items() if isinstance(free, Mapping) else ((p, None) for p in free)
     out = []
-    for key, value in items:
+    for i, (key, value) in enumerate(items):
+        where = f"identify: free[{i}] = {check.shorten(key)}"
         if isinstance(key, str):
-            parsed = parse_free(key)
+            try:
+                parsed = parse_free(key)
+            except InputError:
+                raise
+            except ValueError as e:
+                raise InputError(f"{where}: {e}") from None
             if len(parsed) != 1:
-                raise ValueError(f"free parameter {key!r}: name one parameter per entry")
+                raise InputError(f"{where}: name one parameter per entry")
             key = parsed[0]
         if not isinstance(key, FreeParameter):
-            raise ValueError(
-                f"free parameters are FreeParameter objects or labels, got {type(key).__name__}"
+            raise InputError(
+                f"{where}: not a parameter; free parameters are FreeParameter objects or "
+                "labels such as 'C'"
             )
         out.append(key)
         if value is not None:
-            starts[key.label] = float(value)
+            starts[key.label] = check.real(value, f"identify: start of {key.label}")
     return tuple(out), starts
 
 
