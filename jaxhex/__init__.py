@@ -42,6 +42,7 @@ from ._data._plot import plot_fit as plot_fit
 from ._data._plot import plot_modes as plot_modes
 from ._data._plot import plot_sweep as plot_sweep
 from ._data._plot import plot_trajectory as plot_trajectory
+from ._data._plot_modal import plot_stabilization as plot_stabilization
 from ._data._records import Record as Record
 from ._data._records import load_record as load_record
 from ._data._records import write_record as write_record
@@ -60,6 +61,8 @@ from ._identification._ensemble import EnsembleIdentification as EnsembleIdentif
 from ._identification._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
 from ._identification._ensemble import identify_ensemble as identify_ensemble
 from ._identification._identify import identify as identify
+from ._identification._modal_id import MeasuredModes as MeasuredModes
+from ._identification._modal_id import modal_identify as modal_identify
 from ._identification._outcome import Outcome as Outcome
 from ._identification._problem import FreeParameter as FreeParameter
 from ._identification._problem import parse_free as parse_free

@@ -1,5 +1,5 @@
 """The `jaxhex` command line: `jaxhex simulate`, `sweep`, `identify`, `modes`, `rodtest`,
-`design`.
+`design`, `modal`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
 error in the user's input (a configuration, record, specification, flag or output
@@ -25,6 +25,7 @@ from ._cli._commands import (
     sweep_command,
 )
 from ._cli._identify_command import identify_command
+from ._cli._modal_command import add_modal_parser
 from ._cli._rod_commands import design_command, rodtest_command
 from ._cli._specs import SOLVERS, parse_excitation, parse_fuzzy, parse_start
 from ._identification._identify import DEFAULT_STRATEGY, STRATEGIES
@@ -300,6 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", help="output figure (.png, .pdf or .svg): f_n against ζ, platform modes"
     )
     mo.set_defaults(func=modes_command)
+    add_modal_parser(sub, [_DEBUG])
     return parser
 
 

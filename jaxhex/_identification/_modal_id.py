@@ -1,0 +1,387 @@
+"""Modal identification of a record's measured channels, with no model and no start.
+
+The Eigensystem Realization Algorithm (J.-N. Juang and R. S. Pappa, "An eigensystem
+realization algorithm for modal parameter identification and model reduction", Journal
+of Guidance, Control, and Dynamics 8(5), 1985) on the free decay that follows the
+record's excitation: the samples `y_k` (one column per channel) after the last instant
+the inputs change are the Markov parameters of a single-input realisation, so with the
+block Hankel matrices `H_0 = [y_{i+j}]`, `H_1 = [y_{i+j+1}]` (`p` block rows, `q`
+columns) and the truncated SVD `H_0 ≈ U_n Σ_n V_nᵀ` of order `n`,
+
+    A = Σ_n^{-1/2} U_nᵀ H_1 V_n Σ_n^{-1/2},    C = (U_n Σ_n^{1/2})[first block row],
+
+the poles are `λ = ln(μ)/Δt` for the eigenvalues `μ` of `A`, and the mode shapes at the
+channels `C ψ` for its eigenvectors `ψ`. The order is not known, so it is scanned and the
+poles that persist from one order to the next (the stabilization diagram) are the modes.
+
+Records whose excitation lasts to the end (a harmonic drive, a sampled drive column that
+never stops) have no free decay; an input–output method (OKID, N4SID) is not implemented,
+so they are refused, and records with long forcing use their free-decay part only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import numpy as np
+
+from .._base._compile import jit
+from .._base._errors import InputError
+
+#: Default stable-pole tolerances between consecutive model orders: relative frequency
+#: change (1), relative damping-ratio change (1), least MAC (1).
+FREQUENCY_TOL, DAMPING_TOL, MAC_TOL = 0.01, 0.05, 0.98
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MeasuredModes:
+    """Modes identified from a record's free decay (`modal_identify`), sorted by `f_n`.
+
+    **Modes** (`r` modes, `k` channels): `frequency` — undamped natural frequency
+    `|λ|/2π` (Hz), `(r,)`; `damping_ratio` — `ζ = −Re λ/|λ|` (1), `(r,)`;
+    `frequency_std`, `damping_std` — their scatter (sample standard deviation) over the
+    model orders where the mode is stable (Hz, 1): a measure of how well the record
+    resolves the mode, not a confidence interval; `shape` — complex mode shapes at the
+    channels (channel units, unit norm, largest entry real positive), `(k, r)`;
+    `count` — the number of model orders where the mode is stable, `(r,)`; `share` —
+    the mode's share of the free decay's energy (sum of squares of the channels, each
+    scaled to unit RMS; median over its orders; 1), `(r,)`. Modes above the Nyquist
+    frequency appear aliased (at `2 f_Nyquist − f`, …), as in any sampled record.
+
+    **Stabilization diagram** (`P` poles over all orders): `orders` — the model orders
+    scanned (state dimension), `(o,)`; `pole_order`, `pole_frequency` (Hz),
+    `pole_damping` (1), `pole_stable` (bool) — every oscillatory pole with `ζ` in
+    `[0, max_damping]` below the Nyquist frequency, `(P,)`.
+
+    **Settings:** `channels`; `dt` (s); `t_start` — the time of the first sample used
+    (s): the free decay after the excitation; `n_samples` used; `block_rows` `p`;
+    `tolerances` — `frequency` and `damping` (relative changes) and `mac` (least MAC)
+    between consecutive orders, `min_count`, `min_share`; `singular_values` of `H_0` (channel units
+    scaled to unit RMS); `nyquist` (Hz); `method` (`"ERA"`); `source` — the record.
+    """
+
+    frequency: np.ndarray
+    damping_ratio: np.ndarray
+    frequency_std: np.ndarray
+    damping_std: np.ndarray
+    shape: np.ndarray
+    count: np.ndarray
+    share: np.ndarray
+    orders: np.ndarray
+    pole_order: np.ndarray
+    pole_frequency: np.ndarray
+    pole_damping: np.ndarray
+    pole_stable: np.ndarray
+    channels: tuple[str, ...]
+    dt: float
+    t_start: float
+    n_samples: int
+    block_rows: int
+    tolerances: dict
+    singular_values: np.ndarray
+    nyquist: float
+    method: str = "ERA"
+    source: str = ""
+
+    def summary(self) -> str:
+        """A table of the modes: `f_n` (Hz) ± its scatter, `ζ` (%) ± its scatter, the
+        number of orders where stable, and the channel with the largest amplitude."""
+        rows = [
+            f"{'mode':>4} {'f_n (Hz)':>10} {'± (Hz)':>8} {'zeta (%)':>9} {'± (%)':>7} "
+            f"{'stable':>6}  largest"
+        ]
+        for j in range(len(self.frequency)):
+            big = self.channels[int(np.argmax(np.abs(self.shape[:, j])))]
+            rows.append(
+                f"{j + 1:>4} {self.frequency[j]:>10.3f} {self.frequency_std[j]:>8.3f} "
+                f"{100 * self.damping_ratio[j]:>9.3f} {100 * self.damping_std[j]:>7.3f} "
+                f"{int(self.count[j]):>6}  {big}"
+            )
+        if not len(self.frequency):
+            rows.append("   (no stable mode)")
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict:
+        """Plain data for JSON (`jaxhex.write_json`): shapes as real and imaginary parts."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        shape = out.pop("shape")
+        out["shape_real"], out["shape_imag"] = shape.real, shape.imag
+        out["units"] = {
+            "frequency": "Hz",
+            "damping_ratio": "1",
+            "dt": "s",
+            "t_start": "s",
+            "nyquist": "Hz",
+            "shape": "channel units, unit norm",
+        }
+        return out
+
+
+@jit
+def _inputs_at(excitation, ts):
+    return jax.vmap(lambda t: excitation.drive(t) + excitation.base(t))(ts)
+
+
+def free_decay_start(record, refine: int = 16) -> float:
+    """The time (s) after which the record's inputs (drive length changes and base
+    motion) no longer change: the last instant, on a grid `refine` times finer than the
+    sampling (and at the excitation's breakpoints), where they differ from their final
+    value by more than 1e-9 of their peak; `-inf` for a record without inputs."""
+    ts = np.asarray(record.ts)
+    grid = np.linspace(ts[0], ts[-1], refine * (len(ts) - 1) + 1)
+    kinks = np.asarray(record.excitation.breakpoints(), dtype=float).ravel()
+    kinks = kinks[np.isfinite(kinks) & (kinks >= ts[0]) & (kinks <= ts[-1])]
+    grid = np.union1d(grid, kinks)
+    u = np.asarray(_inputs_at(record.excitation, grid))
+    peak = float(np.max(np.abs(u))) if u.size else 0.0
+    if peak == 0.0:
+        return -math.inf
+    moving = np.flatnonzero(np.any(np.abs(u - u[-1]) > 1e-9 * peak, axis=1))
+    return float(grid[moving[-1] + 1]) if moving.size and moving[-1] + 1 < len(grid) else math.inf
+
+
+def _hankel(y: np.ndarray, rows: int, cols: int, shift: int) -> np.ndarray:
+    idx = np.add.outer(np.arange(rows), np.arange(cols)) + shift
+    return np.transpose(y[idx], (0, 2, 1)).reshape(rows * y.shape[1], cols)
+
+
+def _realise(u, s, v0, h1, m, order, dt):
+    """Poles `λ` (1/s), channel shapes (unit RMS channels) and each pole's share of the
+    response's energy, of the order-`order` ERA realisation, from the SVD `u, s` of
+    `H_0`, the first row `v0` of `V` and `H_1 V`."""
+    root = np.sqrt(s[:order])
+    a = (u[:, :order].T @ h1[:, :order]) / root[:, None] / root[None, :]
+    c = u[:m, :order] * root[None, :]
+    mu, psi = np.linalg.eig(a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.log(mu.astype(complex)) / dt
+        # The initial state x_0 = Σ^{1/2} V_nᵀ e_1 in modal coordinates; mode j then
+        # contributes Σ_k |C ψ_j b_j μ_j^k|² = |C ψ_j b_j|² / (1 − |μ_j|²) to Σ_k |y_k|².
+        b = np.linalg.solve(psi, root * v0[:order])
+        shapes = c @ psi
+        energy = np.sum(np.abs(shapes) ** 2, axis=0) * np.abs(b) ** 2
+        energy = energy / np.maximum(1 - np.abs(mu) ** 2, 1e-300)
+    return lam, shapes, energy / np.sum(energy[np.isfinite(energy)])
+
+
+def _mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Modal assurance criterion `|aᴴ b|² / (aᴴa bᴴb)` between the columns of `a` and `b`."""
+    num = np.abs(a.conj().T @ b) ** 2
+    den = np.real(np.sum(a.conj() * a, axis=0))[:, None] * np.real(np.sum(b.conj() * b, axis=0))
+    return num / np.maximum(den, 1e-300)
+
+
+def mac(a, b) -> np.ndarray:
+    """MAC matrix between the (complex) mode shapes in the columns of `a` and `b` (1)."""
+    return _mac(np.atleast_2d(np.asarray(a).T).T, np.atleast_2d(np.asarray(b).T).T)
+
+
+def _normalised(phi: np.ndarray) -> np.ndarray:
+    phi = phi / np.maximum(np.linalg.norm(phi, axis=0, keepdims=True), 1e-300)
+    pivot = phi[np.argmax(np.abs(phi), axis=0), np.arange(phi.shape[1])]
+    return phi * (np.abs(pivot) / np.where(pivot == 0, 1, pivot))[None, :]
+
+
+def _poles_by_order(y, rows, orders, dt, max_damping, f_max):
+    """Per order: `(f, ζ, shapes)` of the oscillatory poles in range, and the SVD's
+    singular values."""
+    m = y.shape[1]
+    cols = y.shape[0] - rows
+    h0, h1 = _hankel(y, rows, cols, 0), _hankel(y, rows, cols, 1)
+    u, s, vt = np.linalg.svd(h0, full_matrices=False)
+    rank = int(np.sum(s > s[0] * 1e-13))
+    h1v = h1 @ vt.T[:, : max(orders)]
+    found = []
+    for n in orders:
+        if n > rank:
+            found.append((np.zeros(0), np.zeros(0), np.zeros((m, 0), complex), np.zeros(0)))
+            continue
+        lam, shapes, share = _realise(u, s, vt[:, 0], h1v, m, n, dt)
+        w = np.abs(lam)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            zeta = -lam.real / w
+        keep = (
+            np.isfinite(lam)
+            & (lam.imag > 0)
+            & (zeta >= 0)
+            & (zeta <= max_damping)
+            & (w / (2 * np.pi) < f_max)
+        )
+        order = np.argsort(w[keep])
+        found.append(
+            (
+                w[keep][order] / (2 * np.pi),
+                zeta[keep][order],
+                _normalised(shapes[:, keep][:, order]),
+                2 * share[keep][order],  # with its conjugate
+            )
+        )
+    return found, s
+
+
+def _stable(found, tol_f, tol_z, tol_mac):
+    """Which poles of each order have a pole of the previous order within the tolerances."""
+    flags = [np.zeros(len(found[0][0]), bool)]
+    for (f0, z0, p0, _), (f1, z1, p1, _) in zip(found[:-1], found[1:]):
+        if not len(f0) or not len(f1):
+            flags.append(np.zeros(len(f1), bool))
+            continue
+        df = np.abs(f1[:, None] - f0[None, :]) <= tol_f * f1[:, None]
+        dz = np.abs(z1[:, None] - z0[None, :]) <= tol_z * np.maximum(z1[:, None], 1e-12)
+        ok = df & dz & (_mac(p1, p0) >= tol_mac)
+        flags.append(ok.any(axis=1))
+    return flags
+
+
+def _clusters(found, flags, tol_f, tol_mac, min_count):
+    """Stable poles gathered into modes: a pole joins the mode whose first member (the
+    highest order's) is within `2 tol_f` in frequency and `tol_mac` in MAC, at most one
+    pole per order; modes with fewer than `min_count` poles are dropped."""
+    modes = []  # [reference f, reference shape, members [(f, ζ, shape, order index)]]
+    for i in range(len(found) - 1, -1, -1):
+        f, z, p, e = found[i]
+        for j in np.flatnonzero(flags[i]):
+            home = None
+            for mode in modes:
+                close = abs(f[j] - mode[0]) <= 2 * tol_f * mode[0]
+                if close and mode[3] != i and _mac(p[:, j : j + 1], mode[1])[0, 0] >= tol_mac:
+                    home = mode
+                    break
+            if home is None:
+                modes.append([f[j], p[:, j : j + 1], [], -1])
+                home = modes[-1]
+            home[2].append((f[j], z[j], p[:, j], e[j]))
+            home[3] = i
+    return [m[2] for m in modes if len(m[2]) >= min_count]
+
+
+def modal_identify(
+    record,
+    *,
+    orders=None,
+    block_rows: int | None = None,
+    start: float | None = None,
+    channels=None,
+    max_damping: float = 0.5,
+    frequency_tol: float = FREQUENCY_TOL,
+    damping_tol: float = DAMPING_TOL,
+    mac_tol: float = MAC_TOL,
+    min_count: int | None = None,
+    min_share: float = 1e-6,
+) -> MeasuredModes:
+    """Natural frequencies, damping ratios and mode shapes at the sensors from a
+    record's free decay, by the Eigensystem Realization Algorithm (module docstring).
+
+    **Arguments:**
+
+    - `record`: a `Record` (`load_record`, `Record.from_arrays`).
+    - `orders`: model orders (state dimensions, even) to scan; default `2, 4, …, 80`
+      (limited by the Hankel matrix's size).
+    - `block_rows`: block rows `p` of the Hankel matrix; default about a
+      `1/(k + 1)` share of the free-decay samples (`k` channels), so that it is square.
+    - `start`: the time (s) of the first sample used; default the end of the
+      excitation (`free_decay_start`).
+    - `channels`: names of the channels to use (default all).
+    - `max_damping`: poles with `ζ` above it are not modes (1).
+    - `frequency_tol`, `damping_tol`: a pole is stable when the previous order has one
+      whose frequency differs by at most `frequency_tol·f` and damping ratio by at most
+      `damping_tol·ζ` (relative, 1; defaults 1 % and 5 %), with `mac_tol` (default 0.98)
+      the least MAC of their shapes at the channels.
+    - `min_count`: a mode is reported when it is stable at this many orders (default a
+      quarter of the orders scanned, at least 3) and carries at least `min_share` of
+      the free decay's energy (1; default 1e-6: in a noise-free record, the poles that
+      fit the rounding errors carry about 1e-10).
+
+    **Returns:** a `MeasuredModes`.
+
+    Raises `InputError` when the record has too short a free decay (fewer than 20
+    samples after its excitation ends, e.g. a harmonic drive to the end: an input–output
+    method is not implemented) or an unknown channel. Runs on the host with NumPy.
+    """
+    ts = np.asarray(record.ts)
+    names = tuple(record.channels) if channels is None else tuple(channels)
+    unknown = [c for c in names if c not in record.channels]
+    if unknown or not names:
+        raise InputError(
+            f"modal_identify: unknown channel(s) {unknown}; record has {record.channels}"
+        )
+    y = np.asarray(record.values)[:, [record.channels.index(c) for c in names]]
+    t0 = free_decay_start(record) if start is None else float(start)
+    first = (
+        int(np.searchsorted(ts, t0, side="left"))
+        if math.isfinite(t0)
+        else (0 if t0 < 0 else len(ts))
+    )
+    y, m = y[first:], len(names)
+    if y.shape[0] < 20:
+        raise InputError(
+            f"{record.path}: modal_identify needs a free decay of at least 20 samples after "
+            f"the excitation ends (at t = {t0:.6g} s, {y.shape[0]} samples left); records "
+            "forced to the end (a harmonic drive) need an input–output method, which is "
+            "not implemented"
+        )
+    scale = np.sqrt(np.mean((y - y.mean(axis=0)) ** 2, axis=0))
+    if not np.all(scale > 0):
+        raise InputError(f"{record.path}: a channel is constant over the free decay")
+    y = y / scale
+    n = y.shape[0]
+    rows = int(block_rows) if block_rows is not None else max(n // (m + 1), 2)
+    if not 2 <= rows <= n // 2:
+        raise InputError(f"modal_identify: block_rows {rows} must be in 2…{n // 2}")
+    limit = min(rows * m, n - rows) - 1
+    orders = np.arange(2, 81, 2) if orders is None else np.asarray(orders, dtype=int)
+    orders = np.unique(orders[(orders >= 2) & (orders <= limit)])
+    if not len(orders):
+        raise InputError(f"modal_identify: no order in range 2…{limit}")
+    dt = float(record.dt)
+    nyquist = 0.5 / dt
+    found, sv = _poles_by_order(y, rows, list(orders), dt, max_damping, nyquist)
+    flags = _stable(found, frequency_tol, damping_tol, mac_tol)
+    count = max(3, len(orders) // 4) if min_count is None else int(min_count)
+    groups = _clusters(found, flags, frequency_tol, mac_tol, count)
+    groups = [g for g in groups if np.median([p[3] for p in g]) >= min_share]
+    groups.sort(key=lambda g: np.median([p[0] for p in g]))
+    freq, zeta, fsd, zsd, shapes, counts, shares = [], [], [], [], [], [], []
+    for g in groups:
+        f = np.array([p[0] for p in g])
+        z = np.array([p[1] for p in g])
+        pick = int(np.argmin(np.abs(f - np.median(f))))
+        freq.append(float(np.median(f)))
+        zeta.append(float(np.median(z)))
+        fsd.append(float(np.std(f, ddof=1)))
+        zsd.append(float(np.std(z, ddof=1)))
+        shapes.append(g[pick][2] * scale)
+        counts.append(len(g))
+        shares.append(float(np.median([p[3] for p in g])))
+    shape = _normalised(np.array(shapes).T) if shapes else np.zeros((m, 0), complex)
+    return MeasuredModes(
+        frequency=np.array(freq),
+        damping_ratio=np.array(zeta),
+        frequency_std=np.array(fsd),
+        damping_std=np.array(zsd),
+        shape=shape,
+        count=np.array(counts, dtype=int),
+        share=np.array(shares),
+        orders=orders,
+        pole_order=np.concatenate([np.full(len(fo[0]), o) for o, fo in zip(orders, found)]),
+        pole_frequency=np.concatenate([fo[0] for fo in found]),
+        pole_damping=np.concatenate([fo[1] for fo in found]),
+        pole_stable=np.concatenate(flags),
+        channels=names,
+        dt=dt,
+        t_start=float(ts[first]),
+        n_samples=int(n),
+        block_rows=rows,
+        tolerances={
+            "frequency": frequency_tol,
+            "damping": damping_tol,
+            "mac": mac_tol,
+            "min_count": count,
+            "min_share": min_share,
+        },
+        singular_values=sv[: 2 * int(orders[-1])],
+        nyquist=nyquist,
+        source=str(record.path),
+    )
