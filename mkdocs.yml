@@ -48,6 +48,7 @@ nav:
   - Parameters: parameters.md
   - Files: files.md
   - Records: records.md
+  - Measured modes: modal.md
   - "Paper 001: the rotations bound": rotations.md
   - Beyond one machine: cluster.md
   - Architecture: architecture.md

@@ -39,7 +39,7 @@ def plot_stabilization(modes, path: str | os.PathLike | None = None, ax=None):
     top = int(np.max(modes.orders)) if len(modes.orders) else 1
     for j, (fn, zeta) in enumerate(zip(modes.frequency, modes.damping_ratio)):
         ax.axvline(fn, color="C3", lw=0.8, alpha=0.7, label="mode" if j == 0 else None)
-        ax.annotate(f"{fn:.2f} Hz\nζ {100 * zeta:.2f} %", (fn, top), xytext=(2, 4),
+        ax.annotate(f"{fn:.2f} Hz, ζ {100 * zeta:.2f} %", (fn, top), xytext=(1, 4),
                     textcoords="offset points", fontsize=7, rotation=90, va="bottom",
                     color="C3")  # fmt: skip
     ax.set_xscale("log")
@@ -49,7 +49,7 @@ def plot_stabilization(modes, path: str | os.PathLike | None = None, ax=None):
     ticks = [m * 10**e for e in range(-3, 7) for m in (1, 2, 5) if lo <= m * 10**e <= hi]
     ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
     ax.set_xticks([], minor=True)
-    ax.set_ylim(0, top * 1.28 + 2)
+    ax.set_ylim(0, top * 1.4 + 2)
     ax.set_xlabel("natural frequency f_n (Hz)")
     ax.set_ylabel("model order (state dimension)")
     tol = modes.tolerances

@@ -9,11 +9,11 @@ adaptive solver.
 Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
 the model out of phase). The default strategy is, in order:
 
-1. **spectrum start** — the dominant frequency of the measured channels is compared with
-   the start model's, and the stiffness-like free parameters are scaled by the squared
-   ratio; for fuzzy rods, `C_a` from the early (large-amplitude) and `C_m` from the late
-   (small-amplitude) part of the record, iterated; free breakpoints start at the best
-   point of a grid over the rods' elongation amplitudes in the record;
+1. **modal start** (`"modal"`, linear rods) — the free stiffnesses and dampings fitted to
+   the modes measured in the record (`_modal_start.py`); where fewer modes pair than
+   needed, the **spectrum start**: stiffness-like parameters scaled by the squared ratio
+   of the dominant measured and model frequencies (fuzzy rods: `C_a` early, `C_m` late,
+   iterated); free breakpoints start at the best point of an amplitude grid;
 2. **peaks first** (`"peaks"`; free breakpoints) — before that grid, the other free
    parameters are fitted with the breakpoints held at their start, so that the grid is
    evaluated at fitted stiffness peaks (at peaks far from the truth the grid prefers
@@ -68,6 +68,7 @@ from ._least_squares import (
     solve,
     solve_all,
 )
+from ._modal_start import first_stage
 from ._outcome import Outcome, misfit_band
 from ._problem import FreeParameter, Problem, make_problem
 from ._reach import reach_tests
@@ -80,8 +81,8 @@ from ._starts import (
 )
 from ._tolerance import tightened, tolerance_check, tolerance_warnings
 
-STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
-DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+STRATEGIES = ("modal", "spectrum", "peaks", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("modal", "spectrum", "peaks", "window", "restart")
 RESTARTS = 8
 
 
@@ -167,9 +168,9 @@ def identify(
     - `starts`: number of starts; with more than one, the starts are drawn log-uniformly
       within ±`start_spread` (relative) of the start (seeded), solved together with
       `jax.vmap`, and the best kept.
-    - `strategy`: any of `"spectrum"`, `"peaks"`, `"window"` (over the fractions
-      `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the whole
-      record once.
+    - `strategy`: any of `"modal"`, `"spectrum"`, `"peaks"`, `"window"` (over the
+      fractions `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the
+      whole record once. Which start was used, and why, is `Identification.start_stage`.
     - `options`: `FitOptions` (solver and simulation settings, the path).
     - `progress`: print the stages and one line per iteration to `stream` (stderr).
 
@@ -257,9 +258,9 @@ def identify(
         )
 
     user_values = list(values)
-    if "spectrum" in strategy and any(
-        not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free
-    ):
+    values, start_stage = first_stage(strategy, model, free, values, records[0], progress, stream)
+    stiff = any(not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free)
+    if "spectrum" in strategy and not start_stage["used"] and stiff:
 
         def predict(vals):  # record 0's channels from the residuals
             problem = problem_for(free, vals, model)
@@ -494,4 +495,5 @@ def identify(
         small_angle=small_angle,
         reach=tuple(reach),
         tolerance=tolerance,
+        start_stage=start_stage,
     )

@@ -147,12 +147,12 @@ def _hankel(y: np.ndarray, rows: int, cols: int, shift: int) -> np.ndarray:
     return np.transpose(y[idx], (0, 2, 1)).reshape(rows * y.shape[1], cols)
 
 
-def _realise(u, s, v0, h1, m, order, dt):
+def _realise(u, s, v0, g, m, order, dt):
     """Poles `λ` (1/s), channel shapes (unit RMS channels) and each pole's share of the
     response's energy, of the order-`order` ERA realisation, from the SVD `u, s` of
-    `H_0`, the first row `v0` of `V` and `H_1 V`."""
+    `H_0`, the first row `v0` of `V` and `G = Uᵀ H_1 V` (leading block)."""
     root = np.sqrt(s[:order])
-    a = (u[:, :order].T @ h1[:, :order]) / root[:, None] / root[None, :]
+    a = g[:order, :order] / root[:, None] / root[None, :]
     c = u[:m, :order] * root[None, :]
     mu, psi = np.linalg.eig(a)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -192,13 +192,13 @@ def _poles_by_order(y, rows, orders, dt, max_damping, f_max):
     h0, h1 = _hankel(y, rows, cols, 0), _hankel(y, rows, cols, 1)
     u, s, vt = np.linalg.svd(h0, full_matrices=False)
     rank = int(np.sum(s > s[0] * 1e-13))
-    h1v = h1 @ vt.T[:, : max(orders)]
+    top = min(max(orders), len(s))
+    g = u[:, :top].T @ (h1 @ vt[:top].T)
     found = []
     for n in orders:
-        if n > rank:
-            found.append((np.zeros(0), np.zeros(0), np.zeros((m, 0), complex), np.zeros(0)))
-            continue
-        lam, shapes, share = _realise(u, s, vt[:, 0], h1v, m, n, dt)
+        # Above the numerical rank (a noise-free record) the order-`rank` realisation
+        # is the exact one: every higher order repeats it.
+        lam, shapes, share = _realise(u, s, vt[:, 0], g, m, min(n, rank, top), dt)
         w = np.abs(lam)
         with np.errstate(invalid="ignore", divide="ignore"):
             zeta = -lam.real / w
@@ -280,7 +280,8 @@ def modal_identify(
     - `orders`: model orders (state dimensions, even) to scan; default `2, 4, …, 80`
       (limited by the Hankel matrix's size).
     - `block_rows`: block rows `p` of the Hankel matrix; default about a
-      `1/(k + 1)` share of the free-decay samples (`k` channels), so that it is square.
+      `1/(k + 1)` share of the free-decay samples (`k` channels), so that it is square,
+      at most `720/k`.
     - `start`: the time (s) of the first sample used; default the end of the
       excitation (`free_decay_start`).
     - `channels`: names of the channels to use (default all).
@@ -327,11 +328,13 @@ def modal_identify(
         raise InputError(f"{record.path}: a channel is constant over the free decay")
     y = y / scale
     n = y.shape[0]
-    rows = int(block_rows) if block_rows is not None else max(n // (m + 1), 2)
+    orders = np.arange(2, 81, 2) if orders is None else np.asarray(orders, dtype=int)
+    # A square Hankel matrix (the damping estimates gain from the rows), at most 720 rows
+    # so that a long record's SVD stays small.
+    rows = int(block_rows) if block_rows is not None else max(min(n // (m + 1), 720 // m), 2)
     if not 2 <= rows <= n // 2:
         raise InputError(f"modal_identify: block_rows {rows} must be in 2…{n // 2}")
     limit = min(rows * m, n - rows) - 1
-    orders = np.arange(2, 81, 2) if orders is None else np.asarray(orders, dtype=int)
     orders = np.unique(orders[(orders >= 2) & (orders <= limit)])
     if not len(orders):
         raise InputError(f"modal_identify: no order in range 2…{limit}")

@@ -92,7 +92,10 @@ class Identification(eqx.Module):
       `rtol`, `atol` of the fit, `rtol_check`, `atol_check`, `shift_se` (the predicted
       largest shift at the check's tolerances, standard errors), `refit` (the last stage
       was fitted again at the check's tolerances, which the estimate then belongs to);
-      `steps`, `starts`, `starts_converged`,
+      `start_stage`: which start the fit used and why (strategy `"modal"`): `used`
+      (the modal start), `reason`, `pairs` (measured and model `f_n` (Hz), `ζ`, MAC),
+      `fallback` (`"spectrum"` when the spectrum start followed, else None); `steps`,
+      `starts`, `starts_converged`,
       `starts_at_best`, `restarts`, `strategy`, `priors`, `warnings`, `wall_time`.
     """
 
@@ -131,6 +134,7 @@ class Identification(eqx.Module):
     small_angle: dict | None = None
     reach: tuple[dict, ...] = ()
     tolerance: dict | None = None
+    start_stage: dict | None = None
 
     @property
     def converged(self) -> bool:
@@ -197,6 +201,7 @@ class Identification(eqx.Module):
             "small_angle_kinematics": self.small_angle,
             "reach_tests": list(self.reach),
             "tolerance_check": self.tolerance,
+            "start_stage": self.start_stage,
             "steps": self.steps,
             "starts": self.starts,
             "starts_converged": self.starts_converged,

@@ -1,0 +1,182 @@
+"""Modal identification (ERA) of records, the pairing of model and measured modes, the
+modal start, and the `jaxhex modal` command."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxhex
+from jaxhex._identification._modal_id import mac
+from jaxhex._identification._modal_start import modal_start, pair_modes, sensor_matrix
+from jaxhex.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORD = ROOT / "data" / "records" / "impulse_linear.csv"
+HARMONIC = ROOT / "data" / "records" / "robustness" / "r03_proto_harmonic_linear.csv"
+
+# Three modes (Hz, 1) seen by four pose channels; complex shapes (non-proportional damping).
+F = np.array([12.0, 31.5, 47.0])
+ZETA = np.array([0.02, 0.05, 0.08])
+SHAPES = np.array(
+    [
+        [1.0, 0.3 + 0.1j, -0.2],
+        [0.5 - 0.2j, 1.0, 0.4],
+        [-0.3, 0.6, 1.0 + 0.3j],
+        [0.2, -0.8 + 0.2j, 0.5],
+    ]
+)
+
+
+def decay_record(noise: float = 0.0, seed: int = 0, dt: float = 1e-3, n: int = 800):
+    """A free decay `Σ Re(a_j φ_j e^{λ_j t})` sampled at `dt` (m, rad), exact modes `F`,
+    `ZETA`, `SHAPES`, plus white noise of σ `noise`."""
+    ts = np.arange(n) * dt
+    lam = -ZETA * 2 * np.pi * F + 1j * 2 * np.pi * F * np.sqrt(1 - ZETA**2)
+    amp = np.array([1e-5, 6e-6 * np.exp(0.7j), 4e-6 * np.exp(-1.1j)])
+    y = np.real(np.exp(np.outer(ts, lam)) * amp @ SHAPES.T)
+    y = y + noise * np.random.default_rng(seed).standard_normal(y.shape)
+    names = ("x", "y", "z", "psi")
+    return jaxhex.Record.from_arrays(ts, {c: y[:, i] for i, c in enumerate(names)})
+
+
+def matched(found, f):
+    """Index of the identified mode nearest each frequency of `f`."""
+    return np.array([int(np.argmin(np.abs(found.frequency - x))) for x in f])
+
+
+def test_era_recovers_exact_modes_noise_free():
+    found = jaxhex.modal_identify(decay_record())
+    assert len(found.frequency) == 3, found.summary()
+    np.testing.assert_allclose(found.frequency, F, rtol=1e-8)
+    np.testing.assert_allclose(found.damping_ratio, ZETA, rtol=1e-6)
+    assert np.all(np.diag(mac(found.shape, SHAPES)) > 1 - 1e-10)
+    assert found.t_start == 0.0 and np.all(found.count >= found.tolerances["min_count"])
+    # The diagram has every pole of every order; the stable ones include the modes'.
+    assert found.pole_frequency.shape == found.pole_order.shape == found.pole_stable.shape
+    assert found.pole_stable.sum() >= found.count.sum()
+
+
+def test_era_with_noise_within_stated_tolerance():
+    """σ = 2 % of the largest amplitude: f within 0.3 %, ζ within 10 % (relative)."""
+    for seed in range(3):
+        found = jaxhex.modal_identify(decay_record(noise=2e-7, seed=seed))
+        j = matched(found, F)
+        np.testing.assert_allclose(found.frequency[j], F, rtol=3e-3)
+        np.testing.assert_allclose(found.damping_ratio[j], ZETA, rtol=0.1)
+        assert np.all(np.diag(mac(found.shape[:, j], SHAPES)) > 0.99)
+        assert np.all(found.frequency_std[j] > 0)
+
+
+def test_era_refuses_a_record_without_free_decay():
+    with pytest.raises(jaxhex.InputError, match="free decay"):
+        jaxhex.modal_identify(jaxhex.load_record(HARMONIC))
+    with pytest.raises(jaxhex.InputError, match="unknown channel"):
+        jaxhex.modal_identify(decay_record(), channels=["s9"])
+
+
+def test_pairing_follows_shapes_under_a_swap_of_close_modes():
+    """Model modes 2 and 3 are 1 % apart and in the other order than the measured ones:
+    frequency alone pairs them wrongly, frequency and MAC rightly; a common ratio of 1.4
+    (a stiffness start off by 2) is taken out."""
+    f_meas = np.array([12.0, 31.5, 31.8])
+    f_model = 1.4 * np.array([12.1, 31.5, 31.8])
+    model_shapes = SHAPES[:, [0, 2, 1]]  # model mode 1 has measured mode 2's shape
+    pairs, ratio = pair_modes(f_meas, SHAPES, f_model, model_shapes)
+    assert {(i, j) for i, j, _ in pairs} == {(0, 0), (1, 2), (2, 1)}
+    assert ratio == pytest.approx(1.4, rel=0.02)
+    assert all(m > 0.999 for *_, m in pairs)
+
+
+def test_sensor_matrix_is_the_linearised_reading():
+    record = jaxhex.load_record(RECORD)
+    s, used = sensor_matrix(record)
+    x = np.array([1e-7, -2e-7, 3e-7, 1e-7, 2e-7, -1e-7])
+    points = np.stack([np.asarray(q.point) for q in record.sensors])
+    directions = np.stack([np.asarray(q.direction) for q in record.sensors])
+    exact = np.asarray(jaxhex.sensor_readings(x, points, directions))
+    assert used == list(range(6))
+    np.testing.assert_allclose(s @ x, exact, rtol=1e-6, atol=1e-18)
+
+
+@pytest.fixture(scope="module")
+def impulse():
+    record = jaxhex.load_record(RECORD)
+    model = jaxhex.record_model(record)
+    return record, model, jaxhex.modes(model)
+
+
+@pytest.mark.slow
+def test_era_on_the_models_own_record_matches_modes(impulse):
+    record, model, md = impulse
+    free = jaxhex.parse_free("C")
+    clean = jaxhex.predict_records(
+        [record], free, [free[0].value_in(model)], model=model, path="exact"
+    )[0]
+    sim = jaxhex.Record.from_arrays(
+        record.ts,
+        {c: clean[:, i] for i, c in enumerate(record.channels)},
+        excitation=record.excitation,
+        sensors={s.name: s for s in record.sensors},
+    )
+    found = jaxhex.modal_identify(sim)
+    platform = np.flatnonzero(np.asarray(md.platform_share) > 0.5)
+    f = np.asarray(md.frequency)[platform]
+    j = matched(found, f)
+    np.testing.assert_allclose(found.frequency[j], f, rtol=1e-5)
+    np.testing.assert_allclose(
+        found.damping_ratio[j], np.asarray(md.damping_ratio)[platform], rtol=1e-4
+    )
+
+
+@pytest.mark.slow
+def test_modal_start_from_far_starts_in_both_directions(impulse):
+    """C ×2 with c_h ×½ and the reverse end at the same point near the truth."""
+    record, model, _ = impulse
+    free = jaxhex.parse_free("C,c_h")
+    truth = np.array([p.value_in(model) for p in free])
+    ends = []
+    for fac in ((2.0, 0.5), (0.5, 2.0)):
+        values, info = modal_start(model, free, list(truth * fac), record)
+        assert info["used"], info["reason"]
+        assert len(info["pairs"]) >= 5
+        ends.append(np.array(values))
+    np.testing.assert_allclose(ends[0], ends[1], rtol=2e-3)
+    np.testing.assert_allclose(ends[0], truth, rtol=0.1)
+
+
+def test_cli_modal_writes_json_and_png_and_recovers_the_platform_modes(tmp_path, capsys, impulse):
+    _, _, md = impulse
+    out, plot = tmp_path / "modes.json", tmp_path / "stab.png"
+    assert main(["modal", str(RECORD), "--out", str(out), "--plot", str(plot)]) == 0
+    table = capsys.readouterr().out
+    assert "f_n (Hz)" in table
+    data = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-strict {c}"))
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    found = np.array(data["frequency"])
+    platform = np.flatnonzero(np.asarray(md.platform_share) > 0.5)
+    f = np.asarray(md.frequency)[platform]
+    # Five of the six platform modes (the 87.6 Hz one carries 0.5 % of the energy and
+    # is not resolved at this noise), each within 0.5 % of the model's.
+    err = np.array([np.min(np.abs(found / x - 1)) for x in f])
+    assert np.sum(err < 5e-3) >= 5, err
+    assert len(data["shape_real"]) == 6 and len(data["pole_order"]) == len(data["pole_stable"])
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["modal", str(HARMONIC), "--out", "m.json"], "free decay"),
+        (["modal", str(RECORD), "--out", "m.csv"], "--out"),
+        (["modal", str(RECORD), "--plot", "m.gif"], "m.gif"),
+        (["modal", "missing.csv"], "missing.csv"),
+        (["modal", str(RECORD), "--max-order", "1"], "--max-order"),
+    ],
+)
+def test_cli_modal_refuses_bad_input(argv, fragment, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())
