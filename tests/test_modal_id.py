@@ -70,7 +70,7 @@ def test_era_with_noise_within_stated_tolerance():
 
 def test_era_refuses_a_record_without_free_decay():
     with pytest.raises(jaxhex.InputError, match="free decay"):
-        jaxhex.modal_identify(jaxhex.load_record(HARMONIC))
+        jaxhex.modal_identify(jaxhex.load_record(HARMONIC), method="era")
     with pytest.raises(jaxhex.InputError, match="unknown channel"):
         jaxhex.modal_identify(decay_record(), channels=["s9"])
 
@@ -126,7 +126,8 @@ def test_cli_modal_writes_json_and_png_and_recovers_the_platform_modes(tmp_path,
 @pytest.mark.parametrize(
     "argv, fragment",
     [
-        (["modal", str(HARMONIC), "--out", "m.json"], "free decay"),
+        (["modal", str(HARMONIC), "--out", "m.json", "--method", "era"], "free decay"),
+        (["modal", str(RECORD), "--method", "n4sid"], "--method"),
         (["modal", str(RECORD), "--out", "m.csv"], "--out"),
         (["modal", str(RECORD), "--plot", "m.gif"], "m.gif"),
         (["modal", "missing.csv"], "missing.csv"),
@@ -139,3 +140,41 @@ def test_cli_modal_refuses_bad_input(argv, fragment, tmp_path, capsys, monkeypat
     err = capsys.readouterr().err
     assert fragment in err and "Traceback" not in err
     assert not list(tmp_path.iterdir())
+
+
+def forced_record(noise: float = 0.0, n: int = 800, dt: float = 1e-3):
+    """The modes `F`, `ZETA` as a discrete system driven through rod 1's drive by a
+    random sampled input (no free decay): `x_{k+1} = A x_k + B d_k`, four channels
+    `y_k = C x_k` (m)."""
+    rng = np.random.default_rng(7)
+    mu = np.exp((-ZETA * 2 * np.pi * F + 1j * 2 * np.pi * F * np.sqrt(1 - ZETA**2)) * dt)
+    a = np.zeros((6, 6))
+    for j, z in enumerate(mu):
+        a[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] = [[z.real, -z.imag], [z.imag, z.real]]
+    b, c = rng.standard_normal(6), rng.standard_normal((4, 6))
+    ts = np.arange(n) * dt
+    d = 1e-5 * rng.standard_normal(n)
+    x, y = np.zeros(6), np.zeros((n, 4))
+    for k in range(n):
+        y[k] = c @ x
+        x = a @ x + b * d[k]
+    y = y + noise * np.random.default_rng(8).standard_normal(y.shape)
+    drive = np.zeros((n, 6))
+    drive[:, 0] = d
+    exc = jaxhex.Excitation(drive=jaxhex.Sampled(ts, drive))
+    names = ("x", "y", "z", "psi")
+    return jaxhex.Record.from_arrays(ts, {c: y[:, i] for i, c in enumerate(names)}, excitation=exc)
+
+
+def test_okid_recovers_exact_modes_of_a_forced_record():
+    record = forced_record()
+    with pytest.raises(jaxhex.InputError, match="free decay"):
+        jaxhex.modal_identify(record, method="era")
+    found = jaxhex.modal_identify(record)
+    assert found.method == "OKID" and len(found.frequency) == 3, found.summary()
+    np.testing.assert_allclose(found.frequency, F, rtol=1e-6)
+    np.testing.assert_allclose(found.damping_ratio, ZETA, rtol=1e-5)
+    noisy = jaxhex.modal_identify(forced_record(noise=1.5e-6))  # 1–3 % of the channels' RMS
+    j = matched(noisy, F)
+    np.testing.assert_allclose(noisy.frequency[j], F, rtol=5e-3)
+    np.testing.assert_allclose(noisy.damping_ratio[j], ZETA, rtol=0.15)

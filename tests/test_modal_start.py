@@ -67,17 +67,24 @@ def test_modal_start_from_far_starts_in_both_directions(impulse):
     np.testing.assert_allclose(ends[0], truth, rtol=0.1)
 
 
-def test_first_stage_falls_back_to_the_spectrum_start_without_free_decay():
+def test_first_stage_falls_back_to_the_spectrum_start_without_measured_modes():
     from jaxhex._identification._modal_start import first_stage
 
-    record = jaxhex.load_record(
+    full = jaxhex.load_record(
         ROOT / "data" / "records" / "robustness" / "r03_proto_harmonic_linear.csv"
     )
-    model = jaxhex.record_model(record)
+    model = jaxhex.record_model(full)
+    # 15 samples of a harmonic drive: no free decay, too few samples for OKID.
+    record = jaxhex.Record.from_arrays(
+        full.ts[:15],
+        {c: full.values[:15, i] for i, c in enumerate(full.channels)},
+        excitation=full.excitation,
+        sensors={s.name: s for s in full.sensors},
+    )
     free = jaxhex.parse_free("C,c_h")
     values = [2 * p.value_in(model) for p in free]
     out, info = first_stage(("modal", "spectrum"), model, free, values, record, False, None)
     assert out == values and not info["used"]
-    assert info["fallback"] == "spectrum" and "free decay" in info["reason"]
+    assert info["fallback"] == "spectrum" and "too few" in info["reason"]
     _, info = first_stage(("modal",), model, free, values, record, False, None)
     assert info["fallback"] is None

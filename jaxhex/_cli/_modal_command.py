@@ -18,13 +18,22 @@ def add_modal_parser(sub, parents) -> None:
         help="natural frequencies, damping ratios and mode shapes measured in a record",
         description="Modal identification of a record's measured channels with no model: "
         "the Eigensystem Realization Algorithm on the free decay after the excitation "
-        "ends, model orders scanned, the poles stable from one order to the next are "
-        "the modes (a table of f_n (Hz), ζ (%%) and their scatter over the orders).",
+        "ends (or on the Markov parameters OKID finds from the inputs and outputs of a "
+        "record forced to the end), model orders scanned, the poles stable from one "
+        "order to the next are the modes (a table of f_n (Hz), ζ (%%) and their scatter "
+        "over the orders).",
     )
     mo.add_argument("record", help="record CSV (sidecar beside it), or jaxhex:NAME")
     mo.add_argument("--max-order", type=int, default=80, help="largest model order, default 80")
     mo.add_argument(
         "--start", type=float, help="first time used (s); default the end of the excitation"
+    )
+    mo.add_argument(
+        "--method",
+        choices=("auto", "era", "okid"),
+        default="auto",
+        help="era: the free decay; okid: inputs and outputs (a record forced to the end); "
+        "auto (default): era when the free decay is a quarter of the record, else okid",
     )
     mo.add_argument("--out", help="output JSON: the modes, their scatter, every pole")
     mo.add_argument("--plot", help="output figure (.png, .pdf or .svg): stabilization diagram")
@@ -44,10 +53,12 @@ def modal_command(args) -> int:
     if args.start is not None:
         check.real(args.start, "--start", fix="a time in seconds, e.g. 0.003")
     record = jaxhex.load_record(record_path)
-    print(f"jaxhex modal: {record_path}: ERA on the free decay…", file=sys.stderr)
-    modes = jaxhex.modal_identify(record, orders=range(2, args.max_order + 1, 2), start=args.start)
+    print(f"jaxhex modal: {record_path}: modal identification…", file=sys.stderr)
+    orders = range(2, args.max_order + 1, 2)
+    modes = jaxhex.modal_identify(record, orders=orders, start=args.start, method=args.method)
     print(
-        f"  {modes.n_samples} samples from t = {modes.t_start:.6g} s, {len(modes.channels)} "
+        f"  {modes.method}: {modes.n_samples} samples from t = {modes.t_start:.6g} s, "
+        f"{len(modes.channels)} "
         f"channels, orders {modes.orders[0]}…{modes.orders[-1]}, {modes.block_rows} block "
         f"rows; Nyquist {modes.nyquist:.6g} Hz",
         file=sys.stderr,

@@ -15,8 +15,10 @@ channels `C ψ` for its eigenvectors `ψ`. The order is not known, so it is scan
 poles that persist from one order to the next (the stabilization diagram) are the modes.
 
 Records whose excitation lasts to the end (a harmonic drive, a sampled drive column that
-never stops) have no free decay; an input–output method (OKID, N4SID) is not implemented,
-so they are refused, and records with long forcing use their free-decay part only.
+never stops) have no free decay: their Markov parameters come from the inputs and
+outputs by OKID (`_okid.py`) and go to the same ERA. A drive pulse shorter than the
+sampling step is not seen in the sampled inputs, so records with a free decay use ERA on
+it.
 """
 
 from __future__ import annotations
@@ -25,10 +27,12 @@ import dataclasses
 import math
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .._base._compile import jit
 from .._base._errors import InputError
+from ._okid import observer_markov
 
 #: Default stable-pole tolerances between consecutive model orders: relative frequency
 #: change (1), relative damping-ratio change (1), least MAC (1).
@@ -59,7 +63,8 @@ class MeasuredModes:
     (s): the free decay after the excitation; `n_samples` used; `block_rows` `p`;
     `tolerances` — `frequency` and `damping` (relative changes) and `mac` (least MAC)
     between consecutive orders, `min_count`, `min_share`; `singular_values` of `H_0` (channel units
-    scaled to unit RMS); `nyquist` (Hz); `method` (`"ERA"`); `source` — the record.
+    scaled to unit RMS); `nyquist` (Hz); `method` (`"ERA"` on the free decay, or
+    `"OKID"`, the input–output realisation); `source` — the record.
     """
 
     frequency: np.ndarray
@@ -143,25 +148,28 @@ def free_decay_start(record, refine: int = 16) -> float:
 
 
 def _hankel(y: np.ndarray, rows: int, cols: int, shift: int) -> np.ndarray:
+    """Block Hankel matrix `[Y_{i+j+shift}]` of Markov parameters `y` `(N, m, r)`."""
     idx = np.add.outer(np.arange(rows), np.arange(cols)) + shift
-    return np.transpose(y[idx], (0, 2, 1)).reshape(rows * y.shape[1], cols)
+    m, r = y.shape[1:]
+    return np.transpose(y[idx], (0, 2, 1, 3)).reshape(rows * m, cols * r)
 
 
 def _realise(u, s, v0, g, m, order, dt):
     """Poles `λ` (1/s), channel shapes (unit RMS channels) and each pole's share of the
     response's energy, of the order-`order` ERA realisation, from the SVD `u, s` of
-    `H_0`, the first row `v0` of `V` and `G = Uᵀ H_1 V` (leading block)."""
+    `H_0`, the first `r` rows `v0` of `V` (`r` inputs) and `G = Uᵀ H_1 V` (leading
+    block)."""
     root = np.sqrt(s[:order])
     a = g[:order, :order] / root[:, None] / root[None, :]
     c = u[:m, :order] * root[None, :]
     mu, psi = np.linalg.eig(a)
     with np.errstate(divide="ignore", invalid="ignore"):
         lam = np.log(mu.astype(complex)) / dt
-        # The initial state x_0 = Σ^{1/2} V_nᵀ e_1 in modal coordinates; mode j then
-        # contributes Σ_k |C ψ_j b_j μ_j^k|² = |C ψ_j b_j|² / (1 − |μ_j|²) to Σ_k |y_k|².
-        b = np.linalg.solve(psi, root * v0[:order])
+        # The input matrix B = Σ^{1/2} V_nᵀ[:, :r] in modal coordinates; mode j then
+        # contributes Σ_k |C ψ_j b_j μ_j^k|² = |C ψ_j b_j|² / (1 − |μ_j|²) to Σ_k |Y_k|².
+        b = np.linalg.solve(psi, root[:, None] * v0[:order])
         shapes = c @ psi
-        energy = np.sum(np.abs(shapes) ** 2, axis=0) * np.abs(b) ** 2
+        energy = np.sum(np.abs(shapes) ** 2, axis=0) * np.sum(np.abs(b) ** 2, axis=1)
         energy = energy / np.maximum(1 - np.abs(mu) ** 2, 1e-300)
     return lam, shapes, energy / np.sum(energy[np.isfinite(energy)])
 
@@ -185,9 +193,9 @@ def _normalised(phi: np.ndarray) -> np.ndarray:
 
 
 def _poles_by_order(y, rows, orders, dt, max_damping, f_max):
-    """Per order: `(f, ζ, shapes)` of the oscillatory poles in range, and the SVD's
-    singular values."""
-    m = y.shape[1]
+    """Per order: `(f, ζ, shapes, share)` of the oscillatory poles in range, from the
+    Markov parameters `y` `(N, m, r)`, and the SVD's singular values."""
+    m, r = y.shape[1:]
     cols = y.shape[0] - rows
     h0, h1 = _hankel(y, rows, cols, 0), _hankel(y, rows, cols, 1)
     u, s, vt = np.linalg.svd(h0, full_matrices=False)
@@ -198,7 +206,7 @@ def _poles_by_order(y, rows, orders, dt, max_damping, f_max):
     for n in orders:
         # Above the numerical rank (a noise-free record) the order-`rank` realisation
         # is the exact one: every higher order repeats it.
-        lam, shapes, share = _realise(u, s, vt[:, 0], g, m, min(n, rank, top), dt)
+        lam, shapes, share = _realise(u, s, vt[:, :r], g, m, min(n, rank, top), dt)
         w = np.abs(lam)
         with np.errstate(invalid="ignore", divide="ignore"):
             zeta = -lam.real / w
@@ -257,6 +265,49 @@ def _clusters(found, flags, tol_f, tol_mac, min_count):
     return [m[2] for m in modes if len(m[2]) >= min_count]
 
 
+def _unit_rms(a: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+    scale = np.sqrt(np.mean((a - a.mean(axis=0)) ** 2, axis=0))
+    if not np.all(scale > 0):
+        raise InputError(what)
+    return a / scale, scale
+
+
+def _markov_parameters(record, y, start, method, max_order):
+    """`(Y (N, m, r), first sample, channel scale, method)`: ERA's Markov parameters —
+    the free decay's samples (`r = 1`) or, for `"OKID"`, those of the inputs that move."""
+    ts = np.asarray(record.ts)
+    t0 = free_decay_start(record) if start is None else float(start)
+    first = int(np.searchsorted(ts, t0)) if math.isfinite(t0) else (0 if t0 < 0 else len(ts))
+    free = len(ts) - first
+    if method not in ("auto", "era", "okid"):
+        raise InputError(f"modal_identify: method must be 'auto', 'era' or 'okid', got {method!r}")
+    if method == "era" or (method == "auto" and free >= max(20, len(ts) // 4)):
+        if free < 20:
+            raise InputError(
+                f"{record.path}: ERA needs a free decay of at least 20 samples after the "
+                f"excitation ends (at t = {t0:.6g} s, {free} samples left); use "
+                "method='okid' for a record forced to the end"
+            )
+        out, scale = _unit_rms(y[first:], f"{record.path}: a channel is constant")
+        return out[:, :, None], first, scale, "ERA"
+    u = np.asarray(_inputs_at(record.excitation, jnp.asarray(ts)))
+    moving = np.flatnonzero(np.std(u, axis=0) > 1e-12 * max(float(np.max(np.abs(u))), 1e-300))
+    if not moving.size:
+        raise InputError(
+            f"{record.path}: too short a free decay ({free} samples after t = {t0:.6g} s) "
+            "and no input that moves at the samples (a pulse shorter than the sampling step "
+            "is not seen by OKID); give start= the time the excitation ends"
+        )
+    u, _ = _unit_rms(u[:, moving], "an input is constant")
+    out, scale = _unit_rms(y, f"{record.path}: a channel is constant")
+    m, r = out.shape[1], u.shape[1]
+    p = min(max(-(-max_order // m) + 4, 20), (len(ts) - 1) // (2 * (r + m) + 2))
+    if p < 4:
+        raise InputError(f"{record.path}: {len(ts)} samples are too few for OKID")
+    count = min(len(ts) // 2, max(4 * p, 2 * max_order // r + max_order // m + 4))
+    return observer_markov(u, out, p, count), 0, scale, "OKID"
+
+
 def modal_identify(
     record,
     *,
@@ -270,9 +321,11 @@ def modal_identify(
     mac_tol: float = MAC_TOL,
     min_count: int | None = None,
     min_share: float = 1e-6,
+    method: str = "auto",
 ) -> MeasuredModes:
     """Natural frequencies, damping ratios and mode shapes at the sensors from a
-    record's free decay, by the Eigensystem Realization Algorithm (module docstring).
+    record's free decay by the Eigensystem Realization Algorithm, or from its inputs and
+    outputs by OKID and ERA (module docstring).
 
     **Arguments:**
 
@@ -294,12 +347,16 @@ def modal_identify(
       quarter of the orders scanned, at least 3) and carries at least `min_share` of
       the free decay's energy (1; default 1e-6: in a noise-free record, the poles that
       fit the rounding errors carry about 1e-10).
+    - `method`: `"era"` — ERA on the free decay (at least 20 samples); `"okid"` — the
+      whole record's Markov parameters from its inputs (the drive length changes and
+      base motion at the samples) and outputs by OKID, then ERA; `"auto"` (default):
+      ERA when the free decay is at least a quarter of the record (and 20 samples),
+      else OKID.
 
     **Returns:** a `MeasuredModes`.
 
-    Raises `InputError` when the record has too short a free decay (fewer than 20
-    samples after its excitation ends, e.g. a harmonic drive to the end: an input–output
-    method is not implemented) or an unknown channel. Runs on the host with NumPy.
+    Raises `InputError` when ERA has too short a free decay, OKID no input that moves
+    at the samples, or a channel is unknown or constant. Runs on the host with NumPy.
     """
     ts = np.asarray(record.ts)
     names = tuple(record.channels) if channels is None else tuple(channels)
@@ -309,38 +366,22 @@ def modal_identify(
             f"modal_identify: unknown channel(s) {unknown}; record has {record.channels}"
         )
     y = np.asarray(record.values)[:, [record.channels.index(c) for c in names]]
-    t0 = free_decay_start(record) if start is None else float(start)
-    first = (
-        int(np.searchsorted(ts, t0, side="left"))
-        if math.isfinite(t0)
-        else (0 if t0 < 0 else len(ts))
-    )
-    y, m = y[first:], len(names)
-    if y.shape[0] < 20:
-        raise InputError(
-            f"{record.path}: modal_identify needs a free decay of at least 20 samples after "
-            f"the excitation ends (at t = {t0:.6g} s, {y.shape[0]} samples left); records "
-            "forced to the end (a harmonic drive) need an input–output method, which is "
-            "not implemented"
-        )
-    scale = np.sqrt(np.mean((y - y.mean(axis=0)) ** 2, axis=0))
-    if not np.all(scale > 0):
-        raise InputError(f"{record.path}: a channel is constant over the free decay")
-    y = y / scale
-    n = y.shape[0]
     orders = np.arange(2, 81, 2) if orders is None else np.asarray(orders, dtype=int)
+    markov, first, scale, method = _markov_parameters(record, y, start, method, max(orders))
+    n, m, r = markov.shape
     # A square Hankel matrix (the damping estimates gain from the rows), at most 720 rows
     # so that a long record's SVD stays small.
-    rows = int(block_rows) if block_rows is not None else max(min(n // (m + 1), 720 // m), 2)
+    wide = max(min(n * r // (m + r), 720 // m), 2)
+    rows = int(block_rows) if block_rows is not None else wide
     if not 2 <= rows <= n // 2:
         raise InputError(f"modal_identify: block_rows {rows} must be in 2…{n // 2}")
-    limit = min(rows * m, n - rows) - 1
+    limit = min(rows * m, (n - rows) * r) - 1
     orders = np.unique(orders[(orders >= 2) & (orders <= limit)])
     if not len(orders):
         raise InputError(f"modal_identify: no order in range 2…{limit}")
     dt = float(record.dt)
     nyquist = 0.5 / dt
-    found, sv = _poles_by_order(y, rows, list(orders), dt, max_damping, nyquist)
+    found, sv = _poles_by_order(markov, rows, list(orders), dt, max_damping, nyquist)
     flags = _stable(found, frequency_tol, damping_tol, mac_tol)
     count = max(3, len(orders) // 4) if min_count is None else int(min_count)
     groups = _clusters(found, flags, frequency_tol, mac_tol, count)
@@ -375,7 +416,7 @@ def modal_identify(
         channels=names,
         dt=dt,
         t_start=float(ts[first]),
-        n_samples=int(n),
+        n_samples=int(len(ts) - first),
         block_rows=rows,
         tolerances={
             "frequency": frequency_tol,
@@ -386,5 +427,6 @@ def modal_identify(
         },
         singular_values=sv[: 2 * int(orders[-1])],
         nyquist=nyquist,
+        method=method,
         source=str(record.path),
     )
