@@ -1,5 +1,5 @@
 """The `jaxhex` command line: `jaxhex simulate`, `sweep`, `identify`, `modes`, `rodtest`,
-`design`.
+`design`, `modal`.
 
 `main(argv)` runs one command and returns its exit status: 0 on success, 2 for an
 error in the user's input (a configuration, record, specification, flag or output
@@ -27,8 +27,8 @@ if TYPE_CHECKING:
 # strategies are `_identification._identify.STRATEGIES` and `DEFAULT_STRATEGY`, copied
 # here so that the parser needs no JAX (test_hardening.py and test_specs.py check).
 SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
-STRATEGIES = ("spectrum", "peaks", "window", "smooth", "restart")
-DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+STRATEGIES = ("modal", "spectrum", "peaks", "window", "smooth", "restart")
+DEFAULT_STRATEGY = ("modal", "spectrum", "peaks", "window", "restart")
 
 # Each command's function, imported only when the command runs.
 _COMMANDS = {
@@ -38,6 +38,7 @@ _COMMANDS = {
     "identify": "_identify_command:identify_command",
     "rodtest": "_rod_commands:rodtest_command",
     "design": "_rod_commands:design_command",
+    "modal": "_modal_command:modal_command",
 }
 _SPECS = ("parse_excitation", "parse_fuzzy", "parse_start")
 
@@ -344,6 +345,33 @@ def build_parser() -> argparse.ArgumentParser:
     mo.add_argument(
         "--plot", help="output figure (.png, .pdf or .svg): f_n against ζ, platform modes"
     )
+    mo.set_defaults(func=None)
+
+    mo = sub.add_parser(
+        "modal",
+        parents=[_DEBUG],
+        help="natural frequencies, damping ratios and mode shapes measured in a record",
+        description="Modal identification of a record's measured channels with no model: "
+        "the Eigensystem Realization Algorithm on the free decay after the excitation "
+        "ends (or on the Markov parameters OKID finds from the inputs and outputs of a "
+        "record forced to the end), model orders scanned, the poles stable from one "
+        "order to the next are the modes (a table of f_n (Hz), ζ (%%) and their scatter "
+        "over the orders).",
+    )
+    mo.add_argument("record", help="record CSV (sidecar beside it), or jaxhex:NAME")
+    mo.add_argument("--max-order", type=int, default=80, help="largest model order, default 80")
+    mo.add_argument(
+        "--start", type=float, help="first time used (s); default the end of the excitation"
+    )
+    mo.add_argument(
+        "--method",
+        choices=("auto", "era", "okid"),
+        default="auto",
+        help="era: the free decay; okid: inputs and outputs (a record forced to the end); "
+        "auto (default): era when the free decay is a quarter of the record, else okid",
+    )
+    mo.add_argument("--out", help="output JSON: the modes, their scatter, every pole")
+    mo.add_argument("--plot", help="output figure (.png, .pdf or .svg): stabilization diagram")
     mo.set_defaults(func=None)
     return parser
 
