@@ -288,7 +288,10 @@ def test_binary_and_bom_configs(work, capsys):
         (["--free", "bogus"], "unknown free parameter 'bogus'"),
         (["--starts", "0"], "--starts = 0: must be >= 1"),
         (["--starts", "-3"], "--starts = -3: must be >= 1"),
-        (["--strategy", "bogus"], "--strategy = 'bogus': give any of modal, spectrum, peaks, window"),
+        (
+            ["--strategy", "bogus"],
+            "--strategy = 'bogus': give any of modal, spectrum, peaks, window",
+        ),
         (["--strategy", "window,window"], "each once"),
         (["--free", "C", "--prior", "C=1e6±-1"], "--prior C: SD = -1.0: must be > 0"),
         (["--free", "C", "--prior", "C=x±1"], "are not numbers"),
