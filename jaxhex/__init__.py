@@ -145,6 +145,7 @@ from ._physics._parameters import set_parameter as set_parameter
 from ._physics._parameters import truth_value as truth_value
 from ._physics._platform import PlatformState as PlatformState
 from ._physics._platform import RigidPlatform as RigidPlatform
+from ._physics._rods._band_reduced import BandReducedRodModel as BandReducedRodModel
 from ._physics._rods._bending import BendingRodModel as BendingRodModel  # noqa: E402
 from ._physics._rods._bending import BendingState as BendingState
 from ._physics._rods._bending import bending_frequencies as bending_frequencies
@@ -179,6 +180,10 @@ from ._solution._modal import Modes as Modes
 from ._solution._modal import coordinate_labels as coordinate_labels
 from ._solution._modal import frf as frf
 from ._solution._modal import modes as modes
+from ._solution._reduction import AbstractModalReduction as AbstractModalReduction
+from ._solution._reduction import BandReduction as BandReduction
+from ._solution._reduction import FullModel as FullModel
+from ._solution._reduction import ReductionChoice as ReductionChoice
 from ._solution._rig import AbstractSetup as AbstractSetup
 from ._solution._rig import RigSetup as RigSetup
 from ._solution._rig import RobotSetup as RobotSetup

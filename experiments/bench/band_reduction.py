@@ -1,0 +1,234 @@
+"""Rod modes above the band condensed (`jaxhex.BandReduction`) against today's full
+modal model: forward cost on fuzzy rods and the bias of a fuzzy fit.
+
+1. **Forward** (one process, repeats alternating with today's path): 1 s, 100 µm
+   half-sine of 2 ms in rod 1 at 2 ms, outputs every 0.5 ms, `simulate`'s default
+   solver and tolerances (Tsit5, rtol 1e-8, atol 1e-12), on
+   - `stiff_fuzzy`: data/stiff_rods.toml (N = 12, first rod mode ≥ 2.9 kHz);
+   - `prototype_fuzzy`: data/records/prototype_fuzzy.toml (rods ≈ 0.5 kHz: the choice
+     keeps every mode, so its path is today's).
+   Accepted and rejected steps, run time (median), steps and seconds per simulated
+   second, and the reduced model's difference from the full one at the samples,
+   max|ΔX|/max|X| over the pose channels.
+2. **Fit** (`stiff_fuzzy`): a 0.25 s record of the full model (rtol 1e-9, atol 1e-13) under that
+   impulse, the six lasers of the shipped records with 0.2 µm noise; the four-parameter
+   fuzzy fit (`C_m, C_a, A_1, A_2`, all rods together) with the reduced model from a
+   start 25 % off; its wall time, outcome and estimates; then the truncation bias at
+   the estimate: the full model's prediction there, and the shift of the estimate it
+   calls for to first order, `δθ = J⁺ (r_full − r_reduced)`, in the fit's standard
+   errors (J by central differences of the reduced model's prediction). The full
+   model's own fit is not run here: on this robot it takes tens of minutes.
+
+Usage: python -m experiments.bench.band_reduction [--quick] [--out PATH]
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import tomllib
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+import jaxhex
+from experiments.bench.bench import _alternating, _module_main
+
+DEFAULT_OUT = Path(__file__).resolve().parent / "band_reduction.json"
+DATA = Path(__file__).resolve().parents[2] / "data"
+PULSE = {"rod": 1, "amplitude": 100e-6, "duration": 2e-3, "start": 2e-3}
+FREE = "C_m,C_a,A_1,A_2"
+MAX_STEPS = 400_000  # the full model takes ≈ 190 000 + 17 000 steps per simulated second
+OFF = {"C_m": 1.25, "C_a": 0.8, "A_1": 1.25, "A_2": 0.8}  # the fit's start / truth
+# The record's fuzzy law (N/m, m): the stiff rods' middle values, breakpoints 6 and 40 µm.
+TRUTH = {"C_m": 2.0e7, "C_a": 5.0e7, "A_1": 6.0e-6, "A_2": 40.0e-6}
+
+
+def _load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def _excitation():
+    return jaxhex.Excitation(
+        drive=jaxhex.impulse(PULSE["rod"], PULSE["amplitude"], PULSE["duration"], PULSE["start"])
+    )
+
+
+def _rel(x, ref) -> float:
+    return float(np.max(np.max(np.abs(x - ref), 0) / np.max(np.abs(ref), 0)))
+
+
+def forward(name: str, model, duration: float, repeats: int) -> dict:
+    ts = jnp.asarray(np.arange(int(round(duration / 5e-4)) + 1) * 5e-4)
+    exc = _excitation()
+    reduced, choice = jaxhex.BandReduction().apply(model, ts)
+    variants = {"full": lambda: jaxhex.simulate(model, exc, ts, max_steps=MAX_STEPS)}
+    if choice.reduced:
+        variants["reduced"] = lambda: jaxhex.simulate(reduced, exc, ts, max_steps=MAX_STEPS)
+    outs, times = _alternating(variants, repeats)
+    rows = {}
+    for label, traj in outs.items():
+        t = times[label]
+        rows[label] = {
+            "steps": int(traj.num_steps),
+            "rejected": int(traj.num_rejected),
+            "steps_per_sim_s": int(traj.num_steps) / duration,
+            "run_s": t["run_s"],
+            "runs_s": t["runs_s"],
+            "first_call_s": t["first_call_s"],
+            "s_per_sim_s": t["run_s"] / duration,
+        }
+    if choice.reduced:
+        rows["reduced"]["rel_diff_vs_full"] = _rel(
+            np.asarray(outs["reduced"].X), np.asarray(outs["full"].X)
+        )
+        rows["reduced"]["speed_up"] = rows["full"]["run_s"] / rows["reduced"]["run_s"]
+    return {
+        "case": name,
+        "duration_s": duration,
+        "choice": choice.reason,
+        "n_dynamic": choice.n_dynamic,
+        "rows": rows,
+    }
+
+
+def _record(path: Path, duration: float):
+    """A record of the full stiff-rod model (six lasers, 0.2 µm noise, seed 0)."""
+    config = tomllib.loads((DATA / "stiff_rods.toml").read_text())
+    config["rods"]["stiffness"].update(TRUTH)  # one value for all rods: what the fit shares
+    sensors = tomllib.loads((DATA / "records" / "impulse_linear.toml").read_text())["sensor"]
+    model = jaxhex.config_from_dict(config)
+    obs = [
+        jaxhex.Sensor(s["name"], s["point"], s["direction"], s["range"], s["noise"])
+        for s in sensors
+    ]
+    names = tuple(s.name for s in obs)
+    ts = np.arange(int(round(duration / 5e-4)) + 1) * 5e-4
+    traj = jaxhex.simulate(
+        model, _excitation(), jnp.asarray(ts), rtol=1e-9, atol=1e-13, max_steps=10**6
+    )
+    clean = np.asarray(
+        jaxhex.predict_channels(traj.X, jaxhex.Observation(names, tuple(obs), jnp.ones(6)))
+    )
+    noisy = clean + 2e-7 * np.random.default_rng(0).standard_normal(clean.shape)
+    excitation = [{"kind": "impulse"} | PULSE]
+    stiffness = {k: v for k, v in config["rods"]["stiffness"].items() if k != "kind"}
+    sidecar = {"config": config, "sensor": sensors, "excitation": excitation, "truth": stiffness}
+    jaxhex.write_record(path, ts, dict(zip(names, noisy.T)), sidecar, fmt="%.16e")
+    return model, jaxhex.load_record(path)
+
+
+def fit(duration: float) -> dict:
+    out_dir = Path(__file__).resolve().parent / "out"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    full, record = _record(out_dir / "band_reduction_record.csv", duration)
+    law = full.rods.stiffness
+    start_law = jaxhex.FuzzyStiffness(
+        law.C_m * OFF["C_m"],
+        law.C_a * OFF["C_a"],
+        law.dC_m,
+        law.dC_a,
+        law.A_1 * OFF["A_1"],
+        law.A_2 * OFF["A_2"],
+    )
+    import equinox as eqx
+
+    start_model = eqx.tree_at(lambda m: m.rods.stiffness, full, start_law)
+    reduced, choice = jaxhex.BandReduction().apply(start_model, record.ts)
+    free = jaxhex.parse_free(FREE)
+    t0 = time.perf_counter()
+    result = jaxhex.identify([record], free, model=reduced, progress=False)
+    wall = time.perf_counter() - t0
+    est = np.asarray(result.estimate, dtype=float)
+    se = np.asarray(result.standard_error, dtype=float)
+    sigma = 2e-7
+    red_model = eqx.tree_at(lambda m: m.rods.stiffness, reduced, law)
+    full_start = eqx.tree_at(lambda m: m.rods.stiffness, full, law)
+    t1 = time.perf_counter()
+    pred_red = jaxhex.predict_records([record], free, est, model=red_model)[0]
+    pred_full = jaxhex.predict_records([record], free, est, model=full_start)[0]
+    cols = []
+    for k in range(est.size):
+        h = 1e-4 * est[k]
+        up, down = est.copy(), est.copy()
+        up[k] += h
+        down[k] -= h
+        cols.append(
+            (
+                jaxhex.predict_records([record], free, up, model=red_model)[0]
+                - jaxhex.predict_records([record], free, down, model=red_model)[0]
+            ).ravel()
+            / (2 * h)
+        )
+    jac = np.stack(cols, -1) / sigma
+    dtheta = np.linalg.lstsq(jac, (pred_full - pred_red).ravel() / sigma, rcond=None)[0]
+    truth = np.array([TRUTH[k] for k in result.labels])
+    return {
+        "choice": choice.reason,
+        "wall_s": wall,
+        "outcome": str(result.outcome),
+        "message": result.message,
+        "labels": list(result.labels),
+        "estimate": est.tolist(),
+        "standard_error": se.tolist(),
+        "truth": truth.tolist(),
+        "chi2_per_dof": float(result.chi2 / result.dof),
+        "bias_check_s": time.perf_counter() - t1,
+        "predicted_shift_se": (np.abs(dtheta) / se).tolist(),
+        "full_minus_reduced_rms_sigma": float(
+            np.sqrt(np.mean(((pred_full - pred_red) / sigma) ** 2))
+        ),
+    }
+
+
+def run(quick: bool = False) -> dict:
+    result = {
+        "load_average_before": _load(),
+        "started": time.strftime("%H:%M:%S UTC", time.gmtime()),
+    }
+    stiff = jaxhex.load_config(DATA / "stiff_rods.toml")
+    proto = jaxhex.load_config(DATA / "records" / "prototype_fuzzy.toml")
+    duration, repeats = (0.05, 1) if quick else (1.0, 3)
+    result["forward"] = [
+        forward("stiff_fuzzy", stiff, duration, repeats),
+        forward("prototype_fuzzy", proto, duration, repeats),
+    ]
+    result["load_average_mid"] = _load()
+    result["fit"] = None if quick else fit(0.25)
+    result["load_average_after"] = _load()
+    return result
+
+
+def table(result: dict) -> str:
+    lines = [
+        "| case | path | steps + rejected | steps / sim. s | run (s) | s / sim. s "
+        "| first call (s) | vs full |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for case in result["forward"]:
+        for label, r in case["rows"].items():
+            diff = f"{r['rel_diff_vs_full']:.1e}, {r['speed_up']:.1f}×" if "speed_up" in r else "—"
+            lines.append(
+                f"| {case['case']} | {label} | {r['steps']} + {r['rejected']} "
+                f"| {r['steps_per_sim_s']:.0f} | {r['run_s']:.3f} | {r['s_per_sim_s']:.3f} "
+                f"| {r['first_call_s']:.2f} | {diff} |"
+            )
+        lines.append(f"  {case['case']}: {case['choice']}")
+    f = result.get("fit")
+    if f:
+        lines.append(
+            f"fit ({f['choice']}): {f['wall_s']:.1f} s, {f['outcome']}, "
+            f"χ²/dof {f['chi2_per_dof']:.3f}"
+        )
+        for k, lab in enumerate(f["labels"]):
+            lines.append(
+                f"  {lab}: {f['estimate'][k]:.6g} ± {f['standard_error'][k]:.2g} "
+                f"(truth {f['truth'][k]:.6g}); "
+                f"predicted shift to the full model {f['predicted_shift_se'][k]:.3f} SE"
+            )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(_module_main(__doc__, run, table, DEFAULT_OUT))
