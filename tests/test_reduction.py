@@ -96,28 +96,35 @@ def test_all_modes_kept_is_the_consistent_model(stiff):
 
 
 def test_choice_and_reason(stiff, prototype, capsys):
-    """The stiff rods (first mode ≥ 2.9 kHz at C_m) keep mode 1 at a 4 kHz cutoff
-    (0.5 ms samples); the prototype's rods (≈ 0.5 kHz) keep all; `FullModel` keeps the
-    model as given. The lowest frequency is `½ √(C_m/m_r)` (C_a > C_m)."""
+    """The stiff rods (modes from 2.9, 5.8, 8.7 kHz at C_m; 0.5 ms samples): one mode
+    kept errs by 2.4e-3 of C at 1 kHz, two by 5.5e-4, so the default tolerance 1e-3 keeps
+    two and 3e-3 one; the prototype's rods (≈ 0.5 kHz) keep all; `FullModel` keeps the
+    model as given. The lowest frequency is `½ i √(C_m/m_r)` (C_a > C_m)."""
     ts = np.arange(0.0, 0.01, 5e-4)
     reduced, choice = jaxhex.BandReduction().apply(stiff, ts)
     out = capsys.readouterr().out
-    assert choice.n_dynamic == 1 and choice.n_modes == 12 and choice.reduced
+    assert choice.n_dynamic == 2 and choice.n_modes == 12 and choice.reduced
     assert isinstance(reduced.variant, jaxhex.BandReducedRodModel)
-    assert reduced.variant.n_dynamic == 1
-    assert abs(choice.cutoff_hz - 4000.0) < 1e-6 and abs(choice.band_hz - 1000.0) < 1e-6
-    assert "2–12 condensed" in out and "4000 Hz" in out and choice.reason in out
+    assert reduced.variant.n_dynamic == 2
+    assert abs(choice.band_hz - 1000.0) < 1e-6
+    assert "3–12 condensed" in out and "1000 Hz" in out and choice.reason in out
     f1 = 0.5 * np.sqrt(np.asarray(stiff.rods.stiffness.C_m) / np.asarray(stiff.rod_masses))
-    np.testing.assert_allclose(lowest_frequencies(stiff)[:, 0], f1, rtol=1e-12)
-    assert 0 < choice.stiffness_error < 0.01
+    freq = lowest_frequencies(stiff)
+    np.testing.assert_allclose(freq[:, :3], f1[:, None] * [1, 2, 3], rtol=1e-12)
+    assert abs(choice.cutoff_hz - freq[:, 2].min()) < 1e-6
+    assert 4e-4 < choice.stiffness_error < 1e-3 < stiffness_error(freq, 1, 1000.0) < 3e-3
+    _, one = jaxhex.BandReduction(tolerance=3e-3).apply(stiff, ts, verbose=False)
+    assert one.n_dynamic == 1 and "2–12 condensed" in one.reason
     same, kept = jaxhex.BandReduction().apply(prototype, ts, verbose=False)
     assert same is prototype and not kept.reduced and "all 4 kept" in kept.reason
     same, kept = jaxhex.FullModel().apply(stiff, ts, verbose=False)
     assert same is stiff and kept.n_dynamic == 12 and "FullModel" in kept.reason
-    _, stated = jaxhex.BandReduction(factor=3.0, band_hz=2000.0).apply(stiff, ts, verbose=False)
-    assert stated.n_dynamic == 2 and "stated band" in stated.reason
+    _, stated = jaxhex.BandReduction(band_hz=2000.0).apply(stiff, ts, verbose=False)
+    n = stated.n_dynamic
+    assert "stated band" in stated.reason and 2 < n < 12
+    assert stiffness_error(freq, n, 2000.0) <= 1e-3 < stiffness_error(freq, n - 1, 2000.0)
     with pytest.raises(jaxhex.InputError):
-        jaxhex.BandReduction(factor=0.5)
+        jaxhex.BandReduction(tolerance=0.0)
     with pytest.raises(ValueError):
         jaxhex.BandReducedRodModel(-1)
 
@@ -138,10 +145,10 @@ def _rig_midsection(rig, excitation, ts):
 def test_fuzzy_rod_far_below_its_first_mode_is_quasi_static(stiff):
     """A fuzzy rod on the rig (stretch 20 µm, between A_1 and A_2), its base tapped by
     6 µm over 40 ms (≤ 50 Hz; first mode ≥ 2.9 kHz): the full model's midsection follows
-    the closed-form quasi-static response to 2 % of its modal part (the dynamic
-    correction is ≈ (50/2900)² ≈ 3e-4 of it), and the reduced model without a retained
-    mode gives that closed form to rounding. The stiffness in it varies by ≈ 20 % with
-    the amplitude, so a stiffness taken at the wrong amplitude would fail."""
+    the closed-form quasi-static response to 0.2 % of its modal part (the dynamic
+    correction is ≈ (50/2900)² ≈ 3e-4 of it; measured 1.7e-4), and the reduced model
+    without a retained mode gives that closed form to rounding. The stiffness in it
+    varies by ≈ 20 % with the amplitude, so a stiffness at the wrong amplitude fails."""
     model = stiff.with_options(n_modes=4)
     excitation = jaxhex.Excitation(base=jaxhex.Tap(6e-6, 0.0, 0.04))
     ts = np.linspace(0.0, 0.05, 201)
@@ -159,19 +166,21 @@ def test_fuzzy_rod_far_below_its_first_mode_is_quasi_static(stiff):
     assert np.ptp(c) / np.mean(c) > 0.1  # the law is fuzzy over this motion
     scale = np.max(np.abs(modal))
     np.testing.assert_allclose(u_red, closed, rtol=0, atol=1e-12 * scale)
-    assert np.max(np.abs(u_full - closed)) < 2e-2 * scale, np.max(np.abs(u_full - closed)) / scale
+    deviation = np.max(np.abs(u_full - closed)) / scale
+    print(f"\nfull model's deviation from the quasi-static closed form: {deviation:.1e}")
+    assert deviation < 2e-3, deviation
 
 
 def test_prototype_reduced_within_the_band(prototype):
     """The prototype with 8 modes per rod (0.5–3.9 kHz), modes 5–8 (≥ 2.4 kHz)
-    condensed by a 2 kHz cutoff (factor 2 on the 1 kHz Nyquist of 0.5 ms samples): the
+    condensed (against the 1 kHz Nyquist of 0.5 ms samples, a tolerance of 0.3): the
     pose at the samples of a 20 µm, 0.5 ms impulse record (0.1 s) agrees with the full
     model to 0.2 % of its largest value per channel (the impulse's spectrum reaches the
     condensed modes; measured 0.04 %)."""
     model = prototype.with_options(n_modes=8)
     ts = np.arange(0.0, 0.1 + 1e-12, 5e-4)
-    reduced, choice = jaxhex.BandReduction(factor=2.0).apply(model, ts, verbose=False)
-    assert choice.n_dynamic == 4
+    reduced, choice = jaxhex.BandReduction(tolerance=0.3).apply(model, ts, verbose=False)
+    assert choice.n_dynamic == 4, choice.reason
     excitation = jaxhex.Excitation(drive=jaxhex.impulse(1, 20e-6, 5e-4, 1e-3))
     x_full = np.asarray(jaxhex.simulate(model, excitation, ts).X)
     x_red = np.asarray(jaxhex.simulate(reduced, excitation, ts).X)

@@ -1,7 +1,8 @@
 """Rod modes above the band condensed (`jaxhex.BandReduction`) against today's full
 modal model: forward cost on fuzzy rods and the bias of a fuzzy fit.
 
-1. **Forward** (one process, repeats alternating with today's path): 1 s, 100 µm
+1. **Forward** (one process, repeats alternating with today's path; the default
+   `BandReduction()` and `BandReduction(tolerance=3e-3)`): 1 s, 100 µm
    half-sine of 2 ms in rod 1 at 2 ms, outputs every 0.5 ms, `simulate`'s default
    solver and tolerances (Tsit5, rtol 1e-8, atol 1e-12), on
    - `stiff_fuzzy`: data/stiff_rods.toml (N = 12, first rod mode ≥ 2.9 kHz);
@@ -16,7 +17,8 @@ modal model: forward cost on fuzzy rods and the bias of a fuzzy fit.
    start 25 % off; its wall time, outcome and estimates; then the truncation bias at
    the estimate: the full model's prediction there, and the shift of the estimate it
    calls for to first order, `δθ = J⁺ (r_full − r_reduced)`, in the fit's standard
-   errors (J by central differences of the reduced model's prediction). The full
+   errors (J by central differences of the reduced model's prediction), for one and
+   for two modes kept. The full
    model's own fit is not run here: on this robot it takes tens of minutes.
 
 Usage: python -m experiments.bench.band_reduction [--quick] [--out PATH]
@@ -24,7 +26,9 @@ Usage: python -m experiments.bench.band_reduction [--quick] [--out PATH]
 
 from __future__ import annotations
 
+import functools
 import os
+import tempfile
 import time
 import tomllib
 from pathlib import Path
@@ -40,6 +44,12 @@ DATA = Path(__file__).resolve().parents[2] / "data"
 PULSE = {"rod": 1, "amplitude": 100e-6, "duration": 2e-3, "start": 2e-3}
 FREE = "C_m,C_a,A_1,A_2"
 MAX_STEPS = 400_000  # the full model takes ≈ 190 000 + 17 000 steps per simulated second
+# The reductions measured beside the full model: the default, and one that keeps fewer
+# modes (on the stiff-rod robot: 2 and 1 of 12).
+REDUCTIONS = {
+    "BandReduction()": jaxhex.BandReduction(),
+    "BandReduction(tolerance=3e-3)": jaxhex.BandReduction(tolerance=3e-3),
+}
 OFF = {"C_m": 1.25, "C_a": 0.8, "A_1": 1.25, "A_2": 0.8}  # the fit's start / truth
 # The record's fuzzy law (N/m, m): the stiff rods' middle values, breakpoints 6 and 40 µm.
 TRUTH = {"C_m": 2.0e7, "C_a": 5.0e7, "A_1": 6.0e-6, "A_2": 40.0e-6}
@@ -62,10 +72,15 @@ def _rel(x, ref) -> float:
 def forward(name: str, model, duration: float, repeats: int) -> dict:
     ts = jnp.asarray(np.arange(int(round(duration / 5e-4)) + 1) * 5e-4)
     exc = _excitation()
-    reduced, choice = jaxhex.BandReduction().apply(model, ts)
     variants = {"full": lambda: jaxhex.simulate(model, exc, ts, max_steps=MAX_STEPS)}
-    if choice.reduced:
-        variants["reduced"] = lambda: jaxhex.simulate(reduced, exc, ts, max_steps=MAX_STEPS)
+    choices = {}
+    for label, reduction in REDUCTIONS.items():
+        reduced, choice = reduction.apply(model, ts)
+        choices[label] = {"reason": choice.reason, "n_dynamic": choice.n_dynamic}
+        if choice.reduced:
+            variants[label] = functools.partial(
+                jaxhex.simulate, reduced, exc, ts, max_steps=MAX_STEPS
+            )
     outs, times = _alternating(variants, repeats)
     rows = {}
     for label, traj in outs.items():
@@ -79,18 +94,11 @@ def forward(name: str, model, duration: float, repeats: int) -> dict:
             "first_call_s": t["first_call_s"],
             "s_per_sim_s": t["run_s"] / duration,
         }
-    if choice.reduced:
-        rows["reduced"]["rel_diff_vs_full"] = _rel(
-            np.asarray(outs["reduced"].X), np.asarray(outs["full"].X)
-        )
-        rows["reduced"]["speed_up"] = rows["full"]["run_s"] / rows["reduced"]["run_s"]
-    return {
-        "case": name,
-        "duration_s": duration,
-        "choice": choice.reason,
-        "n_dynamic": choice.n_dynamic,
-        "rows": rows,
-    }
+    full = np.asarray(outs["full"].X)
+    for label in set(rows) - {"full"}:
+        rows[label]["rel_diff_vs_full"] = _rel(np.asarray(outs[label].X), full)
+        rows[label]["speed_up"] = rows["full"]["run_s"] / rows[label]["run_s"]
+    return {"case": name, "duration_s": duration, "choices": choices, "rows": rows}
 
 
 def _record(path: Path, duration: float):
@@ -119,10 +127,33 @@ def _record(path: Path, duration: float):
     return model, jaxhex.load_record(path)
 
 
+def _bias(record, free, est, se, reduced, full, sigma=2e-7) -> dict:
+    """The shift of the estimate `est` (standard errors `se`) from the `reduced` to the
+    `full` model, to first order: `δθ = J⁺ (r_full − r_reduced)` with `J` the reduced
+    model's prediction differentiated by central differences (relative step 1e-4)."""
+
+    def predict(model, values):
+        return jaxhex.predict_records([record], free, values, model=model)[0].ravel() / sigma
+
+    cols = []
+    for k in range(est.size):
+        step = np.zeros_like(est)
+        step[k] = 1e-4 * est[k]
+        # per relative change: in physical units the columns differ by 10¹³ (N/m
+        # against m) and the least-squares cut-off would drop the stiffnesses
+        cols.append((predict(reduced, est + step) - predict(reduced, est - step)) / 2e-4)
+    diff = predict(full, est) - predict(reduced, est)
+    dtheta = est * np.linalg.lstsq(np.stack(cols, -1), diff, rcond=None)[0]
+    return {
+        "n_dynamic": int(reduced.variant.n_dynamic),
+        "predicted_shift_se": (np.abs(dtheta) / se).tolist(),
+        "full_minus_reduced_rms_sigma": float(np.sqrt(np.mean(diff**2))),
+    }
+
+
 def fit(duration: float) -> dict:
-    out_dir = Path(__file__).resolve().parent / "out"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    full, record = _record(out_dir / "band_reduction_record.csv", duration)
+    with tempfile.TemporaryDirectory() as tmp:  # the record is made here, not kept
+        full, record = _record(Path(tmp) / "band_reduction_record.csv", duration)
     law = full.rods.stiffness
     start_law = jaxhex.FuzzyStiffness(
         law.C_m * OFF["C_m"],
@@ -142,27 +173,12 @@ def fit(duration: float) -> dict:
     wall = time.perf_counter() - t0
     est = np.asarray(result.estimate, dtype=float)
     se = np.asarray(result.standard_error, dtype=float)
-    sigma = 2e-7
-    red_model = eqx.tree_at(lambda m: m.rods.stiffness, reduced, law)
-    full_start = eqx.tree_at(lambda m: m.rods.stiffness, full, law)
+    full_model = eqx.tree_at(lambda m: m.rods.stiffness, full, law)
     t1 = time.perf_counter()
-    pred_red = jaxhex.predict_records([record], free, est, model=red_model)[0]
-    pred_full = jaxhex.predict_records([record], free, est, model=full_start)[0]
-    cols = []
-    for k in range(est.size):
-        h = 1e-4 * est[k]
-        up, down = est.copy(), est.copy()
-        up[k] += h
-        down[k] -= h
-        cols.append(
-            (
-                jaxhex.predict_records([record], free, up, model=red_model)[0]
-                - jaxhex.predict_records([record], free, down, model=red_model)[0]
-            ).ravel()
-            / (2 * h)
-        )
-    jac = np.stack(cols, -1) / sigma
-    dtheta = np.linalg.lstsq(jac, (pred_full - pred_red).ravel() / sigma, rcond=None)[0]
+    bias = {}
+    for n_dynamic in (1, 2):
+        red = full_model.with_options(variant=jaxhex.BandReducedRodModel(n_dynamic))
+        bias[f"{n_dynamic} kept"] = _bias(record, free, est, se, red, full_model)
     truth = np.array([TRUTH[k] for k in result.labels])
     return {
         "choice": choice.reason,
@@ -175,10 +191,7 @@ def fit(duration: float) -> dict:
         "truth": truth.tolist(),
         "chi2_per_dof": float(result.chi2 / result.dof),
         "bias_check_s": time.perf_counter() - t1,
-        "predicted_shift_se": (np.abs(dtheta) / se).tolist(),
-        "full_minus_reduced_rms_sigma": float(
-            np.sqrt(np.mean(((pred_full - pred_red) / sigma) ** 2))
-        ),
+        "bias": bias,
     }
 
 
@@ -214,7 +227,8 @@ def table(result: dict) -> str:
                 f"| {r['steps_per_sim_s']:.0f} | {r['run_s']:.3f} | {r['s_per_sim_s']:.3f} "
                 f"| {r['first_call_s']:.2f} | {diff} |"
             )
-        lines.append(f"  {case['case']}: {case['choice']}")
+        for label, c in case["choices"].items():
+            lines.append(f"  {case['case']}, {label}: {c['reason']}")
     f = result.get("fit")
     if f:
         lines.append(
@@ -222,10 +236,12 @@ def table(result: dict) -> str:
             f"χ²/dof {f['chi2_per_dof']:.3f}"
         )
         for k, lab in enumerate(f["labels"]):
+            shifts = ", ".join(
+                f"{b['predicted_shift_se'][k]:.3f} SE ({label})" for label, b in f["bias"].items()
+            )
             lines.append(
                 f"  {lab}: {f['estimate'][k]:.6g} ± {f['standard_error'][k]:.2g} "
-                f"(truth {f['truth'][k]:.6g}); "
-                f"predicted shift to the full model {f['predicted_shift_se'][k]:.3f} SE"
+                f"(truth {f['truth'][k]:.6g}); predicted shift to the full model {shifts}"
             )
     return "\n".join(lines)
 

@@ -3,10 +3,11 @@ by the band of the output times (the rest condensed, `BandReducedRodModel`).
 
 A reduction is an object passed like a diffrax solver: `reduction.apply(model, ts)`
 returns the model to simulate and a `ReductionChoice` that says what was chosen and
-why. `FullModel()` keeps every mode; `BandReduction(factor=…)` keeps the modes whose
-lowest frequency (at the smallest stiffness the rods' law takes, over all amplitudes)
-lies below `factor ×` the band's edge — the Nyquist frequency of the output times, or a
-band the caller states — and condenses the others.
+why. `FullModel()` keeps every mode; `BandReduction(tolerance=…)` keeps the fewest
+modes such that the condensed ones, each at its lowest frequency (the smallest stiffness
+the rods' law takes over all amplitudes), err by at most `tolerance` of the rods' end
+stiffness at the band's edge — the Nyquist frequency of the output times, or a band
+the caller states.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ class ReductionChoice:
     - `n_modes`: the model's modes per rod N.
     - `band_hz`: the band's edge (Hz): the Nyquist frequency of the output times, or
       the stated band; `None` for `FullModel`.
-    - `cutoff_hz`: the cutoff (Hz) below which a mode is kept; `None` for `FullModel`.
+    - `cutoff_hz`: the lowest frequency (Hz) of the first condensed mode; `None` when
+      every mode is kept.
     - `stiffness_error`: the largest predicted relative error of a rod's top-end
       dynamic stiffness at the band's edge from the condensed modes,
       `Σ 2 (ω/p_i)⁴ / (1 − (ω/p_i)²)` at the smallest stiffness (1); 0 if none.
@@ -121,29 +123,32 @@ def stiffness_error(frequencies: np.ndarray, n_dynamic: int, band_hz: float) -> 
 
 
 class BandReduction(AbstractModalReduction):
-    """Keep the rod modes below `factor ×` the band's edge, condense the others.
+    """Keep the fewest rod modes whose condensed rest errs by at most `tolerance` of the
+    rod stiffness at the band's edge; condense the others.
 
     **Arguments:**
 
-    - `factor`: the cutoff in units of the band's edge (default 4: a condensed mode at
-      the cutoff is off by `2/4⁴ ≈ 0.8 %` of the rod stiffness at the band's edge, and by
-      `(f/f_edge)⁴` less at a frequency `f` inside the band).
+    - `tolerance`: the largest predicted relative error of a rod's top-end dynamic
+      stiffness at the band's edge, `Σ_{condensed} 2 r⁴/(1 − r²)`, `r = f_edge/f_i`
+      with each mode at its lowest frequency (`stiffness_error`); default 1e-3. A mode
+      inside the band is never condensed (its error is infinite). At a frequency `f`
+      inside the band the error is smaller by `(f/f_edge)⁴`. On the stiff-rod robot's
+      0.25 s impulse record one mode kept of 12 (error 1.8e-3) shifted a four-parameter
+      fuzzy fit by up to 0.13 of its standard errors from the full model's
+      (experiments/bench/RESULTS.md).
     - `band_hz`: the band's edge (Hz); default the Nyquist frequency of the output
       times (`band_edge`).
 
-    A mode is kept if its lowest frequency over the fuzzy law's amplitudes
-    (`lowest_frequencies`) lies below the cutoff on any rod. Only the consistent rod
-    model is reduced; another variant is kept whole, with the reason.
+    Only the consistent rod model is reduced; another variant is kept whole, with the
+    reason.
     """
 
-    factor: float = eqx.field(static=True, default=4.0)
+    tolerance: float = eqx.field(static=True, default=1e-3)
     band_hz: float | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
-        if not (self.factor >= 1.0 and math.isfinite(self.factor)):
-            raise InputError(
-                f"BandReduction: factor must be a finite number >= 1, got {self.factor}"
-            )
+        if not (0 < self.tolerance < 1):
+            raise InputError(f"BandReduction: tolerance must be in (0, 1), got {self.tolerance}")
         if self.band_hz is not None and not self.band_hz > 0:
             raise InputError(f"BandReduction: band_hz must be > 0, got {self.band_hz}")
 
@@ -156,23 +161,24 @@ class BandReduction(AbstractModalReduction):
             )
             return model, ReductionChoice(n, n, None, None, 0.0, reason)
         band = band_edge(ts) if self.band_hz is None else float(self.band_hz)
-        cutoff = self.factor * band
         freq = lowest_frequencies(model)
-        n_dyn = int(np.max(np.sum(freq < cutoff, axis=-1)))
+        errors = [stiffness_error(freq, k, band) for k in range(n + 1)]
+        n_dyn = next(k for k in range(n + 1) if errors[k] <= self.tolerance)
         source = "stated band" if self.band_hz is not None else "Nyquist of the output times"
-        where = f"cutoff {cutoff:.0f} Hz = {self.factor:g} × {band:.0f} Hz ({source})"
+        edge = f"{band:.0f} Hz ({source})"
         if n_dyn == n:
             reason = (
-                f"all {n} kept: mode {n}'s lowest frequency {freq[:, -1].min():.0f} Hz is below "
-                f"the {where}"
+                f"all {n} kept: condensing mode {n} (lowest {freq[:, -1].min():.0f} Hz) would "
+                f"err by {errors[n - 1]:.1e} of the rods' end stiffness at {edge}, above the "
+                f"tolerance {self.tolerance:g}"
             )
-            return model, ReductionChoice(n, n, band, cutoff, 0.0, reason)
-        err = stiffness_error(freq, n_dyn, band)
+            return model, ReductionChoice(n, n, band, None, 0.0, reason)
+        lowest = float(freq[:, n_dyn].min())
         kept = f"modes 1–{n_dyn} kept" if n_dyn else "no mode kept"
         reason = (
-            f"{kept}, {n_dyn + 1}–{n} condensed: mode {n_dyn + 1}'s lowest frequency "
-            f"{freq[:, n_dyn].min():.0f} Hz is above the {where}; predicted error of the "
-            f"rods' end stiffness at {band:.0f} Hz ≤ {err:.1e} of C"
+            f"{kept}, {n_dyn + 1}–{n} condensed (mode {n_dyn + 1} from {lowest:.0f} Hz, "
+            f"{lowest / band:.1f} × the band's edge {edge}): predicted error of the rods' end "
+            f"stiffness at the edge {errors[n_dyn]:.1e} ≤ tolerance {self.tolerance:g}"
         )
         reduced = model.with_options(variant=BandReducedRodModel(n_dyn))
-        return reduced, ReductionChoice(n_dyn, n, band, cutoff, err, reason)
+        return reduced, ReductionChoice(n_dyn, n, band, lowest, errors[n_dyn], reason)
