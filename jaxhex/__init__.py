@@ -66,6 +66,7 @@ from ._identification._problem import parse_free as parse_free
 from ._identification._problem import predict_records as predict_records
 from ._identification._profile import Profile as Profile
 from ._identification._profile import profile as profile
+from ._identification._reduction_check import reduction_shift as reduction_shift
 from ._identification._result import FitOptions as FitOptions
 from ._identification._result import Identification as Identification
 from ._identification._result import write_identification_json as write_identification_json

@@ -1,0 +1,54 @@
+"""The truncation-bias check of a fit on a reduced rod model: does condensing the rod
+modes above the band (`jaxhex.BandReduction`) move the estimate?
+
+As the tolerance check does for the solver's error: at the estimate the residuals are
+evaluated once more with the `full` model. Their change `Δr = r_full − r_reduced`
+shifts the Gauss–Newton estimate by `δz = −J⁺ Δr` (J of the reduced model, at the
+estimate); in the fit's standard errors that is the bias the reduction causes, to first
+order. Above `SHIFT_LIMIT` the fit should be repeated with more modes kept (or the full
+model).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._least_squares import probe, residuals_at
+from ._problem import make_problem
+
+SHIFT_LIMIT = 0.1  # standard errors: a larger bias of the reduction calls for a refit
+
+
+def reduction_shift(fit, records, free, *, reduced, full, max_steps: int = 100_000) -> dict:
+    """The predicted shift of `fit`'s estimate, in its standard errors, from the
+    `reduced` model it was fitted with to the `full` model.
+
+    **Arguments:** `fit`, an `Identification` of `free` (`FreeParameter`s) from
+    `records` with the model `reduced`; `full`, the model with every rod mode (e.g.
+    the configuration `reduced` came from); `max_steps`, the solves' step limit.
+
+    **Returns:** `{"shift_se": largest |δθ|/SE, "per_parameter": {label: |δθ|/SE},
+    "refit": shift_se > SHIFT_LIMIT}`; `shift_se` is infinite when a solve fails. A
+    parameter with an infinite error has no shift. The errors are the nominal ones, or
+    the scaled ones when the noise is not stated (`fit.error_basis`)."""
+    free = tuple(free)
+    est = np.asarray(fit.estimate, dtype=float)
+    # References at the estimate: z = 0 there for log and nuisance parameters.
+    z = np.array([p.to_unconstrained(v, v) for p, v in zip(free, est)])
+    problem = make_problem(reduced, free, est, records, path=fit.path, max_steps=max_steps)
+    state = probe(jnp.asarray(z), problem, max_steps)
+    r, jac = np.asarray(state.residuals), np.asarray(state.jacobian)
+    full_problem = make_problem(full, free, est, records, path=fit.path, max_steps=max_steps)
+    r_full = residuals_at(z, full_problem, max_steps)
+    labels = [p.label for p in free]
+    if not (np.all(np.isfinite(r_full)) and np.all(np.isfinite(jac))):
+        return {"shift_se": float("inf"), "per_parameter": {}, "refit": True}
+    dz = np.linalg.lstsq(jac, r - r_full, rcond=None)[0]
+    dtheta = np.abs(np.asarray(problem.physical_slopes(z)) * dz)
+    scaled = fit.error_basis == "scaled"
+    se = np.asarray(fit.standard_error_scaled if scaled else fit.standard_error, dtype=float)
+    counted = np.isfinite(se) & (se > 0)
+    per = {lab: float(d / s) for lab, d, s, c in zip(labels, dtheta, se, counted) if c}
+    shift = max(per.values(), default=0.0)
+    return {"shift_se": shift, "per_parameter": per, "refit": shift > SHIFT_LIMIT}
