@@ -129,6 +129,15 @@ def test_choice_and_reason(stiff, prototype, capsys):
         jaxhex.BandReducedRodModel(-1)
 
 
+def test_a_reduced_model_is_no_configuration(stiff):
+    """The reduction is the simulation's choice: saving a reduced model as a robot
+    configuration is refused (it would not load back as itself); the full one saves."""
+    reduced = stiff.with_options(variant=jaxhex.BandReducedRodModel(2))
+    with pytest.raises(ValueError, match="no configuration name"):
+        jaxhex.config_to_dict(reduced)
+    assert jaxhex.config_to_dict(stiff)["model"]["variant"] == "consistent"
+
+
 def _rig_midsection(rig, excitation, ts):
     traj = jaxhex.simulate(rig, excitation, ts, outputs=("state",), rtol=1e-10, atol=1e-16)
 

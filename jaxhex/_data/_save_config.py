@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._physics._model import Hexapod
+from .._physics._rods._rod_models import ROD_MODELS
 from .._physics._stiffness import FuzzyStiffness, LinearStiffness
 from ._io import atomic_path
 from ._toml import toml_dumps
@@ -59,12 +60,19 @@ def config_to_dict(model: Hexapod) -> dict[str, Any]:
     `jaxhex.config_from_dict(config_to_dict(model))` equals `model` exactly. Raises
     `TypeError` for a model that is not a `Hexapod` (e.g. a `DampedHexapod`: its
     dampers have no configuration schema) and `ValueError` for values the schema
-    cannot hold: a fuzzy stiffness shifted inside its α-cut.
+    cannot hold: a fuzzy stiffness shifted inside its α-cut, a rod model that no
+    configuration names (`BandReducedRodModel`).
     """
     if not isinstance(model, Hexapod):
         raise TypeError(
             f"save_config: need a Hexapod, got {type(model).__name__} (the configuration "
             "schema describes the hexapod alone)"
+        )
+    if ROD_MODELS.get(model.variant.name) is not type(model.variant):
+        # A variant chosen by a simulation (the band reduction) is no configuration.
+        raise ValueError(
+            f"save_config: the rod model {type(model.variant).__name__} has no configuration "
+            "name; save the model it was made from"
         )
     rods, g = model.rods, model.geometry
     xi = np.asarray(rods.modal_damping, dtype=float)
