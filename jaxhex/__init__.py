@@ -84,6 +84,7 @@ if TYPE_CHECKING:
     from ._identification._problem import predict_records as predict_records
     from ._identification._profile import Profile as Profile
     from ._identification._profile import profile as profile
+    from ._identification._reduction_check import reduction_shift as reduction_shift
     from ._identification._result import FitOptions as FitOptions
     from ._identification._result import Identification as Identification
     from ._identification._result import write_identification_json as write_identification_json
@@ -163,6 +164,7 @@ if TYPE_CHECKING:
     from ._physics._parameters import truth_value as truth_value
     from ._physics._platform import PlatformState as PlatformState
     from ._physics._platform import RigidPlatform as RigidPlatform
+    from ._physics._rods._band_reduced import BandReducedRodModel as BandReducedRodModel
     from ._physics._rods._bending import BendingRodModel as BendingRodModel
     from ._physics._rods._bending import BendingState as BendingState
     from ._physics._rods._bending import bending_frequencies as bending_frequencies
@@ -199,6 +201,10 @@ if TYPE_CHECKING:
     from ._solution._modal import coordinate_labels as coordinate_labels
     from ._solution._modal import frf as frf
     from ._solution._modal import modes as modes
+    from ._solution._reduction import AbstractModalReduction as AbstractModalReduction
+    from ._solution._reduction import BandReduction as BandReduction
+    from ._solution._reduction import FullModel as FullModel
+    from ._solution._reduction import ReductionChoice as ReductionChoice
     from ._solution._rig import AbstractSetup as AbstractSetup
     from ._solution._rig import RigSetup as RigSetup
     from ._solution._rig import RobotSetup as RobotSetup
