@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from experiments import fe_rod
+from experiments import fe_rod, headline
 from jaxhex import atomic_path, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -160,6 +160,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "convergence_modes.json", result, indent=2)  # strict: NaN → null
+    headline.write_result("convergence_modes", result, quick)  # the committed numbers
     plot(result, out_dir / "convergence_modes.png")
     return result
 

@@ -44,8 +44,8 @@ import numpy as np
 import optimistix as optx
 
 import jaxhex
+from experiments import headline, paper000_impulse
 from experiments import paper000_common as pc
-from experiments import paper000_impulse
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER000 = ROOT / "data" / "paper000.toml"
@@ -315,6 +315,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot(out / "paper000_bending.png", runs, result)
     result["wall_time_s"] = time.perf_counter() - t0
     jaxhex.write_json(out / "paper000_bending.json", pc.to_jsonable(result))
+    headline.write_result("paper000_bending", result, quick)  # the committed numbers
     log(f"wrote {out / 'paper000_bending.json'}")
     return result
 

@@ -61,8 +61,8 @@ import numpy as np
 import optax
 
 import jaxhex
+from experiments import headline, paper000_impulse
 from experiments import paper000_common as pc
-from experiments import paper000_impulse
 
 MASS = 15.0  # kg: the prototype's platform + gripper
 AMPLITUDE, PULSE = 10e-6, 0.5e-3  # m, s: jaxhex's default drive impulse, rod 1
@@ -786,6 +786,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot_fig11(out / "paper000_fig11.png", *runs[chosen["spacing_s"]], chosen, final["axes"])
     result["wall_time_s"] = time.perf_counter() - start
     jaxhex.write_json(out / "paper000_design.json", pc.to_jsonable(result))
+    headline.write_result("paper000_design", result, quick)  # the committed numbers
     log(f"wrote {out / 'paper000_design.json'} and {toml_path}")
     return result
 

@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
+from experiments import headline
 from experiments import paper000_common as pc
 
 CONFIG = pc.ROOT / "data" / "records" / "prototype_fuzzy.toml"
@@ -196,6 +197,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot(out / "fuzzy.png", t_np, X_s, X_l, result)
     result["wall_time_s"] = time.perf_counter() - start
     pc.write_json(out / "fuzzy.json", result)
+    headline.write_result("paper000_fuzzy", result, quick)  # the committed numbers
     s, g = runs["small"], runs["large"]
     print(
         f"soft-axis frequency early/late: small {s['soft_axis_frequency']['early_hz']:.2f}/"

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
+from experiments import headline
 from experiments import paper000_common as pc
 
 AMPLITUDE = 10e-6  # m: jaxhex's default impulse amplitude (the CLI's)
@@ -304,6 +305,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot_rods(out / "impulse_rods.png", runs, axes)
     result["wall_time_s"] = time.perf_counter() - start
     pc.write_json(out / "impulse.json", result)
+    headline.write_result("paper000_impulse", result, quick)  # the committed numbers
     e = res1["enclosing_ellipse"]
     print(
         f"rod 1: enclosing ellipse ratio {e['ratio']:.3f}, major axis "

@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
+from experiments import headline
 from experiments import paper000_common as pc
 
 AMPLITUDE = 10e-6  # m: jaxhex's default packet amplitude (the CLI's)
@@ -196,6 +197,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot(out / "packets.png", t_np, X, starts, t_split, axes, result)
     result["wall_time_s"] = time.perf_counter() - start
     pc.write_json(out / "packets.json", result)
+    headline.write_result("paper000_packets", result, quick)  # the committed numbers
     p, f = result["packet_phase"], result["fading_phase"]
     print(
         f"kinks: |Δv| across a pulse / between pulses, median "

@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
+from experiments import headline
 from experiments import paper000_common as pc
 from experiments import paper001_stop as stop
 
@@ -211,6 +212,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot(out / "paper001_braking.png", curves, runs, speed_runs)
     result["wall_time_s"] = time.perf_counter() - t0
     path = pc.write_json(out / "paper001_braking.json", result)
+    headline.write_result("paper001_braking", result, quick)  # the committed numbers
     print(f"[paper001_braking {result['wall_time_s']:6.1f} s] wrote {path}", flush=True)
     return result
 

@@ -46,6 +46,7 @@ import scipy.linalg as sl
 from scipy.optimize import minimize
 
 import jaxhex
+from experiments import headline
 from jaxhex import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -304,6 +305,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     print(json.dumps(result["gradient"] | {"history": "…"}, indent=1))
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "paper001_dampers.json", result, indent=2)  # strict: NaN → null
+    headline.write_result("paper001_dampers", result, quick)  # the committed numbers
     plot(result, curves, out_dir / "paper001_dampers.png")
     return result
 

@@ -55,6 +55,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 import jaxhex
+from experiments import headline
 from experiments import paper000_common as pc
 from jaxhex import atomic_path, write_json
 
@@ -568,6 +569,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
         out, drive_curves, kin, np.asarray(ts), X, final, hinge, hinge_final, drive
     )
     write_json(out / "paper001_stop.json", result, indent=2)  # strict: NaN → null
+    headline.write_result("paper001_stop", result, quick)  # the committed numbers
     for name in CHANNELS:
         m = metrics[name]
         ov = "—" if m["overshoot_pct"] is None else f"{m['overshoot_pct']:.0f} %"

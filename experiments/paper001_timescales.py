@@ -49,7 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from experiments import paper001_stop
+from experiments import headline, paper001_stop
 from jaxhex import atomic_path, write_json
 
 HERE = Path(__file__).resolve().parent
@@ -411,6 +411,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     }
     _plot(out / "paper001_timescales.png", ts, runs)
     write_json(out / "paper001_timescales.json", result, indent=2)  # strict: NaN → null
+    headline.write_result("paper001_timescales", result, quick)  # the committed numbers
     for name in runs:
         ts_ = result["time_scales"][name]
         _progress(
