@@ -48,6 +48,7 @@ import numpy as np
 import optimistix as optx
 
 import jaxhex
+from experiments import headline
 from experiments import paper000_common as pc
 from experiments import paper001_stop as stop
 from experiments import paper001_timescales as timescales
@@ -376,7 +377,14 @@ def main(quick: bool = False, out_dir=None) -> dict:
     iota_grid = np.geomspace(1e-2, 1e3, 200)
     ratios = np.array([float(period_ratio(i)) for i in iota_grid])
     iota4 = iota_for_ratio(4.0)
-    iota_shipped = float(jnp.max(jnp.diag(model.platform.inertia))) / (mass * r**2)
+    # The tilt pairs y–ψ and x–θ turn about x and y: their ι takes I_xx and I_yy (I_zz
+    # belongs to the twist φ alone).
+    inertia_diag = np.diag(np.asarray(model.platform.inertia))
+    iota_tilt = {
+        "psi (I_xx)": float(inertia_diag[0]) / (mass * r**2),
+        "theta (I_yy)": float(inertia_diag[1]) / (mass * r**2),
+    }
+    iota_shipped = max(iota_tilt.values())
     zeta_psi = overshoot_damping(CLAIMS["psi_overshoot_pct"])
     zeta_phi = overshoot_damping(CLAIMS["phi_overshoot_pct"])
     # With D = βK: ζ_φ/ζ_ψ = ω_φ/ω_ψ and t_ψ/t_φ = (ω_φ/ω_ψ)².
@@ -385,6 +393,10 @@ def main(quick: bool = False, out_dir=None) -> dict:
         "beta_s": beta,
         "joint_radius_m": r,
         "mass_kg": mass,
+        "inertia_diagonal_kg_m2": inertia_diag.tolist(),
+        "iota_tilt": iota_tilt,
+        "period_ratio_tilt": {n: float(period_ratio(i)) for n, i in iota_tilt.items()},
+        "iota_with_I_zz_not_a_tilt": float(inertia_diag[2]) / (mass * r**2),
         "iota_shipped": iota_shipped,
         "period_ratio_shipped": float(period_ratio(iota_shipped)),
         "iota_for_period_ratio_4": iota4,
@@ -432,6 +444,7 @@ def main(quick: bool = False, out_dir=None) -> dict:
     _plot(out / "paper001_rotations.png", iota_grid, ratios, runs, iota4)
     result["wall_time_s"] = time.perf_counter() - t0
     jaxhex.write_json(out / "paper001_rotations.json", pc.to_jsonable(result))
+    headline.write_result("paper001_rotations", result, quick)  # the committed numbers
     log(f"wrote {out / 'paper001_rotations.json'}")
     return result
 
