@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
 
-.PHONY: demo simulate test test-slow lint docs lock papers ensemble coverage bench robustness bench-main robustness-records
+.PHONY: demo simulate test test-slow lint docs lock papers papers-design ensemble coverage bench robustness bench-main robustness-records
 
 # The locked versions (every package pinned, the ones CI tests), then jaxhex itself.
 $(BIN)/.installed: pyproject.toml $(LOCK)
@@ -35,7 +35,7 @@ demo: $(BIN)/.installed  ## main job: identify C and c_h from a shipped record, 
 simulate: $(BIN)/.installed  ## simulate the prototype under an impulse in rod 1
 	$(BIN)/jaxhex simulate --out out/trajectory.csv --plot out/trajectory.png
 
-papers: $(BIN)/.installed  ## both papers' studies (experiments/README.md): JSON + PNG in out/papers
+papers: $(BIN)/.installed  ## the papers' studies: experiments/results/*.json (committed) + PNG in out/papers, then the table
 	$(BIN)/python -m experiments.paper000_impulse --out-dir out/papers/paper000
 	$(BIN)/python -m experiments.paper000_packets --out-dir out/papers/paper000
 	$(BIN)/python -m experiments.paper000_fuzzy --out-dir out/papers/paper000
@@ -43,10 +43,21 @@ papers: $(BIN)/.installed  ## both papers' studies (experiments/README.md): JSON
 	$(BIN)/python -m experiments.paper001_timescales --out-dir out/papers/paper001
 	$(BIN)/python -m experiments.convergence_modes --out-dir out/papers/modelext
 	$(BIN)/python -m experiments.paper001_dampers --out-dir out/papers/modelext
+	$(BIN)/python -m experiments.paper001_dampers_stop --out-dir out/papers/modelext
 	$(BIN)/python -m experiments.paper001_braking --out-dir out/papers/paper001
 	$(BIN)/python -m experiments.paper001_rotations --out-dir out/papers/paper001
-	$(BIN)/python -m experiments.paper000_design --out-dir out/papers/paper000
+	$(BIN)/python -m experiments.paper000_robot --out-dir out/papers/paper000
 	$(BIN)/python -m experiments.paper000_bending --out-dir out/papers/paper000
+	$(BIN)/python -m experiments.identify_studies fit fuzzy_5param
+	$(BIN)/python -m experiments.identify_studies fit C_ch_xi
+	$(BIN)/python -m experiments.identify_studies coverage --n 50
+	$(BIN)/python -m experiments.identify_studies coverage --n 200
+	$(BIN)/python -m experiments.identify_studies fit fuzzy_5param_window
+	$(BIN)/python -m experiments.identify_studies starts --n 16 --out experiments/results/starts_16.json
+	$(BIN)/python -m experiments.papers_table
+
+papers-design: $(BIN)/.installed  ## re-find the Fig. 10-11 robot (≈ 13 min): out/papers/paper000/paper000.toml
+	$(BIN)/python -m experiments.paper000_design --out-dir out/papers/paper000
 
 ensemble: $(BIN)/.installed  ## ensemble of 12 records → fuzzy numbers of C_m, C_a (out/ensemble)
 	$(BIN)/python -m experiments.ensemble_fuzzy --out-dir out/ensemble
