@@ -249,7 +249,7 @@ ROWS_000 = [
         "modal damping ξ_i",
         "0.01…0.001",
         "input",
-        "0.005 (`data/prototype.toml`)",
+        "{derived:prototype_xi:g} (`data/prototype.toml`)",
         "inside the paper's range by choice",
     ),
     row(
@@ -394,7 +394,7 @@ ROWS_001 = [
         "δ_m (2√3, −2/√3, −√(3/2), 0, −√(3/2), 2)",
         "no",
         "signs agree in {derived:eq5_signs:d} of its {derived:eq5_nonzero:d} non-zero "
-        "entries, its 0 is {derived:eq5_model_4:.2f} δ_m in the model; the printed "
+        "entries, its zero entry is {derived:eq5_model_4:.2f} δ_m in the model; the printed "
         "translation {derived:eq5_paper_translation:.2f} δ_m exceeds "
         "the fastest joint's {derived:fastest_hinge:.2f} δ_m",
         "the paper reads its column 4 (drive A₀A) of a matrix printed with ∞ entries; the "
@@ -520,8 +520,9 @@ ROWS_ROTATION_FITS = [
         "ψ and φ claims on the nearest robot within plausible bounds (fitted)",
         "8 claims (ψ 2.5 oscillations, 1 s, 60 %; φ 25 %, 1.2, 3…4×; rotation slower; 0.1 s)",
         "calibrated",
-        "met {derived:rot_bounded_met:d} of 8: ψ {rot:coupled.bounded.metrics.psi.oscillations:.1f}"
-        " oscillations in {rot:coupled.bounded.metrics.psi.settling_time_s:.3f} s, overshoot "
+        "met {derived:rot_bounded_met:d} of {derived:rot_claims:d}: ψ "
+        "{rot:coupled.bounded.metrics.psi.oscillations:.1f} oscillations in "
+        "{rot:coupled.bounded.metrics.psi.settling_time_s:.3f} s, overshoot "
         "{rot:coupled.bounded.metrics.psi.overshoot_pct:.0f} %; φ overshoot "
         "{rot:coupled.bounded.metrics.phi.overshoot_pct:.0f} %",
         "mass spread and rod stiffness fitted to the claims (`paper001_rotations.py`), "
@@ -532,7 +533,7 @@ ROWS_ROTATION_FITS = [
         "the same with inertia and rod stiffness unbounded (fitted)",
         "8 claims",
         "calibrated",
-        "met {derived:rot_free_met:d} of 8: ψ transient "
+        "met {derived:rot_free_met:d} of {derived:rot_claims:d}: ψ transient "
         "{rot:coupled.inertia_and_stiffness_free.metrics.psi.settling_time_s:.2f} s, overshoot "
         "{rot:coupled.inertia_and_stiffness_free.metrics.psi.overshoot_pct:.0f} %",
         "needs C = {rot:fits.inertia_and_stiffness_free.parameters.C:.3g} N/m "
@@ -541,6 +542,10 @@ ROWS_ROTATION_FITS = [
     ),
 ]
 
+DERIVED["rot_claims"] = lambda r: (
+    len(r["paper001_rotations"]["coupled"]["bounded"]["met"])
+    + len(r["paper001_rotations"]["coupled"]["bounded"]["missed"])
+)
 DERIVED["rot_bounded_met"] = lambda r: len(r["paper001_rotations"]["coupled"]["bounded"]["met"])
 DERIVED["rot_free_met"] = lambda r: len(
     r["paper001_rotations"]["coupled"]["inertia_and_stiffness_free"]["met"]
@@ -548,6 +553,14 @@ DERIVED["rot_free_met"] = lambda r: len(
 DERIVED["rot_bounded_at_bound"] = lambda r: ", ".join(
     r["paper001_rotations"]["fits"]["bounded"]["at_bound"]
 )
+
+
+def _config(name: str) -> dict:
+    path = Path(__file__).resolve().parents[1] / "data" / name
+    return tomllib.loads(path.read_text(encoding="utf-8"))
+
+
+DERIVED["prototype_xi"] = lambda r: float(_config("prototype.toml")["rods"]["modal_damping"])
 
 
 def _octahedron_C() -> float:

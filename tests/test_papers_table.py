@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import pytest
 
@@ -40,12 +41,28 @@ def test_every_row_has_one_grade_and_the_summary_counts_them(results):
 
 
 def test_every_field_is_read_from_a_committed_result(results):
-    """No jaxhex number in a row is typed: each cell with a digit outside a field names
-    only the paper's numbers or fixed settings — checked here for the jaxhex column."""
     for r in papers_rows.ROWS + papers_rows.ID_ROWS:
         for study, path in papers_table.fields(r["value"] + r["note"]):
             value = papers_table.lookup(results, study, path)
             assert value is not None, (study, path)
+
+
+# Digits the jaxhex column may hold outside a field: names and settings, not results.
+_SETTINGS = re.compile(
+    r"rods? \d( or \d)?|\d+ ms spacing|\(\d+ µm\)|N = [\d, ]+|ξ = \d|Fig\. \d+|"
+    r"\d+ realisations|\d+ of \d+|D_xyz|× \d|x_\d|A_\d|\d+ %|C_[ma]|Prt\d|[₀₁₂]|"
+    r"eq\. \d|\d{3}'s"
+)
+
+
+def test_the_jaxhex_column_holds_no_typed_result(results):
+    """Outside its fields, the jaxhex column holds no measured number: every digit left
+    once the fields and the named settings (`_SETTINGS`) are removed fails the test."""
+    for r in papers_rows.ROWS + papers_rows.ID_ROWS:
+        text = papers_table.FIELD.sub("", r["value"])
+        text = re.sub(r"`[^`]*`", "", text)  # file names
+        leftover = _SETTINGS.sub("", text)
+        assert not re.search(r"\d", leftover), (r["quantity"], leftover)
 
 
 def test_a_missing_result_fails_loudly(results):
