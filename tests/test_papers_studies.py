@@ -67,3 +67,30 @@ def test_coverage_diagnostics_on_known_numbers():
     scaled = ids._scaled_coverage(err, np.ones(4000))
     assert scaled["factors"] == pytest.approx([2.0, 2.0], rel=0.05)
     assert scaled["coverage"] == pytest.approx(0.95, abs=0.01)
+
+
+@pytest.mark.slow
+def test_robot_study_quick(tmp_path):
+    """The quick run measures the shipped robot (Fig. 10 within the paper's ranges over
+    1.5 s too) and writes its JSON and PNG only under `out_dir`."""
+    before = sorted(p.name for p in robot.headline.RESULTS_DIR.glob("*.json"))
+    res = robot.main(quick=True, out_dir=tmp_path)
+    assert 1.4 <= res["fig10"]["ratio"] <= 1.7
+    assert 0.6 <= res["fig10"]["velocity_ratio"] <= 0.7
+    assert res["fig11_found"]["spacing_s"] == 65.6e-3
+    assert (tmp_path / "paper000_robot.json").exists()
+    assert (tmp_path / "paper000_robot_sensitivity.png").exists()
+    assert sorted(p.name for p in robot.headline.RESULTS_DIR.glob("*.json")) == before
+
+
+@pytest.mark.slow
+def test_dampers_stop_quick(tmp_path):
+    """On the stop case the impact sets the first excursion: no layout changes the peak
+    translation by more than 2 %; every layout has a positive modal mass ratio."""
+    res = dstop.main(quick=True, out_dir=tmp_path)
+    rows = res["configurations"]
+    none = rows.pop("no damper")
+    for name, row in rows.items():
+        assert row["mu"] > 0.0, name
+        assert row["peak_translation_um"] == pytest.approx(none["peak_translation_um"], rel=0.02)
+    assert (tmp_path / "paper001_dampers_stop.json").exists()
