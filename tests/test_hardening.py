@@ -10,6 +10,7 @@ the same bad values handed to the Python API instead of the command line.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import socket
@@ -412,3 +413,47 @@ def test_the_lazy_public_names_are_the_type_checking_block():
         assert getattr(jaxhex, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         jaxhex.nope  # noqa: B018
+
+
+@pytest.mark.parametrize(
+    "call, fragment",
+    [
+        (lambda: jaxhex.packet("a", 1e-3, 2e-3), "packet: amplitude = 'a': must be a number"),
+        (lambda: jaxhex.packet(1e-5, 1e-3, 2e-3, rods=["x"]), "packet: rods"),
+        (lambda: jaxhex.packet(1e-5, 1e-3, -2e-3), "packet: spacing = -0.002: must be > 0"),
+        (lambda: jaxhex.Excitation(drive="x"), "Excitation: drive = 'x': must be a signal"),
+        (lambda: jaxhex.Sampled(["a", "b"], [[0] * 6] * 2), "Sampled: times"),
+        (lambda: jaxhex.Sampled([0.0, 1.0], [["a"] * 6] * 2), "Sampled: values"),
+        (lambda: jaxhex.Record.from_arrays(np.arange(3.0), ["x"]), "channels = ['x']: must map"),
+    ],
+    ids=[
+        "packet-amplitude",
+        "packet-rods",
+        "packet-spacing",
+        "excitation",
+        "sampled-t",
+        "sampled-v",
+        "from-arrays-channels",
+    ],
+)
+def test_more_constructors_refuse_bad_values_by_name(call, fragment):
+    with pytest.raises(ValueError, match=re.escape(fragment)):
+        call()
+
+
+def test_identify_start_strategy_and_profile_arguments(prototype):
+    record = jaxhex.load_record(RECORD)
+    with pytest.raises(jaxhex.InputError, match=r"identify: start\['C'\] = 'big'"):
+        jaxhex.identify([record], "C", model=prototype, start={"C": "big"})
+    with pytest.raises(ValueError, match=r"unknown strategy \['bogus'\]"):  # a string is a list
+        jaxhex.identify([record], "C", model=prototype, strategy="window,bogus")
+    with pytest.raises(jaxhex.InputError, match="profile: result = None"):
+        jaxhex.profile([record], "C,c_h", "C", model=prototype, result=None)
+    with pytest.raises(jaxhex.InputError, match="fuzzy_sweep: alphas"):
+        jaxhex.fuzzy_sweep(
+            prototype,
+            jaxhex.Excitation(),
+            np.linspace(0, 0.01, 11),
+            [jaxhex.FuzzyParameter("C", 0.9e6, 1e6, 1.1e6)],
+            ["a"],
+        )

@@ -167,6 +167,11 @@ class Record(eqx.Module):
                 f"{name}: ts must increase uniformly: step {dts[i]!r} s at sample {i + 1} "
                 f"(median step {median!r} s)"
             )
+        if not isinstance(channels, Mapping):
+            raise RecordError(
+                f"{name}: channels = {shorten(channels)}: must map each channel name to its "
+                "samples, e.g. {'x': x}"
+            )
         names = [str(c) for c in channels]
         if not names:
             raise RecordError(f"{name}: needs at least one measured channel")

@@ -4,7 +4,7 @@ grammar), the window fractions. Raises `InputError` naming the argument."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -107,9 +107,36 @@ def window_fractions(windows) -> tuple[float, ...]:
     return tuple(out)
 
 
-def identify_arguments(records, free, windows, starts, start_spread):
-    """`(records, free, windows)` checked (see the functions above), after `starts` (a
-    positive integer) and `start_spread` (> 0)."""
+def start_values(start) -> dict[str, float]:
+    """Starting values by label: a mapping of names to numbers (None: none)."""
+    if start is None:
+        return {}
+    if not isinstance(start, Mapping):
+        raise InputError(f"identify: start = {shorten(start)}: give a mapping such as {{'C': 1e6}}")
+    return {str(k): check.real(v, f"identify: start[{k!r}]") for k, v in start.items()}
+
+
+def strategy_names(strategy) -> tuple[str, ...]:
+    """The strategy as a tuple of names; a string is the command line's
+    comma-separated list (`"window,restart"`; `"none"` for none)."""
+    if isinstance(strategy, str):
+        return () if strategy.strip() == "none" else tuple(strategy.split(","))
+    if not isinstance(strategy, Sequence):
+        raise InputError(
+            f"identify: strategy = {shorten(strategy)}: give names such as ('window',)"
+        )
+    return tuple(strategy)
+
+
+def identify_arguments(records, free, windows, starts, start_spread, start=None, strategy=()):
+    """`(records, free, windows, start, strategy)` checked (see the functions above),
+    after `starts` (a positive integer) and `start_spread` (> 0)."""
     check.integer(starts, "identify: starts", 1, 100_000, "the number of starts, e.g. 8")
     check.real(start_spread, "identify: start_spread", "positive", "a share such as 0.5")
-    return records_list(records), free_parameters(free), window_fractions(windows)
+    return (
+        records_list(records),
+        free_parameters(free),
+        window_fractions(windows),
+        start_values(start),
+        strategy_names(strategy),
+    )

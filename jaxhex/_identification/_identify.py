@@ -182,10 +182,11 @@ def identify(
     stream = sys.stderr if stream is None else stream
     t_start = time.perf_counter()
     options = FitOptions() if options is None else options
-    records, free, windows = identify_arguments(records, free, windows, starts, start_spread)
+    records, free, windows, start, strategy = identify_arguments(
+        records, free, windows, starts, start_spread, start, strategy
+    )
     priors = dict(priors or {})
     insist = set(insist)
-    strategy = tuple(strategy)
     if not records:
         raise ValueError("identify: no records")
     if model is None:

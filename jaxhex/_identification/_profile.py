@@ -18,9 +18,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._base._errors import InputError
+from .._base._validation import shorten
 from .._data._records import Record
 from .._physics._model import Hexapod
 from .._solution._discrete import choose_path
+from ._arguments import free_parameters
 from ._least_squares import LevenbergMarquardt, profile_threshold, solve_members
 from ._problem import FreeParameter, make_problem
 from ._result import FitOptions, Identification
@@ -95,7 +98,9 @@ def profile(
     parameter); `options` as for `identify`.
     """
     options = FitOptions() if options is None else options
-    free = tuple(free)
+    free = free_parameters(free)  # FreeParameters, or a `--free` string
+    if not isinstance(result, Identification):
+        raise InputError(f"profile: result = {shorten(result)}: give the fit's Identification")
     labels = [p.label for p in free]
     if label not in labels:
         raise ValueError(f"profile: {label!r} is not a free parameter ({labels})")

@@ -177,8 +177,9 @@ class Sampled(AbstractSignal):
     curvature: Float[Array, "n 6"]
 
     def __init__(self, times, values):
+        check.array(values, "Sampled: values")
         if not isinstance(times, jax.core.Tracer):
-            t_np = np.asarray(times, dtype=float)
+            t_np = check.array(times, "Sampled: times")
             if t_np.ndim != 1 or t_np.shape[0] < 2:
                 raise ValueError(f"Sampled: need at least 2 sample times, got shape {t_np.shape}")
             if not np.all(np.isfinite(t_np)) or not np.all(np.diff(t_np) > 0):
@@ -268,6 +269,12 @@ class Excitation(eqx.Module):
     base: AbstractSignal
 
     def __init__(self, drive: AbstractSignal | None = None, base: AbstractSignal | None = None):
+        for name, signal in (("drive", drive), ("base", base)):
+            if signal is not None and not isinstance(signal, AbstractSignal):
+                raise check.InputError(
+                    f"Excitation: {name} = {check.shorten(signal)}: must be a signal "
+                    "(jaxhex.HalfSine, Harmonic, …) or None"
+                )
         self.drive = Zero() if drive is None else drive
         self.base = Zero() if base is None else base
 
@@ -302,8 +309,11 @@ def packet(
 ) -> HalfSine:
     """Sequential half-sine pulses in `rods`, the j-th starting at `start + j·spacing`
     (paper 000 Fig. 11). Rods not listed get no pulse."""
-    if len(set(int(r) for r in rods)) != len(rods):
-        raise ValueError(f"packet: each rod may appear once, got rods={list(rods)}")
+    check.real(amplitude, "packet: amplitude")
+    check.real(duration, "packet: duration", "positive")
+    check.real(spacing, "packet: spacing", "positive")
+    check.real(start, "packet: start", "nonnegative")
+    rods = check.rods(rods, "packet: rods")  # integers 1…6, each once
     amp = np.zeros(6)
     starts = np.zeros(6)
     for j, rod in enumerate(rods):

@@ -218,7 +218,9 @@ def fuzzy_sweep(
     """
     if method not in ("vertex", "transformation"):
         raise ValueError(f"method must be 'vertex' or 'transformation', got {method!r}")
-    alphas = np.asarray(sorted(float(a) for a in alphas))
+    if isinstance(alphas, str):
+        raise InputError(f"fuzzy_sweep: alphas = {alphas!r}: give levels such as (0, 0.5, 1)")
+    alphas = np.asarray(sorted(check.array(alphas, "fuzzy_sweep: alphas").reshape(-1)))
     if alphas.size == 0 or alphas[0] < 0 or alphas[-1] > 1:
         raise ValueError(f"alpha levels must lie in [0, 1], got {alphas.tolist()}")
     if not params:
