@@ -78,18 +78,31 @@ def residuals_and_jacobian(z, problem) -> tuple[Float[Array, " m"], Float[Array,
 
 
 def gain_and_scale(
-    r: Float[Array, " m"], jac: Float[Array, "m p"], n_data, noise_known: bool, xp=jnp
+    r: Float[Array, " m"],
+    jac: Float[Array, "m p"],
+    n_data,
+    noise_known: bool,
+    xp=jnp,
+    resolve=None,
 ) -> tuple[Array, Array, Array]:
     """`(gain, s², χ²)`: the Gauss–Newton model's predicted reduction of `½χ²`, the
     variance scale of one standard error (module docstring) and `χ² = Σ r²`. `xp`:
-    `jax.numpy` (in the solver) or `numpy` (on the host, after a run)."""
+    `jax.numpy` (in the solver) or `numpy` (on the host, after a run).
+
+    `resolve` (optional): the gain counts only the singular directions the record
+    resolves, those whose standard error `1/σ_k` (`√(χ²/dof)/σ_k` without a stated
+    noise) is at most `resolve` — along the others the data say nothing the fit could
+    converge to, and a fit that waits for them crawls along a valley to its step limit."""
     u, sv, _ = xp.linalg.svd(jac, full_matrices=False)
-    keep = sv > 1e-12 * xp.max(sv)
-    proj = (u.T @ r) * keep
-    gain = 0.5 * xp.sum(proj**2)
     chi2 = xp.sum(r**2)
     dof = xp.maximum(n_data - jac.shape[1], 1)
     s2 = chi2 / dof
+    keep = sv > 1e-12 * xp.max(sv)
+    if resolve is not None:
+        noise = 1.0 if noise_known else xp.sqrt(s2)
+        keep = keep & (sv * resolve >= noise)
+    proj = (u.T @ r) * keep
+    gain = 0.5 * xp.sum(proj**2)
     if noise_known:
         s2 = xp.maximum(s2, 1.0)
     return gain, s2, chi2
@@ -174,8 +187,10 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
     - `progress`: print one line per iteration to standard error (a host callback).
     - `max_step`: the trust region's largest radius in the unconstrained coordinates
       (default 1: a factor e in a log-transformed parameter; `CappedDescent`).
+    - `resolve`: the first-order test counts only the directions the record determines
+      to this standard error in `z` or better (`gain_and_scale`; default `inf`: all).
 
-    All four are array leaves, so solvers that differ in them share one compilation.
+    All five are array leaves, so solvers that differ in them share one compilation.
 
     Options (the `options` of `optimistix.least_squares`): `n_data` — the number of
     data residuals (default: all residuals); `noise_known` — whether the residuals are
@@ -191,6 +206,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
     gain_tol: Array
     patience: Array
     progress: Array
+    resolve: Array
 
     def __init__(
         self,
@@ -198,6 +214,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         patience: int = 12,
         progress: bool = False,
         max_step: float = 1.0,
+        resolve: float = math.inf,
     ):
         # optimistix's Cauchy test on accepted steps never fires with zero tolerances.
         self.rtol, self.atol = 0.0, 0.0
@@ -211,12 +228,14 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         self.gain_tol = jnp.asarray(gain_tol, dtype=float)
         self.patience = jnp.asarray(patience, dtype=int)
         self.progress = jnp.asarray(progress, dtype=bool)
+        self.resolve = jnp.asarray(resolve, dtype=float)
 
     def terminate(self, fn, y, args, options, state, tags):
         r = state.f_info.residual
         jac = state.f_info.jac.as_matrix()
         n_data = options.get("n_data", r.shape[0])
-        gain, s2, chi2 = gain_and_scale(r, jac, n_data, bool(options.get("noise_known", False)))
+        noise_known = bool(options.get("noise_known", False))
+        gain, s2, chi2 = gain_and_scale(r, jac, n_data, noise_known, resolve=self.resolve)
         started = jnp.invert(state.first_step) & (state.num_accepted_steps > 0)
         finite = jnp.isfinite(chi2)
         # gain_tol = inf is a probe: done once the start is evaluated, finite or not.
@@ -282,7 +301,9 @@ def _run(solver, z0, problem, max_steps):
     state = sol.state
     r = state.f_info.residual
     jac = state.f_info.jac.as_matrix()
-    gain, s2, chi2 = gain_and_scale(r, jac, options["n_data"], problem.noise_known)
+    gain, s2, chi2 = gain_and_scale(
+        r, jac, options["n_data"], problem.noise_known, resolve=solver.resolve
+    )
     return FitState(
         z=sol.value,
         cost=0.5 * chi2,
