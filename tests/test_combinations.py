@@ -7,6 +7,7 @@ so that every answer is known in closed form); no model is compiled here.
 """
 
 import dataclasses
+import json
 import math
 import warnings
 
@@ -328,3 +329,78 @@ def test_a_record_that_determines_only_the_series_stiffness(tmp_path):
     report = res.to_dict(rec.truth)
     assert report["combinations"][0]["name"].startswith("series stiffness")
     assert "determined: series stiffness C·c_h/(C + c_h)" in res.summary()
+
+
+def _sidecar_without_excitation(extra=None) -> dict:
+    import tomllib
+
+    from tests.synthetic import ROOT
+
+    side = tomllib.loads((ROOT / "data" / "records" / "impulse_linear.toml").read_text())
+    side.pop("excitation")
+    side.pop("truth", None)
+    side["config"] = str(ROOT / "data" / "prototype.toml")
+    return side | (extra or {})
+
+
+@pytest.mark.parametrize("kind", ["zeros", "noise"])
+def test_the_command_line_refuses_a_record_without_signal(tmp_path, capsys, kind):
+    # The shipped record's `t` column with every sensor column 0 (or 0.2 µm noise), no
+    # excitation: "converged … χ²/dof 0.0000 within 0.906…1.094" before; now exit 2.
+    from jaxhex.cli import main
+
+    rec = jaxhex.load_record(jaxhex.example_record("impulse_linear"))
+    ts = np.asarray(rec.ts)
+    rng = np.random.default_rng(5)
+    values = np.zeros((ts.size, 6)) if kind == "zeros" else 2e-7 * rng.standard_normal((ts.size, 6))
+    names = [f"s{j}" for j in range(1, 7)]
+    csv = tmp_path / "z.csv"
+    jaxhex.write_record(csv, ts, dict(zip(names, values.T)), _sidecar_without_excitation())
+    out = tmp_path / "z.json"
+    code = main(["identify", str(csv), "--free", "C,c_h", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "no channel carries a signal above its stated noise" in err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pose_noise", [None, 1e-7])
+def test_a_chi2_that_overflows_is_failed(tmp_path, capsys, pose_noise):
+    # Columns t, x with x uniform in ±1e300 and an impulse: "converged … χ²/dof inf" (or
+    # a misfit with finite intervals) and NumPy overflow warnings before; now `failed`.
+    from jaxhex.cli import main
+    from tests.synthetic import IMPULSE
+
+    ts = np.arange(200) * 5e-4
+    x = np.random.default_rng(2).uniform(-1e300, 1e300, ts.size)
+    side = _sidecar_without_excitation({"excitation": IMPULSE})
+    side.pop("sensor")
+    if pose_noise is not None:
+        side["pose"] = [{"name": "x", "noise": pose_noise}]
+    csv = tmp_path / "big.csv"
+    jaxhex.write_record(csv, ts, {"x": x}, side, fmt="%.16e")
+    out = tmp_path / "big.json"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        code = main(["identify", str(csv), "--free", "C", "--out", str(out)])
+    report = json.loads(out.read_text())
+    assert code == Outcome.FAILED.exit_code == 7, capsys.readouterr().err
+    assert report["outcome"] == "failed" and report["chi2"] is None
+    assert "overflow" not in capsys.readouterr().err
+
+
+def test_a_parameter_alone_in_a_null_direction_at_the_start_is_not_determined():
+    # Issue: a ξ the platform does not feel (σ/σ_max ≈ 3e-8) fell to the pseudo-inverse's
+    # truncation and had a predicted error of 0, so it was fitted ("standard error
+    # 957018 %") instead of held. Partners in a null direction are still fitted.
+    from jaxhex._identification._assessment import _relative_se
+
+    q = np.linalg.qr(np.random.default_rng(0).standard_normal((300, 3)))[0]
+    stand_in = _Problem((1.0, 1.0, 1.0), 300)
+    alone = _relative_se(q * [1e4, 3e3, 1e-4], np.zeros(3), stand_in)
+    np.testing.assert_allclose(alone[:2], [1e-4, 1 / 3e3], rtol=1e-9)
+    assert np.isinf(alone[2])
+    pair = q[:, :2] @ np.array([[1e4, 0, 0], [0, 1, 1]])  # only (z₂ + z₃) is determined
+    np.testing.assert_allclose(_relative_se(pair, np.zeros(3), stand_in), [1e-4, 0.5, 0.5])
+    assert np.all(np.isinf(_relative_se(np.zeros((300, 2)), np.zeros(2), _Problem((1, 1), 300))))

@@ -40,3 +40,10 @@ def test_no_information_is_undetermined_before_any_other_verdict():
     # the words: a misfit is confirmed by several starts; not reached says so
     assert "several starts agree" in Outcome.MISFIT.description
     assert Outcome.NOT_REACHED.description.startswith("not reached: the optimum was not reached")
+
+
+def test_a_misfit_is_said_before_a_lost_direction():
+    # A parameter run off to where the record says nothing (C → ∞ beside a hinge stated
+    # too soft) with residuals far above the noise: the model does not fit.
+    kw = dict(finite=True, converged=True, max_steps_reached=False, at_bound=[], misfit=True)
+    assert classify(**kw, informative=False) is Outcome.MISFIT

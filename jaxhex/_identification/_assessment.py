@@ -19,6 +19,8 @@ from ._problem import Problem
 from ._starts import start_point
 
 BOUND_MARGIN = 1e-4  # a bounded parameter within this fraction of its range sits at the bound
+PINV_RATIO = 1e-7  # σ/σ_max of a null direction at the start (rcond 1e-14 on JᵀJ)
+ALONE_SHARE = 0.9  # a null direction this much one parameter's is that parameter's alone
 XI_HINT = (
     "; the modal damping shows in the rods' own oscillation: fit a rod test (jaxhex rodtest: "
     "the rod in the rig, tapped, a laser at its midsection) or measure a rod channel in the "
@@ -47,18 +49,23 @@ def _relative_se(jac, z, problem) -> np.ndarray:
     # The pseudo-inverse leaves out exact null directions at the start (a regime the start
     # does not visit, a ratio of a stiffness and a breakpoint): holding both partners
     # would freeze the combination the record does determine. Such parameters are fitted
-    # and judged at the estimate, where `uncertainty` gives them infinite errors.
+    # and judged at the estimate, where `uncertainty` gives them infinite errors. A null
+    # direction that is one parameter alone (a ξ the platform does not feel, a column of
+    # zeros: no excitation, a record of zeros) has no partner: nothing determines it.
     jac = np.asarray(jac)
-    cov = np.linalg.pinv(jac.T @ jac, rcond=1e-14)
     z = np.asarray(z)
     theta, slope = np.asarray(problem.physical(z)), np.asarray(problem.physical_slopes(z))
-    se = np.abs(slope) * np.sqrt(np.maximum(np.diag(cov), 0.0))
-    # A parameter the channels do not depend on at all (a zero column: no excitation, a
-    # record of zeros) is not a partner in a ratio: nothing determines it.
-    column = np.linalg.norm(jac, axis=0)
-    se = np.where(column > 1e-14 * max(float(np.max(column, initial=0.0)), 1e-300), se, np.inf)
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    top = float(sv[0]) if sv.size else 0.0
+    null = sv <= PINV_RATIO * top if top > 0 else np.ones(sv.shape, bool)
+    var = np.sum((vt[~null] / sv[~null, None]) ** 2, axis=0)
+    alone = np.any(np.abs(vt[null]) >= ALONE_SHARE, axis=0)
+    se = np.where(alone, np.inf, np.abs(slope) * np.sqrt(var))
     zero = theta == 0
-    return np.where(zero, np.where(se > 0, np.inf, 0.0), se / np.where(zero, 1.0, np.abs(theta)))
+    with np.errstate(invalid="ignore"):
+        return np.where(
+            zero, np.where(se > 0, np.inf, 0.0), se / np.where(zero, 1.0, np.abs(theta))
+        )
 
 
 def undetermined(problem, r, jac, z0, free, model, records, options, insist, priors):
@@ -276,8 +283,18 @@ def assess(
     combos, informative = [], True
     if ok:
         s2_noise = 1.0 if problem.noise_known else chi2_dof
+        g_all = gain_and_scale(r, jac, n_data, problem.noise_known, np)[0]
         unc, informative = _mark_undetermined(
-            problem, free, z, unc, jac, options.determinacy, s2_noise
+            problem,
+            free,
+            z,
+            unc,
+            jac,
+            options.determinacy,
+            s2_noise,
+            # a misfit's end is reported as it is (its errors nominal and scaled); a
+            # converged one never covers a direction it did not converge in
+            converged_all=bool(g_all <= options.gain_tol * s2) or misfit,
         )
         combos = determined_combinations(
             [p.label for p in free],
@@ -332,20 +349,28 @@ def assess(
     }
 
 
-def _mark_undetermined(problem, free, z, unc: Uncertainty, jac, determinacy: float, s2):
+def _mark_undetermined(
+    problem, free, z, unc: Uncertainty, jac, determinacy: float, s2, converged_all: bool
+):
     """`unc` with every parameter the record does not determine marked so: infinite
-    standard errors and its whole domain as interval. Not determined: a relative
-    standard error above `determinacy`, or a component of at least `PARTNER_SHARE` in a
-    direction determined worse than that (nuisances excepted). Also whether the record
-    determines any direction at all."""
+    standard errors and its whole domain as interval. Not determined (nuisances
+    excepted): a component of at least `PARTNER_SHARE` in a direction determined worse
+    than `determinacy` that another parameter shares as much (a combination is what the
+    record determines), or — where the first-order test did not hold along every
+    direction (`converged_all` false: the fit stopped on the determined ones, and it is
+    not a misfit) — a relative standard error above `determinacy`; a lone poorly
+    determined parameter at an optimum keeps its error (and the "poorly determined"
+    warning). Also whether the record determines any direction at all."""
     se = unc.standard_error if problem.noise_known else unc.standard_error_scaled
     theta = np.asarray(unc.estimate)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(theta != 0, np.asarray(se) / np.abs(theta), np.inf)
     nuisance = np.array([p.is_nuisance for p in free])
     v = unresolved(jac, determinacy, s2)
-    in_weak = np.any(np.abs(v) >= PARTNER_SHARE, axis=1) if v.size else np.zeros(len(free), bool)
-    lost = ~nuisance & (~(rel <= determinacy) | in_weak)
+    big = np.abs(v) >= PARTNER_SHARE  # (p, weak directions)
+    shared = big[:, big.sum(axis=0) >= 2]
+    in_pair = np.any(shared, axis=1) if shared.size else np.zeros(len(free), bool)
+    lost = ~nuisance & (in_pair | (~(rel <= determinacy) & (not converged_all)))
     # informative: some direction is determined (a parameter or a combination)
     informative = v.shape[1] < len(free)
     if not lost.any():

@@ -70,7 +70,16 @@ from ._assessment import (
 from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
 from ._combinations import signal_check
 from ._least_squares import LevenbergMarquardt, probe, residuals_at
-from ._multistart import Ending, agree_with, confirm, finish, restart_starts, stage, tried
+from ._multistart import (
+    Ending,
+    agree_with,
+    box_starts,
+    confirm,
+    finish,
+    restart_starts,
+    stage,
+    tried,
+)
 from ._outcome import Outcome, misfit_band
 from ._problem import FreeParameter, make_problem
 from ._reach import reach_tests
@@ -117,9 +126,11 @@ def identify(
       the parameter's unconstrained space (a MAP fit); a parameter with a prior is
       never held.
     - `insist`: labels to fit even when the record does not determine them.
-    - `starts`: number of starts; with more than one, the starts are drawn log-uniformly
-      within ±`start_spread` (relative) of the start (seeded), solved together with
-      `jax.vmap`, and the best kept.
+    - `starts`: number of starts; with more than one, the other starts are drawn over
+      the plausible box (`FitOptions.restart_kind="box"`, the default: log-uniform within
+      a factor `FitOptions.restart_factor` each way of the start, scrambled Sobol,
+      seeded), or log-uniformly within ±`start_spread` (relative) of the start
+      (`restart_kind="local"`), solved together with `jax.vmap`, and the best kept.
     - `strategy`: any of `"spectrum"`, `"peaks"`, `"window"` (over the fractions
       `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the whole
       record once.
@@ -276,7 +287,11 @@ def identify(
     refs, z0 = start_point(fit_free, fit_values)
     rng = np.random.default_rng(seed)
     z = z0[None]
-    if starts > 1:
+    if starts > 1 and options.restart_kind == "box":
+        center = [v for p, v in zip(free, user_values) if p.label not in held]
+        box = box_starts(fit_free, center, refs, starts - 1, options.restart_factor, seed)
+        z = np.vstack([z, box])
+    elif starts > 1:
         z = np.vstack([z, random_starts(fit_free, fit_values, refs, starts - 1, start_spread, rng)])
 
     smooth_first = (
@@ -339,6 +354,7 @@ def identify(
         progress,
         stream,
         steps,
+        box_center=[v for p, v in zip(free, user_values) if p.label not in held],
     )
     result = finish(final, fit_free, state, options, resolve)
     restarts = 0

@@ -137,7 +137,8 @@ def finish(problem, free, state: FitState, options, resolve: float = math.inf) -
 @dataclasses.dataclass
 class Ending:
     """What the end of `identify` needs to restart and to confirm a misfit: the whole
-    record's problem `final`, the fitted parameters, their start `values` and `refs`,
+    record's problem `final`, the fitted parameters, their start `values` and `refs`
+    (and the `box_center` of the box starts, the user's start),
     `stage_problem(frac)` for a leading window, the `windows` of the restart, both
     solvers, the options and the progress stream. `steps` and `history` accumulate."""
 
@@ -155,6 +156,7 @@ class Ending:
     progress: bool
     stream: object
     steps: int = 0
+    box_center: list | None = None  # the user's start (default: `values`)
 
     def run(self, zr, fractions) -> FitState:
         state = None
@@ -185,7 +187,10 @@ def restart_starts(end: Ending, z_keep, seed: int, spread: float) -> np.ndarray:
     opts = end.options
     n = max(opts.restart_count - len(z_keep), 0)
     if opts.restart_kind == "box":
-        more = box_starts(end.free, end.values, end.refs, n, opts.restart_factor, seed)
+        # the box a user's start implies: around it, not around a corrected start that
+        # may be wrong by more (a spectrum start that scaled every stiffness alike)
+        center = end.values if end.box_center is None else end.box_center
+        more = box_starts(end.free, center, end.refs, n, opts.restart_factor, seed)
     else:
         from ._starts import random_starts
 

@@ -100,14 +100,14 @@ def classify(
     other starts is decided by the caller (`confirm_misfit`)."""
     if not finite:
         return Outcome.FAILED
-    if not informative:
-        return Outcome.UNDETERMINED
     if not converged:
         return Outcome.MAX_STEPS if max_steps_reached else Outcome.STALLED
     if at_bound:
         return Outcome.AT_BOUND
-    if misfit:
+    if misfit:  # residuals the noise does not explain say more than a lost direction
         return Outcome.MISFIT
+    if not informative:
+        return Outcome.UNDETERMINED
     return Outcome.CONVERGED
 
 
