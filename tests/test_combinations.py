@@ -131,6 +131,27 @@ def test_the_first_order_test_counts_only_the_directions_the_record_determines()
     assert out["outcome"] is Outcome.CONVERGED, out["message"]
 
 
+def test_a_valley_the_linear_intervals_do_not_hold_in_is_not_determined():
+    # The orthogonal direction determined to 1/3 (33 %: within the 50 % that would hold
+    # a parameter, beyond the 20 % of a valley shared by C and c_h): along the curved
+    # valley the Gauss–Newton intervals of C and c_h exclude the truth (a fit ended at
+    # C +527 %, c_h −56 % with intervals of ±80 % and ±10 %), so only the series
+    # stiffness is reported, and the first-order test waits for it alone.
+    jac = _series_jacobian(weak=3.0)
+    _, _, vt = np.linalg.svd(jac, full_matrices=False)
+    weak = jac @ vt[1] / np.linalg.norm(jac @ vt[1])
+    r = _noise(jac) + 3.0 * weak
+    out = _assess(r, jac, resolve=FitOptions().determinacy)
+    assert out["outcome"] is Outcome.CONVERGED, out["message"]
+    assert np.all(np.isinf(out["uncertainty"].standard_error))
+    lost = out["combinations"][-1]
+    assert lost["name"] == "undetermined"
+    assert lost["relative_standard_error"][0] == pytest.approx(1 / 3, rel=1e-9)
+    # a direction one parameter has to itself at 33 % is no valley: it stays determined
+    lone = _assess(_noise(jac), np.linalg.qr(jac)[0] * [1000.0, 3.0])
+    assert np.all(np.isfinite(lone["uncertainty"].standard_error))
+
+
 def test_the_report_lines_name_the_combination():
     jac = _series_jacobian()
     out = _assess(_noise(jac), jac)

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._least_squares import Z95
+from ._least_squares import VALLEY_SE, VALLEY_SHARE, Z95
 from ._outcome import misfit_band
 
 RHO_REPORT = 0.99  # |ρ| beyond which the determined combinations are reported
@@ -31,14 +31,19 @@ PARTNER_SHARE = 0.1
 _STIFFNESSES = ("C", "E", "C_m", "C_a")
 
 
-def weak_directions(sv, determinacy: float, scale: float = 1.0) -> np.ndarray:
+def weak_directions(sv, determinacy: float, scale: float = 1.0, vt=None) -> np.ndarray:
     """Which singular directions the record does not resolve: standard error
     `√scale/σ_k` above `determinacy` (`scale`: 1 with a stated noise, else χ²/dof), or
-    `σ_k = 0`."""
+    `σ_k = 0`; given the directions `vt` (rows), also a valley: shared by two
+    parameters and determined worse than `VALLEY_SE` (`gain_and_scale`)."""
     sv = np.asarray(sv, dtype=float)
     with np.errstate(divide="ignore"):
         se = math.sqrt(max(scale, 0.0)) / sv
-    return ~(se <= determinacy)
+    weak = ~(se <= determinacy)
+    if vt is not None:
+        shared = np.sum(np.abs(np.asarray(vt)) >= VALLEY_SHARE, axis=1) >= 2
+        weak |= shared & ~(se <= VALLEY_SE)
+    return weak
 
 
 def unresolved(jac, determinacy: float, scale: float = 1.0) -> np.ndarray:
@@ -48,7 +53,7 @@ def unresolved(jac, determinacy: float, scale: float = 1.0) -> np.ndarray:
     if not (jac.size and np.all(np.isfinite(jac))):
         return np.zeros((jac.shape[-1], 0))
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    return vt[weak_directions(sv, determinacy, scale)].T
+    return vt[weak_directions(sv, determinacy, scale, vt)].T
 
 
 def partners(jac, stiffness_like, determinacy: float) -> set[int]:
@@ -143,7 +148,7 @@ def determined_combinations(
     if not (jac.size and np.all(np.isfinite(jac))):
         return []
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    weak = weak_directions(sv, determinacy, s2)
+    weak = weak_directions(sv, determinacy, s2, vt)
     rho = 0.0
     if correlation is not None and len(labels) > 1:
         c = np.asarray(correlation, dtype=float)

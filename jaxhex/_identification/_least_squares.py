@@ -52,6 +52,11 @@ Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 CHI2_95_1DOF = 3.841459  # 95 % quantile of χ² with one degree of freedom
 NULL_RATIO = 1e-8  # σ/σ_max of a Jacobian direction the record does not determine
 NULL_SHARE = 1e-6  # a parameter's component in such a direction that makes it undetermined
+# A direction two parameters share this much each, determined worse than VALLEY_SE (in
+# the unconstrained coordinates: relative for log parameters), is a valley: a curved one
+# where the Gauss–Newton intervals of the partners fail (ρ → ±1).
+VALLEY_SHARE = 0.1
+VALLEY_SE = 0.2
 # The quadratic check widens a direction's errors when the cost rises by less than this
 # fraction of the predicted 4 at ±2 SE (milder shortfalls are ordinary nonlinearity).
 QUADRATIC_SHORTFALL = 0.75
@@ -92,15 +97,21 @@ def gain_and_scale(
     `resolve` (optional): the gain counts only the singular directions the record
     resolves, those whose standard error `1/σ_k` (`√(χ²/dof)/σ_k` without a stated
     noise) is at most `resolve` — along the others the data say nothing the fit could
-    converge to, and a fit that waits for them crawls along a valley to its step limit."""
-    u, sv, _ = xp.linalg.svd(jac, full_matrices=False)
+    converge to, and a fit that waits for them crawls along a valley to its step limit.
+    So does a valley: a direction shared by two parameters (components ≥
+    `VALLEY_SHARE` each) determined worse than `VALLEY_SE` — there the linear
+    intervals do not hold along the curved valley and only the combination is reported
+    (`_combinations.py`)."""
+    u, sv, vt = xp.linalg.svd(jac, full_matrices=False)
     chi2 = xp.sum(r**2)
     dof = xp.maximum(n_data - jac.shape[1], 1)
     s2 = chi2 / dof
     keep = sv > 1e-12 * xp.max(sv)
     if resolve is not None:
         noise = 1.0 if noise_known else xp.sqrt(s2)
-        keep = keep & (sv * resolve >= noise)
+        shared = xp.sum(xp.abs(vt) >= VALLEY_SHARE, axis=1) >= 2
+        valley = shared & (sv * VALLEY_SE < noise) & xp.isfinite(resolve)  # off with inf
+        keep = keep & (sv * resolve >= noise) & ~valley
     proj = (u.T @ r) * keep
     gain = 0.5 * xp.sum(proj**2)
     if noise_known:
