@@ -53,10 +53,8 @@ CHI2_95_1DOF = 3.841459  # 95 % quantile of χ² with one degree of freedom
 NULL_RATIO = 1e-8  # σ/σ_max of a Jacobian direction the record does not determine
 NULL_SHARE = 1e-6  # a parameter's component in such a direction that makes it undetermined
 # A direction two parameters share this much each, determined worse than VALLEY_SE (in
-# the unconstrained coordinates: relative for log parameters), is a valley: a curved one
-# where the Gauss–Newton intervals of the partners fail (ρ → ±1).
-VALLEY_SHARE = 0.1
-VALLEY_SE = 0.2
+# z), is a valley: curved, the partners' Gauss–Newton intervals fail there (ρ → ±1).
+VALLEY_SHARE, VALLEY_SE = 0.1, 0.2
 # The quadratic check widens a direction's errors when the cost rises by less than this
 # fraction of the predicted 4 at ±2 SE (milder shortfalls are ordinary nonlinearity).
 QUADRATIC_SHORTFALL = 0.75
@@ -97,11 +95,9 @@ def gain_and_scale(
     `resolve` (optional): the gain counts only the singular directions the record
     resolves, those whose standard error `1/σ_k` (`√(χ²/dof)/σ_k` without a stated
     noise) is at most `resolve` — along the others the data say nothing the fit could
-    converge to, and a fit that waits for them crawls along a valley to its step limit.
-    So does a valley: a direction shared by two parameters (components ≥
-    `VALLEY_SHARE` each) determined worse than `VALLEY_SE` — there the linear
-    intervals do not hold along the curved valley and only the combination is reported
-    (`_combinations.py`)."""
+    converge to, and a fit that waits for them crawls along a valley to its step limit;
+    nor, with a finite `resolve`, a valley (`VALLEY_SHARE`, `VALLEY_SE`), where only
+    the combination is reported (`_combinations.py`)."""
     u, sv, vt = xp.linalg.svd(jac, full_matrices=False)
     chi2 = xp.sum(r**2)
     dof = xp.maximum(n_data - jac.shape[1], 1)
