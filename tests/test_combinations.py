@@ -266,7 +266,7 @@ class _Ending(Ending):
 
     def __init__(self, costs, r, jac):
         problem = _Problem((C, C_H), r.shape[0])
-        opts = FitOptions(quadratic_check=False)  # no model to evaluate here
+        opts = FitOptions(quadratic_check=False, restart_count=8)  # no model to evaluate
         super().__init__(
             problem, FREE, [C, C_H], np.array([C, C_H]), None, (1.0,), None, None,
             opts, opts.determinacy, [], False, None,

@@ -28,7 +28,7 @@ the model out of phase). The default strategy is, in order:
 5. **smooth continuation** (optional, `"smooth"`; fuzzy rods with the crisp law) — the
    fit is made with the C² ramp between the breakpoints first, then with the crisp law;
 6. **restart** — when the outcome is not `converged`, the start, the user's start and
-   six starts over the plausible box (a factor 3 each way of the user's start, scrambled
+   14 starts over the plausible box (a factor 3 each way of the user's start, scrambled
    Sobol; `FitOptions.restart_kind`; with free breakpoints: the amplitude grid around
    the best point so far) are solved together and the best is kept if it is better;
 7. **confirmation** — a misfit stands only where another start reaches the same

@@ -203,8 +203,11 @@ def agree_with(result: dict, state: FitState, gain_tol: float) -> int:
     """Runs of `state` that ended converged within `½ s²` of `result`'s cost, plus
     `result` itself when its first-order test held."""
     cost = np.asarray(state.cost)
+    if not np.isfinite(result["cost"]):
+        return 0
     scale = max(float(result.get("scale", 1.0)), 1.0) if np.isfinite(result["scale"]) else 1.0
-    near = np.isfinite(cost) & (np.abs(cost - result["cost"]) <= 0.5 * scale)
+    with np.errstate(invalid="ignore"):
+        near = np.isfinite(cost) & (np.abs(cost - result["cost"]) <= 0.5 * scale)
     return int(np.sum(near & state.converged(gain_tol)))
 
 

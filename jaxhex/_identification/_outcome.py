@@ -72,7 +72,8 @@ DESCRIPTIONS = {
         "not converged: the step limit was reached before the first-order test held"
     ),
     Outcome.FAILED: (
-        "failed: the simulation failed (step limit or non-finite state) at the end point"
+        "failed: no finite χ² at the end point (the simulation failed — step limit or "
+        "non-finite state — or the residuals overflow)"
     ),
 }
 # Misfit band: χ²/dof beyond 1 ± this many standard deviations √(2/dof) of pure noise.

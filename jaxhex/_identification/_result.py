@@ -61,7 +61,7 @@ class FitOptions:
     reach_check: bool = True
     tolerance_check: bool = True
     restart_kind: str = "box"
-    restart_count: int = 8
+    restart_count: int = 16
     restart_factor: float = 3.0
 
     def __post_init__(self):
