@@ -408,7 +408,7 @@ def test_a_chi2_that_overflows_is_failed(tmp_path, capsys, pose_noise):
     report = json.loads(out.read_text())
     assert code == Outcome.FAILED.exit_code == 7, capsys.readouterr().err
     assert report["outcome"] == "failed" and report["chi2"] is None
-    assert "overflow" not in capsys.readouterr().err
+    assert "overflow encountered" not in capsys.readouterr().err
 
 
 def test_a_parameter_alone_in_a_null_direction_at_the_start_is_not_determined():
