@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxhex
-from experiments.bench.bench import _alternating, _module_main
+from experiments.bench.common import alternating, module_main
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "band_reduction.json"
 DATA = Path(__file__).resolve().parents[2] / "data"
@@ -81,7 +81,7 @@ def forward(name: str, model, duration: float, repeats: int) -> dict:
             variants[label] = functools.partial(
                 jaxhex.simulate, reduced, exc, ts, max_steps=MAX_STEPS
             )
-    outs, times = _alternating(variants, repeats)
+    outs, times = alternating(variants, repeats)
     rows = {}
     for label, traj in outs.items():
         t = times[label]
@@ -247,4 +247,4 @@ def table(result: dict) -> str:
 
 
 if __name__ == "__main__":
-    raise SystemExit(_module_main(__doc__, run, table, DEFAULT_OUT))
+    raise SystemExit(module_main(__doc__, run, table, DEFAULT_OUT))

@@ -35,11 +35,17 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.bench.common import (
+    ATOL,
+    DT_OUT,
+    IMPULSE,
+    RTOL,
+    rel_diff,
+    scipy_solve,
+)
+
 HERE = Path(__file__).resolve().parent
 
-DT_OUT = 5e-4  # s, output interval
-RTOL, ATOL = 1e-8, 1e-12
-IMPULSE = dict(rod=1, amplitude=10e-6, duration=0.5e-3)  # m, s
 SECTIONS = (
     "forward",
     "gradients",
@@ -130,78 +136,11 @@ def _stats(runs):
     return {"median_s": statistics.median(runs), "min_s": min(runs), "runs_s": runs}
 
 
-def _scipy_solve(model, ts, method, rtol=RTOL, atol=ATOL):
-    from scipy.integrate import solve_ivp
-
-    from experiments.bench.numpy_model import HalfSinePulses, NumpyHexapod, make_vector_field
-
-    p = NumpyHexapod.from_jaxhex(model)
-    amp = np.zeros(6)
-    amp[IMPULSE["rod"] - 1] = IMPULSE["amplitude"]
-    f = make_vector_field(p, drive=HalfSinePulses(amp, 0.0, IMPULSE["duration"]))
-    start = time.perf_counter()
-    sol = solve_ivp(
-        f, (ts[0], ts[-1]), np.zeros(p.size), method=method, t_eval=ts, rtol=rtol, atol=atol
-    )
-    wall = time.perf_counter() - start
-    if not sol.success:
-        raise RuntimeError(f"solve_ivp({method}) failed: {sol.message}")
-    X = np.concatenate([sol.y[0:3], sol.y[6:9]]).T
-    return X, wall, int(sol.nfev)
-
-
 def _evaluations_per_step(solver) -> int:
     """Vector-field evaluations per accepted step of an explicit Runge–Kutta solver
     (its stages, less the one reused from the last step when it is FSAL)."""
     tableau = solver.tableau
     return len(tableau.c) + 1 - int(tableau.fsal)
-
-
-def _rel_diff(a, b):
-    """max over channels of max|a − b| / max|b| (1)."""
-    return float(np.max(np.max(np.abs(a - b), axis=0) / np.max(np.abs(b), axis=0)))
-
-
-def _alternating(variants: dict, repeats: int) -> tuple[dict, dict]:
-    """Time the zero-argument callables `variants` (label → fn): a first call of each
-    (compile and run), then `repeats` rounds in which each runs once in turn, so that a
-    slow phase of a shared machine falls on all alike. Returns `(outputs of the first
-    calls, {label: {first_call_s, runs_s, run_s (median), min_s}})`."""
-    import jax
-
-    outputs, times = {}, {}
-    for label, fn in variants.items():
-        start = time.perf_counter()
-        outputs[label] = jax.block_until_ready(fn())
-        times[label] = {"first_call_s": time.perf_counter() - start, "runs_s": []}
-    for _ in range(repeats):
-        for label, fn in variants.items():
-            start = time.perf_counter()
-            jax.block_until_ready(fn())
-            times[label]["runs_s"].append(time.perf_counter() - start)
-    for t in times.values():
-        t["run_s"] = statistics.median(t["runs_s"])
-        t["min_s"] = min(t["runs_s"])
-    return outputs, times
-
-
-def _module_main(doc: str, run, table, default_out, argv=None) -> int:
-    """The command line of a bench module: `[--quick] [--out PATH]`; runs `run(quick)`,
-    writes its result as JSON (atomically) and prints `table(result)`."""
-    import jaxhex
-
-    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="smoke run, numbers mean nothing")
-    parser.add_argument("--out", default=str(default_out))
-    args = parser.parse_args(argv)
-    result = run(quick=args.quick)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with jaxhex.atomic_path(out) as tmp:
-        tmp.write_text(json.dumps(result, indent=2) + "\n")
-    print(table(result))
-    print(f"load average before {result['load_average_before']}; wrote {out}")
-    return 0
 
 
 # --- 1. forward solve against SciPy ---------------------------------------------------
@@ -234,20 +173,20 @@ def section_forward(cfg):
             "steps": int(n_acc),
             "rejected": int(n_rej),
             "us_per_step": statistics.median(runs) / (int(n_acc) + int(n_rej)) * 1e6,
-            "error_vs_reference": _rel_diff(X, ref),
+            "error_vs_reference": rel_diff(X, ref),
         },
         "reference": "jaxhex Dopri8, rtol 1e-12, atol 1e-16; errors are max|ΔX|/max|X|",
     }
     for method, reps in (("DOP853", cfg["scipy_reps"]), ("LSODA", cfg["lsoda_reps"])):
         walls = []
         for _ in range(reps):
-            Xs, wall, nfev = _scipy_solve(model, ts, method)
+            Xs, wall, nfev = scipy_solve(model, ts, method)
             walls.append(wall)
         out[f"scipy_{method}"] = {
             **_stats(walls),
             "nfev": nfev,
-            "agreement_with_jaxhex": _rel_diff(X, Xs),
-            "error_vs_reference": _rel_diff(Xs, ref),
+            "agreement_with_jaxhex": rel_diff(X, Xs),
+            "error_vs_reference": rel_diff(Xs, ref),
             "speedup_of_jaxhex": statistics.median(walls) / statistics.median(runs),
         }
     out["equal_accuracy"] = _equal_accuracy(model, exc, ts, ref, out, cfg)
@@ -278,7 +217,7 @@ def _equal_accuracy(model, exc, ts, ref, out, cfg):
                 "atol": atol,
                 **_stats(runs),
                 "steps": int(n),
-                "error_vs_reference": _rel_diff(np.asarray(X), ref),
+                "error_vs_reference": rel_diff(np.asarray(X), ref),
             }
         )
     scipy = out["scipy_DOP853"]
@@ -341,14 +280,14 @@ def section_gradients(cfg):
     # solves are timed (and checked against the AD gradient); the FD time is
     # (P + 1) × their median, since every FD solve is the same solve.
     flat0, unravel = ravel_pytree(params)
-    X0, base_wall, _ = _scipy_solve(model, ts, "DOP853")
+    X0, base_wall, _ = scipy_solve(model, ts, "DOP853")
     loss0 = 0.5 * np.sum(((X0 - measured) / scale) ** 2)
     order = np.argsort(-np.abs(flat_grad))[: cfg["fd_solves"]]
     walls, checks = [base_wall], []
     for j in order:
         h = 1e-4 * abs(float(flat0[j]))
         m = eqx.combine(unravel(flat0.at[j].add(h)), static)
-        Xj, wall, _ = _scipy_solve(m, ts, "DOP853")
+        Xj, wall, _ = scipy_solve(m, ts, "DOP853")
         walls.append(wall)
         fd = (0.5 * np.sum(((Xj - measured) / scale) ** 2) - loss0) / h
         checks.append({"index": int(j), "fd": float(fd), "ad": float(flat_grad[j])})
@@ -573,7 +512,7 @@ def section_levers(cfg):
             "median_s": statistics.median(runs),
             "steps": int(n_acc),
             "rejected": int(n_rej),
-            "error_vs_reference": _rel_diff(np.asarray(X), ref),
+            "error_vs_reference": rel_diff(np.asarray(X), ref),
         }
 
     def sim(**kw):

@@ -39,7 +39,7 @@ import numpy as np
 
 import jaxhex
 from experiments.bench import split_solver
-from experiments.bench.bench import _alternating, _module_main, _rel_diff
+from experiments.bench.common import alternating, module_main, rel_diff
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "fuzzy_accuracy.json"
 CACHE = Path(__file__).resolve().parent / "out"
@@ -117,7 +117,7 @@ def _case(model, exc, ts, ref, repeats, active_s) -> dict:
                 "rejected": int(r),
                 "active_steps": int(n_a),
                 "active_rejected": int(r_a),
-                "error": _rel_diff(np.asarray(x), ref),
+                "error": rel_diff(np.asarray(x), ref),
             }
         out[label] = rows
     return out
@@ -132,12 +132,12 @@ def _switched(model, exc, ts, ref, repeats, configs) -> dict:
         variants[f"S={substeps}, rtol={rtol:g}"] = lambda solver=solver: jaxhex.simulate(
             model, exc, ts, solver=solver, max_steps=10**6
         )
-    outputs, times = _alternating(variants, repeats)
+    outputs, times = alternating(variants, repeats)
     base = times["default"]["run_s"]
     return {
         label: {
             "first_call_s": times[label]["first_call_s"],
-            "error": _rel_diff(np.asarray(outputs[label].X), ref),
+            "error": rel_diff(np.asarray(outputs[label].X), ref),
             "runs_s": times[label]["runs_s"],
             "run_s": times[label]["run_s"],
             "speedup": base / times[label]["run_s"],
@@ -223,7 +223,7 @@ def table(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    return _module_main(__doc__, run, table, DEFAULT_OUT, argv)
+    return module_main(__doc__, run, table, DEFAULT_OUT, argv)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ import numpy as np
 
 import jaxhex
 from experiments.bench import split_solver
-from experiments.bench.bench import _alternating, _module_main, _rel_diff
+from experiments.bench.common import alternating, module_main, rel_diff
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "solver_choice.json"
 SOLVERS = {"Tsit5": diffrax.Tsit5, "Dopri8": diffrax.Dopri8}
@@ -59,7 +59,7 @@ def _measure(model, exc, ts, ref, repeats) -> dict:
         return solve
 
     solves = {label: compiled(make()) for label, make in SOLVERS.items()}
-    outputs, times = _alternating(
+    outputs, times = alternating(
         {label: (lambda solve=solve: solve(model)) for label, solve in solves.items()}, repeats
     )
     out = {}
@@ -68,7 +68,7 @@ def _measure(model, exc, ts, ref, repeats) -> dict:
             "first_call_s": times[label]["first_call_s"],
             "steps": int(n),
             "rejected": int(r),
-            "error": _rel_diff(np.asarray(x), np.asarray(ref)),
+            "error": rel_diff(np.asarray(x), np.asarray(ref)),
             **{k: times[label][k] for k in ("runs_s", "run_s", "min_s")},
         }
     return out
@@ -112,7 +112,7 @@ def table(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    return _module_main(__doc__, run, table, DEFAULT_OUT, argv)
+    return module_main(__doc__, run, table, DEFAULT_OUT, argv)
 
 
 if __name__ == "__main__":

@@ -108,11 +108,11 @@ def _case(model, exc, ts, substeps, repeats):
 
 
 def _scipy(model, ts, reps):
-    from experiments.bench.bench import _scipy_solve
+    from experiments.bench.common import scipy_solve
 
     walls, xs = [], None
     for _ in range(reps):
-        xs, wall, nfev = _scipy_solve(model, ts, "DOP853")
+        xs, wall, nfev = scipy_solve(model, ts, "DOP853")
         walls.append(wall)
     return xs, {"run_s": statistics.median(walls), "runs_s": walls, "nfev": nfev}
 
