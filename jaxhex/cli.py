@@ -439,6 +439,11 @@ def _command_function(args):
 
     module, _, name = _COMMANDS[args.command].partition(":")
     func = getattr(importlib.import_module(f"{__package__}._cli.{module}"), name)
+    # The compilation cache before anything compiles: JAX decides at its first
+    # compilation whether a persistent cache is used, and the imports below compile.
+    from ._cli._commands import start_computing
+
+    start_computing(args)
     # The whole public API now, while an interrupt still ends the process at once,
     # rather than module by module as the command reaches for it.
     package = importlib.import_module(__package__)

@@ -340,7 +340,9 @@ def test_ctrl_c_at_startup(tmp_path, delay):
     """SIGINT while the command's modules and JAX load (the issue: at ≈ 1 s "Exception
     ignored in _xla_gc_callback", exit 0 and the CSV written; at 2.5 s a traceback):
     exit 130, one line on stderr, no output file."""
-    proc = _jaxhex("simulate", "--duration", "0.05", "--out", "a.csv", cwd=tmp_path)
+    # A solve long enough to be still running at the last delay on a quick machine (a
+    # 0.05 s one had finished and written its file by 5 s).
+    proc = _jaxhex("simulate", "--duration", "20", "--out", "a.csv", cwd=tmp_path)
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)

@@ -131,6 +131,9 @@ def test_user_cache_dir_follows_xdg(tmp_path):
 def _modes(cache: Path, out: Path, *flags):
     env = {k: v for k, v in os.environ.items() if k != _runtime.CACHE_OFF}
     env[_runtime.CACHE_DIR] = str(cache)
+    # Every program stored: whether one compiles in more than the default 0.5 s depends
+    # on the machine's speed and load, and the mechanism is what is tested here.
+    env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
     return subprocess.run(
         [sys.executable, "-m", "jaxhex", "modes", "--out", str(out), *flags],
         capture_output=True,

@@ -168,5 +168,6 @@ def enable_compilation_cache(disabled: bool = False, environ=os.environ) -> str 
     except OSError:
         return None
     jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in environ:  # JAX's own wins
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     return path
