@@ -203,8 +203,7 @@ def _add_identify(sub) -> None:
         "--starts",
         type=int,
         default=1,
-        help="starts over the box ×/÷3 around the start (scrambled Sobol) solved together "
-        "(vmap), best kept",
+        help="random starts within ±50 %% solved together (vmap), best kept",
     )
     ide.add_argument(
         "--prior",
