@@ -105,8 +105,17 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def _add_simulate(sub) -> None:
-    """The `simulate` subcommand and its arguments."""
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxhex",
+        description="Hexapod on elastic rods: simulation, modes and identification. "
+        "CONFIG and RECORD arguments take a path or jaxhex:NAME for the shipped examples "
+        "(jaxhex:prototype, jaxhex:octahedron, jaxhex:prototype_fuzzy; jaxhex:impulse_linear, "
+        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
+        "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
+    )
+    parser.add_argument("--version", action=_Version, help="show the version and exit")
+    sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser(
         "simulate",
         parents=[_DEBUG],
@@ -142,9 +151,6 @@ def _add_simulate(sub) -> None:
     )
     sim.set_defaults(func=None)
 
-
-def _add_sweep(sub) -> None:
-    """The `sweep` subcommand and its arguments."""
     sw = sub.add_parser(
         "sweep",
         parents=[_DEBUG],
@@ -178,9 +184,6 @@ def _add_sweep(sub) -> None:
     _add_distributed_arguments(sw)
     sw.set_defaults(func=None)
 
-
-def _add_identify(sub) -> None:
-    """The `identify` subcommand and its arguments."""
     ide = sub.add_parser(
         "identify",
         parents=[_DEBUG],
@@ -259,9 +262,6 @@ def _add_identify(sub) -> None:
     _add_distributed_arguments(ide)
     ide.set_defaults(func=None)
 
-
-def _add_rodtest(sub) -> None:
-    """The `rodtest` subcommand and its arguments."""
     rt = sub.add_parser(
         "rodtest",
         parents=[_DEBUG],
@@ -282,9 +282,6 @@ def _add_rodtest(sub) -> None:
     rt.add_argument("--plot", help="output PNG: measured vs fitted of the first level")
     rt.set_defaults(func=None)
 
-
-def _add_design(sub) -> None:
-    """The `design` subcommand and its arguments."""
     de = sub.add_parser(
         "design",
         parents=[_DEBUG],
@@ -333,9 +330,6 @@ def _add_design(sub) -> None:
     de.add_argument("--sidecar", help="write the design's sidecar tables (TOML) here")
     de.set_defaults(func=None)
 
-
-def _add_modes(sub) -> None:
-    """The `modes` subcommand and its arguments."""
     mo = sub.add_parser(
         "modes",
         parents=[_DEBUG],
@@ -353,9 +347,6 @@ def _add_modes(sub) -> None:
     )
     mo.set_defaults(func=None)
 
-
-def _add_modal(sub) -> None:
-    """The `modal` subcommand and its arguments."""
     mo = sub.add_parser(
         "modal",
         parents=[_DEBUG],
@@ -382,26 +373,6 @@ def _add_modal(sub) -> None:
     mo.add_argument("--out", help="output JSON: the modes, their scatter, every pole")
     mo.add_argument("--plot", help="output figure (.png, .pdf or .svg): stabilization diagram")
     mo.set_defaults(func=None)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="jaxhex",
-        description="Hexapod on elastic rods: simulation, modes and identification. "
-        "CONFIG and RECORD arguments take a path or jaxhex:NAME for the shipped examples "
-        "(jaxhex:prototype, jaxhex:octahedron, jaxhex:prototype_fuzzy; jaxhex:impulse_linear, "
-        "jaxhex:packet_linear, jaxhex:decay_fuzzy, jaxhex:ensemble/e01 … e12; rod tests "
-        "jaxhex:rods/tap_linear, rods/tap_small, rods/tap_large; jaxhex:rods/joint_impulse).",
-    )
-    parser.add_argument("--version", action=_Version, help="show the version and exit")
-    sub = parser.add_subparsers(dest="command", required=True)
-    _add_simulate(sub)
-    _add_sweep(sub)
-    _add_identify(sub)
-    _add_rodtest(sub)
-    _add_design(sub)
-    _add_modes(sub)
-    _add_modal(sub)
     return parser
 
 
