@@ -7,9 +7,10 @@ exact sample-rate discretisation when the model is linear (`path="exact"`), else
 adaptive solver.
 
 Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
-the model out of phase). The default strategy is, in order:
+the model out of phase). The strategy is, in order (the default: all but `"modal"`
+and `"smooth"`):
 
-1. **modal start** (`"modal"`, linear rods) — the free stiffnesses and dampings fitted to
+1. **modal start** (`"modal"`, opt-in, linear rods) — the free stiffnesses and dampings fitted to
    the modes measured in the record (`_modal_start.py`); where fewer modes pair than
    needed, the **spectrum start**: stiffness-like parameters scaled by the squared ratio
    of the dominant measured and model frequencies (fuzzy rods: `C_a` early, `C_m` late,
@@ -81,7 +82,7 @@ from ._starts import (
 from ._tolerance import tightened, tolerance_check, tolerance_warnings
 
 STRATEGIES = ("modal", "spectrum", "peaks", "window", "smooth", "restart")
-DEFAULT_STRATEGY = ("modal", "spectrum", "peaks", "window", "restart")
+DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
 RESTARTS = 8
 
 
