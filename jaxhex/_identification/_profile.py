@@ -23,9 +23,8 @@ from .._base._validation import shorten
 from .._data._records import Record
 from .._physics._model import Hexapod
 from .._solution._discrete import choose_path
-from ._arguments import free_parameters
 from ._least_squares import LevenbergMarquardt, profile_threshold, solve_members
-from ._problem import FreeParameter, make_problem
+from ._problem import FreeParameter, free_parameters, make_problem
 from ._result import FitOptions, Identification
 from ._starts import prior_arrays, start_point
 
@@ -98,7 +97,7 @@ def profile(
     parameter); `options` as for `identify`.
     """
     options = FitOptions() if options is None else options
-    free = free_parameters(free)  # FreeParameters, or a `--free` string
+    free, _ = free_parameters(free)  # FreeParameters, labels, or a `--free` string
     if not isinstance(result, Identification):
         raise InputError(f"profile: result = {shorten(result)}: give the fit's Identification")
     labels = [p.label for p in free]
