@@ -15,23 +15,14 @@ import math
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 import jaxhex
 
+from .test_fuzz import fuzz_settings
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def fuzz_settings(n: int):
-    return settings(
-        max_examples=n,
-        derandomize=True,
-        database=None,
-        deadline=None,
-        suppress_health_check=list(HealthCheck),
-        print_blob=True,
-    )
 
 
 NUMBERS = st.one_of(
