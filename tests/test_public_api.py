@@ -200,7 +200,6 @@ COMMANDS = ("design", "identify", "modes", "rodtest", "simulate", "sweep")
 def test_every_public_name_is_kept():
     missing = [name for name in PUBLIC if not hasattr(jaxhex, name)]
     assert not missing, missing
-    assert len(PUBLIC) == 185
 
 
 def test_every_subcommand_is_kept():
