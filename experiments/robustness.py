@@ -1,7 +1,8 @@
 """The robustness benchmark of identification: records jaxhex's model did not make.
 
 Usage: python -m experiments.robustness [--only r01,r13] [--sets default,held_xi]
-       [--out out/robustness.json] [--markdown out/robustness.md]
+       [--patterns pm50,x2] [--reduced] [--out out/robustness.json]
+       [--markdown out/robustness.md]
 
 Every record of `data/records/robustness/` (finite-element reference, each on a robot of
 its own: three geometries, rods on both sides of the Nyquist rate, linear and fuzzy,
@@ -10,6 +11,15 @@ free-parameter set of its manifest entry, from the manifest's seeded start withi
 ±50 % of the truth, with `jaxhex.identify`'s defaults. One row per fit: the outcome,
 for every parameter the error in % and in standard errors and whether the 95 %
 interval covers the truth, what was held, and the wall time.
+
+`--patterns` adds starts far from the truth in every sign pattern per free parameter
+(ξ included): `pm50` multiplies each truth by 1.5 or 0.5, `x2` by 2 or 1/2 (C high and
+c_h low, C low and c_h high, …), so a set of p parameters gets 2^p starts per pattern
+kind besides the manifest's. Each such row is classified: converged within tolerance,
+said undetermined (a parameter or combination reported as not determined), said not
+reached (`not_reached`, `max_steps`, `stalled`), misfit, or exception.
+`--reduced` (for CI) keeps the linear records' two-parameter sets and, of the patterns,
+the two in which the parameters move in opposite directions.
 
 The criteria (the benchmark's "done"):
 
@@ -26,6 +36,7 @@ The criteria (the benchmark's "done"):
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 import tomllib
@@ -44,21 +55,72 @@ def load_manifest(directory: Path = RECORDS) -> dict:
     return tomllib.loads((directory / "manifest.toml").read_text(encoding="utf-8"))
 
 
-def run_one(entry: dict, free_set: dict, tolerance: dict, directory: Path = RECORDS) -> dict:
-    """One fit of the benchmark: a row of the table."""
+PATTERNS = {"pm50": (1.5, 0.5), "x2": (2.0, 0.5)}
+
+
+def pattern_starts(free_set: dict, kinds, reduced: bool = False) -> list[tuple[str, dict]]:
+    """`(name, start)` for every sign pattern of each kind in `kinds` (`PATTERNS`): each
+    free parameter's truth times the kind's high or low factor. `reduced`: only the
+    patterns whose first two parameters move in opposite directions."""
+    labels = list(free_set["parameters"])
+    truth = {k: float(v) for k, v in free_set["truth"].items()}
+    out = []
+    for kind in kinds:
+        high, low = PATTERNS[kind]
+        for signs in itertools.product((True, False), repeat=len(labels)):
+            if reduced and (len(signs) < 2 or signs[0] == signs[1]):
+                continue
+            start = {lab: truth[lab] * (high if up else low) for lab, up in zip(labels, signs)}
+            name = (
+                kind
+                + ":"
+                + ",".join(f"{lab}{'+' if up else '-'}" for lab, up in zip(labels, signs))
+            )
+            out.append((name, start))
+    return out
+
+
+def verdict(row: dict) -> str:
+    """The benchmark's classes of a pattern start's row."""
+    if row["outcome"] == "exception":
+        return "exception"
+    if row.get("success"):
+        return "converged within tolerance"
+    if row["outcome"] in ("not_reached", "max_steps", "stalled"):
+        return "said not reached"
+    if row.get("undetermined"):
+        return "said undetermined"
+    if row["outcome"] == "misfit":
+        return "misfit"
+    return row["outcome"] + " (not within tolerance)"
+
+
+def run_one(
+    entry: dict,
+    free_set: dict,
+    tolerance: dict,
+    directory: Path = RECORDS,
+    start: dict | None = None,
+    start_name: str = "manifest",
+) -> dict:
+    """One fit of the benchmark: a row of the table (from `start`, default the
+    manifest's)."""
     row = {"record": entry["name"], "set": free_set["set"], "rods": entry["rods"]}
+    row["start_name"] = start_name
     row |= {"excitation": entry["excitation"], "geometry": entry["geometry"]}
     t0 = time.perf_counter()
     try:
         record = jaxhex.load_record(directory / entry["csv"])
         model = jaxhex.load_config(directory / entry["robot"])
         free = jaxhex.parse_free(",".join(free_set["parameters"]))
-        start = {k: float(v) for k, v in free_set["start"].items()}
+        if start is None:
+            start = {k: float(v) for k, v in free_set["start"].items()}
         res = jaxhex.identify([record], free, model=model, start=start, progress=False)
     except Exception as e:  # noqa: BLE001 — a benchmark row, never a crash of the study
         row.update(outcome="exception", message=f"{type(e).__name__}: {e}")
         row["traceback"] = traceback.format_exc()
         row["wall_s"] = time.perf_counter() - t0
+        row["verdict"] = "exception"
         return row
     row["wall_s"] = time.perf_counter() - t0
     row["outcome"] = res.outcome.value
@@ -66,6 +128,10 @@ def run_one(entry: dict, free_set: dict, tolerance: dict, directory: Path = RECO
     row["held"] = sorted(res.held)
     row["path"] = res.path
     row["chi2_per_dof"] = res.chi2 / res.dof
+    row["combinations"] = list(getattr(res, "combinations", ()))
+    row["undetermined"] = sorted(
+        lab for j, lab in enumerate(res.labels) if not np.isfinite(res.standard_error[j])
+    ) + sorted(res.held)
     row["tolerance_check"] = res.tolerance
     truth = free_set["truth"]
     params = {}
@@ -89,6 +155,7 @@ def run_one(entry: dict, free_set: dict, tolerance: dict, directory: Path = RECO
     within = all(abs(params[lab]["error_percent"]) <= 100 * tolerance[lab] for lab in determined)
     row["determined_within_tolerance"] = bool(within)
     row["success"] = bool(row["outcome"] == "converged" and within)
+    row["verdict"] = verdict(row)
     row["dishonest"] = bool(
         row["outcome"] == "converged"
         and any(
@@ -111,9 +178,14 @@ def summarise(rows: list[dict]) -> dict:
     shifts = [
         c["shift_se"] for c in checks if c["shift_se"] is not None and np.isfinite(c["shift_se"])
     ]
+    verdicts: dict[str, int] = {}
+    for r in rows:
+        verdicts[r.get("verdict", "?")] = verdicts.get(r.get("verdict", "?"), 0) + 1
     return {
         "fits": n,
         "outcomes": outcomes,
+        "verdicts": verdicts,
+        "wall_s_per_fit": sum(r["wall_s"] for r in rows) / n if n else None,
         "converged_within_tolerance": success,
         "fraction_converged_within_tolerance": success / n if n else None,
         "converged_but_more_than_3_se_off": sum(r.get("dishonest", False) for r in rows),
@@ -138,8 +210,9 @@ def _se(x) -> str:
 
 def markdown(rows: list[dict], summary: dict) -> str:
     lines = [
-        "| record | set | rods | excitation | outcome | held | errors (% / SE) | covered | s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| record | set | start | rods | excitation | outcome | verdict | held | "
+        "errors (% / SE) | covered | s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         cells = []
@@ -156,8 +229,9 @@ def markdown(rows: list[dict], summary: dict) -> str:
                 )
         cov = [p["covered"] for p in r.get("parameters", {}).values() if "covered" in p]
         lines.append(
-            f"| {r['record']} | {r['set']} | {r['rods']} | {r['excitation']} | "
-            f"**{r['outcome']}** | {', '.join(r.get('held', [])) or '—'} | "
+            f"| {r['record']} | {r['set']} | {r.get('start_name', 'manifest')} | {r['rods']} | "
+            f"{r['excitation']} | **{r['outcome']}** | {r.get('verdict', '')} | "
+            f"{', '.join(r.get('held', [])) or '—'} | "
             f"{'; '.join(cells) or r.get('message', '')[:80]} | "
             f"{sum(cov)}/{len(cov)} | {r['wall_s']:.0f} |"
         )
@@ -171,6 +245,8 @@ def markdown(rows: list[dict], summary: dict) -> str:
         f"interval coverage {100 * (s['interval_coverage'] or 0):.0f} %; "
         f"{s['wall_s_total']:.0f} s in all. Criteria met: {s['criteria_met']}.",
         "",
+        f"Verdicts: {s['verdicts']}; {s['wall_s_per_fit'] or 0:.1f} s per fit.",
+        "",
         f"Tolerance check of the {s['tolerance_checks']} adaptive fits: largest predicted "
         f"shift of an estimate by the solver tolerances {_se(s['tolerance_shift_se_max'])}; "
         f"{s['tolerance_refits']} fitted again at 1/100 of them.",
@@ -182,30 +258,55 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="record names or prefixes, comma-separated (e.g. r01,r13)")
     ap.add_argument("--sets", help="free-parameter sets, comma-separated (default all)")
+    ap.add_argument(
+        "--patterns",
+        help="also start from every sign pattern of these kinds: pm50 (×1.5/×0.5), x2 (×2/×½)",
+    )
+    ap.add_argument(
+        "--no-manifest-start",
+        action="store_true",
+        help="with --patterns, skip the manifest's own start",
+    )
+    ap.add_argument(
+        "--reduced",
+        action="store_true",
+        help="CI: linear records' two-parameter sets, opposite-direction patterns only",
+    )
     ap.add_argument("--out", default="out/robustness.json")
     ap.add_argument("--markdown", help="also write the table as Markdown")
     args = ap.parse_args(argv)
     manifest = load_manifest()
     only = [s for s in (args.only or "").split(",") if s]
     sets = [s for s in (args.sets or "").split(",") if s]
+    kinds = [k for k in (args.patterns or "").split(",") if k]
+    bad = sorted(set(kinds) - set(PATTERNS))
+    if bad:
+        ap.error(f"--patterns: unknown {bad}; choose from {sorted(PATTERNS)}")
     rows = []
     for entry in manifest["record"]:
         if only and not any(entry["name"].startswith(o) for o in only):
             continue
+        if args.reduced and entry["rods"] != "linear":
+            continue
         for free_set in entry["free"]:
             if sets and free_set["set"] not in sets:
                 continue
-            print(f"{entry['name']} [{free_set['set']}] …", file=sys.stderr, flush=True)
-            row = run_one(entry, free_set, manifest["tolerance"])
-            print(
-                f"  {row['outcome']} in {row['wall_s']:.0f} s"
-                + ("" if "parameters" not in row else f"; success {row['success']}"),
-                file=sys.stderr,
-                flush=True,
-            )
-            rows.append(row)
-            # the rows so far, so that a long run stopped half-way keeps what it measured
-            jaxhex.write_json(args.out, {"rows": rows, "partial": True})
+            if args.reduced and len(free_set["parameters"]) != 2:
+                continue
+            starts = [] if (kinds and args.no_manifest_start) else [("manifest", None)]
+            starts += pattern_starts(free_set, kinds, reduced=args.reduced)
+            for name, start in starts:
+                print(f"{entry['name']} [{free_set['set']}] {name} …", file=sys.stderr, flush=True)
+                row = run_one(entry, free_set, manifest["tolerance"], start=start, start_name=name)
+                print(
+                    f"  {row['outcome']} in {row['wall_s']:.0f} s"
+                    + ("" if "parameters" not in row else f"; {row['verdict']}"),
+                    file=sys.stderr,
+                    flush=True,
+                )
+                rows.append(row)
+                # the rows so far, so that a long run stopped half-way keeps what it measured
+                jaxhex.write_json(args.out, {"rows": rows, "partial": True})
     summary = summarise(rows)
     report = {"rows": rows, "summary": summary, "machine_load": _load()}
     jaxhex.write_json(args.out, report)

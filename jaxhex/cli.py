@@ -206,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--starts",
         type=int,
         default=1,
-        help="random starts within ±50 %% solved together (vmap), best kept",
+        help="starts over the box ×/÷3 around the start (scrambled Sobol) solved together "
+        "(vmap), best kept",
     )
     ide.add_argument(
         "--prior",

@@ -101,8 +101,8 @@ def _check_output(path: Path, kind: str) -> None:
 
 KINDS = {"simulate": "csv", "sweep": "npz", "identify": "json"}
 # identify's exit codes for a fit that ran (converged, misfit, at a bound, stalled, step
-# limit, failed simulation): the report and the plot are written
-FIT_OUTCOMES = (0, 3, 4, 5, 6, 7)
+# limit, failed simulation, not reached, undetermined): the report and the plot are written
+FIT_OUTCOMES = (0, 3, 4, 5, 6, 7, 8, 9)
 
 
 def outputs_of(argv: list[str]) -> list[tuple[str, str]]:

@@ -18,6 +18,8 @@ OWN = {
     "test_least_squares.py": {"_least_squares"},
     "test_problem.py": {"_problem", "_least_squares"},  # the residuals' Jacobian
     "test_assessment.py": {"_assessment", "_least_squares"},  # warnings on an uncertainty
+    # the assessment's combinations and outcome on a stand-in problem, the confirmation
+    "test_combinations.py": {"_assessment", "_least_squares", "_multistart", "_outcome"},
     "test_damper.py": {"_damper"},
     # the reach test at an estimate: its problem, residuals and Gauss–Newton errors
     "test_reach.py": {"_reach", "_least_squares", "_problem", "_starts"},

@@ -30,3 +30,20 @@ def test_classification_order():
     assert classify(**{**kw, "converged": False, "at_bound": ["xi"]}) is Outcome.STALLED
     assert classify(**{**kw, "converged": False, "max_steps_reached": True}) is Outcome.MAX_STEPS
     assert classify(**{**kw, "finite": False}) is Outcome.FAILED
+
+
+def test_no_information_is_undetermined_before_any_other_verdict():
+    kw = dict(finite=True, converged=True, max_steps_reached=False, at_bound=[], misfit=False)
+    assert classify(**kw, informative=False) is Outcome.UNDETERMINED
+    assert classify(**{**kw, "finite": False}, informative=False) is Outcome.FAILED
+    assert Outcome.NOT_REACHED.exit_code == 8 and Outcome.UNDETERMINED.exit_code == 9
+    # the words: a misfit is confirmed by several starts; not reached says so
+    assert "several starts agree" in Outcome.MISFIT.description
+    assert Outcome.NOT_REACHED.description.startswith("not reached: the optimum was not reached")
+
+
+def test_a_misfit_is_said_before_a_lost_direction():
+    # A parameter run off to where the record says nothing (C → ∞ beside a hinge stated
+    # too soft) with residuals far above the noise: the model does not fit.
+    kw = dict(finite=True, converged=True, max_steps_reached=False, at_bound=[], misfit=True)
+    assert classify(**kw, informative=False) is Outcome.MISFIT

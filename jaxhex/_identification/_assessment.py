@@ -10,13 +10,17 @@ import numpy as np
 
 from .._base._compile import jit
 from .._physics._model import Hexapod
+from .._physics._parameters import PARAMETERS
 from .._solution._discrete import check_linear
+from ._combinations import PARTNER_SHARE, determined_combinations, partners, unresolved
 from ._least_squares import Uncertainty, gain_and_scale, probe, residuals_at, uncertainty
 from ._outcome import Outcome, classify, misfit_band
 from ._problem import Problem
 from ._starts import start_point
 
 BOUND_MARGIN = 1e-4  # a bounded parameter within this fraction of its range sits at the bound
+PINV_RATIO = 1e-7  # σ/σ_max of a null direction at the start (rcond 1e-14 on JᵀJ)
+ALONE_SHARE = 0.9  # a null direction this much one parameter's is that parameter's alone
 XI_HINT = (
     "; the modal damping shows in the rods' own oscillation: fit a rod test (jaxhex rodtest: "
     "the rod in the rig, tapped, a laser at its midsection) or measure a rod channel in the "
@@ -45,13 +49,23 @@ def _relative_se(jac, z, problem) -> np.ndarray:
     # The pseudo-inverse leaves out exact null directions at the start (a regime the start
     # does not visit, a ratio of a stiffness and a breakpoint): holding both partners
     # would freeze the combination the record does determine. Such parameters are fitted
-    # and judged at the estimate, where `uncertainty` gives them infinite errors.
-    cov = np.linalg.pinv(np.asarray(jac).T @ np.asarray(jac), rcond=1e-14)
+    # and judged at the estimate, where `uncertainty` gives them infinite errors. A null
+    # direction that is one parameter alone (a ξ the platform does not feel, a column of
+    # zeros: no excitation, a record of zeros) has no partner: nothing determines it.
+    jac = np.asarray(jac)
     z = np.asarray(z)
     theta, slope = np.asarray(problem.physical(z)), np.asarray(problem.physical_slopes(z))
-    se = np.abs(slope) * np.sqrt(np.maximum(np.diag(cov), 0.0))
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    top = float(sv[0]) if sv.size else 0.0
+    null = sv <= PINV_RATIO * top if top > 0 else np.ones(sv.shape, bool)
+    var = np.sum((vt[~null] / sv[~null, None]) ** 2, axis=0)
+    alone = np.any(np.abs(vt[null]) >= ALONE_SHARE, axis=0)
+    se = np.where(alone, np.inf, np.abs(slope) * np.sqrt(var))
     zero = theta == 0
-    return np.where(zero, np.where(se > 0, np.inf, 0.0), se / np.where(zero, 1.0, np.abs(theta)))
+    with np.errstate(invalid="ignore"):
+        return np.where(
+            zero, np.where(se > 0, np.inf, 0.0), se / np.where(zero, 1.0, np.abs(theta))
+        )
 
 
 def undetermined(problem, r, jac, z0, free, model, records, options, insist, priors):
@@ -63,9 +77,15 @@ def undetermined(problem, r, jac, z0, free, model, records, options, insist, pri
     nyq = _nyquist_reason(model, records) if xi_free else None
     # records without rod channels: say where ξ can be measured instead
     hint = "" if any(getattr(r, "rod_sensors", ()) for r in records) else XI_HINT
+    # Partners in a combination the record determines (a rod and hinge in series) are
+    # fitted: the combination is reported at the end, the partners as not determined.
+    shared = set()
+    if problem.noise_known and np.all(np.isfinite(jac)):
+        stiff = [not p.is_nuisance and PARAMETERS[p.name].stiffness_like for p in free]
+        shared = partners(jac, stiff, options.determinacy)
     out = {}
     for j, p in enumerate(free):
-        if p.label in insist or p.label in priors or p.is_nuisance:
+        if p.label in insist or p.label in priors or p.is_nuisance or j in shared:
             continue
         predicted = None if rel is None else float(rel[j])
         if p.name.partition("_")[0] == "xi" and nyq is not None:
@@ -137,8 +157,9 @@ def warnings_for(labels, unc: Uncertainty, noise_known, band, chi2_dof, reasons=
             others = [x for x in lost if x != lab]
             partners = f"; only a combination with {', '.join(others)} is" if others else ""
             out.append(
-                f"{lab}: not determined by this record (a null direction of the Jacobian at "
-                f"the estimate{partners}): its standard error is infinite"
+                f"{lab}: not determined by this record (a direction of the Jacobian at the "
+                f"estimate that the record does not resolve{partners}): its standard error "
+                "is infinite"
             )
         elif theta[j] != 0 and se[j] > 0.5 * abs(theta[j]):
             out.append(
@@ -185,16 +206,32 @@ def _at_bound(free, theta) -> list[str]:
 
 
 def assess(
-    problem: Problem, free, r, jac, z, *, max_steps_reached, rejected, options, check=True
+    problem: Problem,
+    free,
+    r,
+    jac,
+    z,
+    *,
+    max_steps_reached,
+    rejected,
+    options,
+    check=True,
+    resolve=math.inf,
 ) -> dict:
     """The uncertainty and the outcome at the end point `z` of a run, from the residuals
     `r` and Jacobian `jac` there (on the whole record). `check`: test the quadratic model
-    at ±2 SE where the first-order test holds (`uncertainty`; 2p evaluations)."""
+    at ±2 SE where the first-order test holds (`uncertainty`; 2p evaluations).
+    `resolve`: the first-order test counts only the directions determined to this
+    standard error (`gain_and_scale`); a parameter determined worse than that is
+    reported as not determined (infinite standard error, its domain as interval)."""
     n_data = int(np.asarray(problem.n_data()))
-    ok = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(jac)))
+    r, jac = np.asarray(r), np.asarray(jac)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # χ² of residuals near the float range overflows: a failed end, not a number
+        ok = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(jac)) and np.isfinite(np.sum(r**2)))
     gain, s2 = math.inf, math.nan
     if ok:
-        g, s, _ = gain_and_scale(np.asarray(r), np.asarray(jac), n_data, problem.noise_known, np)
+        g, s, _ = gain_and_scale(r, jac, n_data, problem.noise_known, np, resolve=resolve)
         gain, s2 = float(g), float(s)
 
         def chi2_at(z_try):
@@ -231,43 +268,128 @@ def assess(
         k = d.values.size
         block = r[offset : offset + k]
         offset += k
-        rms.append(float(np.sqrt(np.mean(block**2))))
+        with np.errstate(over="ignore"):
+            rms.append(float(np.sqrt(np.mean(block**2))))
         sigma = np.asarray(d.observation.sigma)
         fitted.append(np.asarray(d.values) + block.reshape(d.values.shape) * sigma)
         if problem.noise_known and rms[-1] ** 2 > misfit_band(k)[1]:
             misfit_records.append(len(rms) - 1)
     band = misfit_band(unc.dof)
     chi2_dof = unc.chi2 / unc.dof
-    misfit = problem.noise_known and ok and (chi2_dof > band[1] or bool(misfit_records))
+    outside = not band[0] <= chi2_dof <= band[1]  # the band holds on both sides of 1
+    misfit = problem.noise_known and ok and (outside or bool(misfit_records))
     converged = ok and gain <= options.gain_tol * s2
     at_bound = _at_bound(free, unc.estimate) if ok else []
+    combos, informative = [], True
+    if ok:
+        s2_noise = 1.0 if problem.noise_known else chi2_dof
+        g_all = gain_and_scale(r, jac, n_data, problem.noise_known, np)[0]
+        unc, informative = _mark_undetermined(
+            problem,
+            free,
+            z,
+            unc,
+            jac,
+            options.determinacy,
+            s2_noise,
+            # a misfit's end is reported as it is (its errors nominal and scaled); a
+            # converged one never covers a direction it did not converge in
+            converged_all=bool(g_all <= options.gain_tol * s2) or misfit,
+        )
+        combos = determined_combinations(
+            [p.label for p in free],
+            unc.estimate,
+            jac,
+            [p.transform == "log" and not p.is_nuisance for p in free],
+            determinacy=options.determinacy,
+            s2=s2_noise,
+            correlation=unc.correlation,
+        )
     outcome = classify(
         finite=ok,
         converged=converged,
         max_steps_reached=max_steps_reached,
         at_bound=at_bound,
         misfit=misfit,
+        informative=informative,
     )
     test = f"predicted gain {gain / s2:.3g} SE², test ≤ {options.gain_tol:g}" if ok else ""
+    side = f"< {band[0]:.3f}" if chi2_dof < band[0] else f"> {band[1]:.3f}"
+    lost = [lab for lab, se in zip((p.label for p in free), unc.standard_error) if np.isinf(se)]
     detail = {
-        Outcome.CONVERGED: f"χ²/dof {chi2_dof:.4f} within {band[0]:.3f}…{band[1]:.3f}",
+        Outcome.CONVERGED: f"χ²/dof {chi2_dof:.4f} within {band[0]:.3f}…{band[1]:.3f}"
+        + (f"; not determined: {', '.join(lost)}" if lost else ""),
         Outcome.MISFIT: (
-            f"χ²/dof {chi2_dof:.4f} > {band[1]:.3f}; RMS/σ per record {np.round(rms, 3).tolist()}"
+            f"χ²/dof {chi2_dof:.4f} {side}; RMS/σ per record {np.round(rms, 3).tolist()}"
         ),
         Outcome.AT_BOUND: ", ".join(at_bound),
         Outcome.STALLED: f"{test}, after {rejected} rejected trials in a row",
         Outcome.MAX_STEPS: f"{test}, at {options.max_steps} steps",
-        Outcome.FAILED: "no finite prediction at the end point",
+        Outcome.NOT_REACHED: "",
+        Outcome.UNDETERMINED: (
+            f"no parameter determined to {100 * options.determinacy:.0f} % or better"
+        ),
+        Outcome.FAILED: (
+            "no finite prediction at the end point"
+            if not np.all(np.isfinite(r))
+            else "χ² is not finite at the end point"
+        ),
     }[outcome]
     return {
         "outcome": outcome,
         "message": f"{outcome.description} ({detail})",
         "uncertainty": unc,
+        "combinations": combos,
+        "chi2_dof": chi2_dof,
+        "band": band,
         "rms": np.array(rms),
         "fitted": tuple(fitted),
         "gain": gain / s2 if ok and s2 > 0 else math.inf,
         "scale": s2,
     }
+
+
+def _mark_undetermined(
+    problem, free, z, unc: Uncertainty, jac, determinacy: float, s2, converged_all: bool
+):
+    """`unc` with every parameter the record does not determine marked so: infinite
+    standard errors and its whole domain as interval. Not determined (nuisances
+    excepted): a component of at least `PARTNER_SHARE` in a direction determined worse
+    than `determinacy` that another parameter shares as much (a combination is what the
+    record determines), or — where the first-order test did not hold along every
+    direction (`converged_all` false: the fit stopped on the determined ones, and it is
+    not a misfit) — a relative standard error above `determinacy`; a lone poorly
+    determined parameter at an optimum keeps its error (and the "poorly determined"
+    warning). Also whether the record determines any direction at all."""
+    se = unc.standard_error if problem.noise_known else unc.standard_error_scaled
+    theta = np.asarray(unc.estimate)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(theta != 0, np.asarray(se) / np.abs(theta), np.inf)
+    nuisance = np.array([p.is_nuisance for p in free])
+    v = unresolved(jac, determinacy, s2)
+    big = np.abs(v) >= PARTNER_SHARE  # (p, weak directions)
+    shared = big[:, big.sum(axis=0) >= 2]
+    in_pair = np.any(shared, axis=1) if shared.size else np.zeros(len(free), bool)
+    lost = ~nuisance & (in_pair | (~(rel <= determinacy) & (not converged_all)))
+    # informative: some direction is determined (a parameter or a combination)
+    informative = v.shape[1] < len(free)
+    if not lost.any():
+        return unc, informative
+    z = np.asarray(z, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        lo = np.asarray(problem.physical(np.where(lost, -np.inf, z)))
+        hi = np.asarray(problem.physical(np.where(lost, np.inf, z)))
+    domain = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
+
+    def mark(se_, interval):
+        return np.where(lost, np.inf, se_), np.where(lost[:, None], domain, interval)
+
+    se1, i1 = mark(unc.standard_error, unc.interval)
+    se2, i2 = mark(unc.standard_error_scaled, unc.interval_scaled)
+    marked = Uncertainty(
+        unc.estimate, se1, i1, se2, i2, unc.correlation, unc.singular_values, unc.chi2, unc.dof
+    )
+    return marked, informative
 
 
 def kinematic_bias(jac, r_finite, r_small) -> float:

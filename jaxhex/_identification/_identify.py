@@ -27,11 +27,19 @@ and `"smooth"`):
    record (where phase errors are small), then on longer ones, ending on the whole;
 5. **smooth continuation** (optional, `"smooth"`; fuzzy rods) — the C² ramp between
    the breakpoints first, then the crisp law;
-6. **restart** — when the outcome is not `converged`, eight starts drawn around the start
-   (free breakpoints: the amplitude grid around the best point) are solved together.
+6. **restart** — when the outcome is not `converged`, the start, the user's start and
+   14 starts over the plausible box (a factor 3 each way of the user's start, scrambled
+   Sobol; `FitOptions.restart_kind`; free breakpoints: the amplitude grid around the
+   best point so far) are solved together and the best is kept if it is better;
+7. **confirmation** — a misfit stands only where another start reaches the same
+   optimum (box starts, if no batch so far did): else `not_reached` (`_multistart.py`).
 
-The outcome (`Outcome`) is decided at the end from the first-order test, the bounds and
-the misfit band; see `_outcome.py`.
+The first-order test counts the directions of the information matrix that the record
+determines (standard error at most `FitOptions.determinacy`): along the others the fit
+would crawl along a valley to its step limit. What the record determines there is
+reported as combinations (`_combinations.py`). The outcome (`Outcome`) is decided at
+the end from the first-order test, the bounds, the misfit band and the agreement of
+the starts; see `_outcome.py`.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .._base._errors import FitError
 from .._data._records import Record
 from .._physics._model import Hexapod
 from .._physics._parameters import PARAMETERS
@@ -53,24 +62,27 @@ from .._physics._stiffness import FuzzyStiffness
 from .._solution._discrete import choose_path
 from ._arguments import identify_arguments
 from ._assessment import (
-    assess,
     small_angle_bias,
     small_angle_twin,
     undetermined,
     warnings_for,
 )
 from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
-from ._least_squares import (
-    FitState,
-    LevenbergMarquardt,
-    probe,
-    residuals_at,
-    solve,
-    solve_all,
-)
+from ._combinations import signal_check
+from ._least_squares import LevenbergMarquardt, probe, residuals_at
 from ._modal_start import first_stage
+from ._multistart import (
+    Ending,
+    agree_with,
+    box_starts,
+    confirm,
+    finish,
+    restart_starts,
+    stage,
+    tried,
+)
 from ._outcome import Outcome, misfit_band
-from ._problem import FreeParameter, Problem, make_problem
+from ._problem import FreeParameter, make_problem
 from ._reach import reach_tests
 from ._result import FitOptions, Identification
 from ._starts import (
@@ -83,56 +95,6 @@ from ._tolerance import tightened, tolerance_check, tolerance_warnings
 
 STRATEGIES = ("modal", "spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
-RESTARTS = 8
-
-
-def _stage(problem, solver_verbose, solver_batch, z, max_steps, history, progress, stream):
-    """One stage from every row of `z`: verbose for one start, batched for several."""
-    if z.shape[0] == 1:
-        state = _expand(solve(solver_verbose, jnp.asarray(z[0]), problem, max_steps))
-    else:
-        state = solve_all(solver_batch, jnp.asarray(z), problem, max_steps)
-    cost = np.asarray(state.cost)
-    ok = np.isfinite(cost)
-    history.append(float(cost[ok].min()) if ok.any() else math.inf)
-    if progress and z.shape[0] > 1:
-        best = f"; best ½χ² {cost[ok].min():.6g}" if ok.any() else ""
-        print(
-            f"    {int(ok.sum())}/{z.shape[0]} starts ended finite{best}", file=stream, flush=True
-        )
-    return state
-
-
-def _expand(state: FitState) -> FitState:
-    """A single run's state with a leading batch axis of 1 (NumPy)."""
-    return FitState(*(np.asarray(getattr(state, f.name))[None] for f in dataclasses.fields(state)))
-
-
-def _finish(problem: Problem, free, state: FitState, options: FitOptions) -> dict:
-    """The best start of the last stage (the whole record) assessed: uncertainty and
-    outcome from the residuals and Jacobian the run ended with."""
-    costs = np.asarray(state.cost)
-    finite = np.isfinite(costs)
-    best = int(np.argmin(np.where(finite, costs, np.inf)))
-    out = assess(
-        problem,
-        free,
-        np.asarray(state.residuals)[best],
-        np.asarray(state.jacobian)[best],
-        np.asarray(state.z)[best],
-        max_steps_reached=bool(np.asarray(state.max_steps_reached)[best]),
-        rejected=int(np.asarray(state.rejected_in_a_row)[best]),
-        options=options,
-        check=options.quadratic_check,
-    )
-    scale = max(1.0, out["scale"]) if np.isfinite(out["scale"]) else 1.0
-    out["z"] = np.asarray(state.z)[best]
-    out["residuals"] = np.asarray(state.residuals)[best]
-    out["jacobian"] = np.asarray(state.jacobian)[best]
-    out["cost"] = float(costs[best])
-    out["n_converged"] = int(np.sum(state.converged(options.gain_tol)))
-    out["n_at_best"] = int(np.sum(finite & (costs <= costs[best] + 0.5 * scale)))
-    return out
 
 
 def identify(
@@ -166,9 +128,11 @@ def identify(
       the parameter's unconstrained space (a MAP fit); a parameter with a prior is
       never held.
     - `insist`: labels to fit even when the record does not determine them.
-    - `starts`: number of starts; with more than one, the starts are drawn log-uniformly
-      within ±`start_spread` (relative) of the start (seeded), solved together with
-      `jax.vmap`, and the best kept.
+    - `starts`: number of starts; with more than one, the other starts are drawn over
+      the plausible box (`FitOptions.restart_kind="box"`, the default: log-uniform within
+      a factor `FitOptions.restart_factor` each way of the start, scrambled Sobol,
+      seeded), or log-uniformly within ±`start_spread` (relative) of the start
+      (`restart_kind="local"`), solved together with `jax.vmap`, and the best kept.
     - `strategy`: any of `"modal"`, `"spectrum"`, `"peaks"`, `"window"` (over the
       fractions `windows`), `"smooth"`, `"restart"` (module docstring); `()` fits the
       whole record once. Which start was used, and why, is `Identification.start_stage`.
@@ -212,6 +176,7 @@ def identify(
             raise ValueError(f"{p.label}: record index {p.record} but only {len(records)} records")
         if p.name == "offset" and p.channel not in records[p.record].channels:
             raise ValueError(f"{p.label}: record has no channel {p.channel!r}")
+    signal_check(records)  # a record of zeros or of noise alone determines nothing
     start = {**named, **(start or {})}  # `start` wins over starts named in `free`
     values = [float(start.get(p.label, p.value_in(model))) for p in free]
     start_point(free, values)  # validates each start against its transform's domain
@@ -313,7 +278,7 @@ def identify(
     fit_values = [v for p, v in zip(free, values) if p.label not in held]
     if not fit_free:
         reasons = ", ".join(f"{k}: {v['reason']}" for k, v in held.items())
-        raise ValueError(
+        raise FitError(
             "identify: the record determines none of the free parameters "
             f"({reasons}); give priors or insist"
         )
@@ -324,7 +289,11 @@ def identify(
     refs, z0 = start_point(fit_free, fit_values)
     rng = np.random.default_rng(seed)
     z = z0[None]
-    if starts > 1:
+    if starts > 1 and options.restart_kind == "box":
+        center = [v for p, v in zip(free, user_values) if p.label not in held]
+        box = box_starts(fit_free, center, refs, starts - 1, options.restart_factor, seed)
+        z = np.vstack([z, box])
+    elif starts > 1:
         z = np.vstack([z, random_starts(fit_free, fit_values, refs, starts - 1, start_spread, rng)])
 
     smooth_first = (
@@ -334,8 +303,13 @@ def identify(
         and any(p.name in ("C_m", "C_a", "A_1", "A_2", "dC_m", "dC_a") for p in fit_free)
     )
     laws = [True, False] if smooth_first else [None]
-    verbose = LevenbergMarquardt(options.gain_tol, options.patience, progress=progress)
-    batch = LevenbergMarquardt(options.gain_tol, options.patience)
+    # The first-order test counts the directions the record determines (as the start's
+    # determinacy rule judges them); with a parameter insisted on, every direction.
+    resolve = math.inf if insist else options.determinacy
+    verbose = LevenbergMarquardt(
+        options.gain_tol, options.patience, progress=progress, resolve=resolve
+    )
+    batch = LevenbergMarquardt(options.gain_tol, options.patience, resolve=resolve)
     windows = tuple(windows)
     if not windows or windows[-1] != 1.0:
         windows = (*windows, 1.0)  # the last stage is always the whole record
@@ -362,33 +336,47 @@ def identify(
                     file=stream,
                     flush=True,
                 )
-            state = _stage(problem, verbose, batch, z, options.max_steps, history, progress, stream)
+            state = stage(problem, verbose, batch, z, options.max_steps, history, progress, stream)
             steps += int(np.max(np.asarray(state.steps)))
             z = np.asarray(state.z)
 
     final = problem_for(fit_free, fit_values, fit_model)
-    result = _finish(final, fit_free, state, options)
+    end = Ending(
+        final,
+        fit_free,
+        fit_values,
+        refs,
+        lambda frac: problem_for(fit_free, fit_values, fit_model, (0.0, frac)),
+        windows if "window" in strategy else (1.0,),
+        verbose,
+        batch,
+        options,
+        resolve,
+        history,
+        progress,
+        stream,
+        steps,
+        box_center=[v for p, v in zip(free, user_values) if p.label not in held],
+    )
+    result = finish(final, fit_free, state, options, resolve)
     restarts = 0
+    tried_text = f"{z.shape[0]} start(s)" + (", spectrum start" if "spectrum" in strategy else "")
     if "restart" in strategy and starts == 1 and result["outcome"] is not Outcome.CONVERGED:
-        if progress:
-            print(
-                f"  outcome {result['outcome'].value}: restarting (the given start and random "
-                f"starts within ±{start_spread:.0%} of the start; for breakpoints a grid over "
-                "the rods' amplitudes)",
-                file=stream,
-                flush=True,
+        end.say(
+            f"  outcome {result['outcome'].value}: restarting (the given start and "
+            f"{options.restart_count - 2} starts "
+            + (
+                f"over the box ×/÷{options.restart_factor:g} around the start"
+                if options.restart_kind == "box"
+                else f"within ±{start_spread:.0%} of the start"
             )
+            + "; for breakpoints a grid over the rods' amplitudes)"
+        )
         # The given start is among them: a spectrum start can lower the cost and still
         # lead into another basin (a mode ordering that differs between model and record).
         user = [v for p, v in zip(free, user_values) if p.label not in held]
         z_user = np.array([p.to_unconstrained(v, r) for p, v, r in zip(fit_free, user, refs)])
-        zr = np.vstack(
-            [
-                z0[None],
-                z_user[None],
-                random_starts(fit_free, fit_values, refs, RESTARTS - 2, start_spread, rng),
-            ]
-        )
+        zr = restart_starts(end, np.vstack([z0, z_user]), seed, start_spread)
         if any(p.name in BREAKPOINTS for p in fit_free):
             # Breakpoints: a grid over the amplitudes the rods go through, from the best
             # point so far (the stiffness peaks are usually right by then).
@@ -398,21 +386,20 @@ def identify(
         restarts = int(zr.shape[0])
         # Over the same growing windows as the first pass: a start that converges on
         # the windows can stall on the whole record at once (a packet's later pulses).
-        for frac in windows if "window" in strategy else (1.0,):
-            problem = (
-                final if frac == 1.0 else problem_for(fit_free, fit_values, fit_model, (0.0, frac))
-            )
-            state_r = _stage(
-                problem, verbose, batch, zr, options.max_steps, history, progress, stream
-            )
-            steps += int(np.max(np.asarray(state_r.steps)))
-            zr = np.asarray(state_r.z)
-        again = _finish(final, fit_free, state_r, options)
+        state_r = end.run(zr, end.windows)
+        again = finish(final, fit_free, state_r, options, resolve)
+        again["n_agreeing"] = max(again["n_agreeing"], agree_with(again, state_r, options.gain_tol))
         if again["cost"] < result["cost"] or (
             again["outcome"] is Outcome.CONVERGED and result["outcome"] is not Outcome.CONVERGED
         ):
             result = again
             state = state_r
+        else:
+            result["n_agreeing"] = agree_with(result, state_r, options.gain_tol)
+        tried_text = tried(tried_text, restarts, options.restart_kind, options.restart_factor)
+    result, state, confirming = confirm(end, result, state, tried_text, seed)
+    restarts += confirming
+    steps = end.steps
     if start_failed and progress:
         print("  the simulation failed at the start point", file=stream)
 
@@ -422,11 +409,11 @@ def identify(
         if tolerance["refit"]:
             final = tightened(final)
             z_end = np.asarray(result["z"])[None]
-            state = _stage(
+            state = stage(
                 final, verbose, batch, z_end, options.max_steps, history, progress, stream
             )
             steps += int(np.max(np.asarray(state.steps)))
-            result = _finish(final, fit_free, state, options)
+            result = finish(final, fit_free, state, options, resolve)
 
     unc, reasons, reach = result["uncertainty"], {}, []
     if options.reach_check and result["outcome"] is not Outcome.FAILED:
@@ -497,4 +484,5 @@ def identify(
         reach=tuple(reach),
         tolerance=tolerance,
         start_stage=start_stage,
+        combinations=tuple(result["combinations"]),
     )

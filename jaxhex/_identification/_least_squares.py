@@ -3,31 +3,25 @@
 optimum.
 
 The problem is `½ Σ r(z)²` with the weighted residuals `r` of a `Problem` (data in
-units of their noise σ, then prior residuals). It is solved by `optimistix.least_squares`
-with `LevenbergMarquardt` below: optimistix's damped Newton descent in a classical
-trust region whose radius, at most `max_step`, is measured in the unconstrained
-coordinates (`CappedDescent`, `CappedTrustRegion`), with its own stopping rule. The
-Jacobian comes from forward mode and is materialised once per evaluated point
-(`weighted_residuals` carries it through a custom JVP), so the trust-region solves and
-the stopping rule reuse it.
+units of their noise σ, then prior residuals), solved by `optimistix.least_squares` with
+`LevenbergMarquardt`: optimistix's damped Newton descent in a trust region of radius at
+most `max_step` in the unconstrained coordinates, with its own stopping rule. The
+forward-mode Jacobian is materialised once per point (`weighted_residuals`).
 
 **Stopping rule (scale-free, first order).** At the current point the Gauss–Newton
 model predicts that a full step lowers `½χ²` by `gain = ½‖P_J r‖²` (`P_J` the projection
 onto the range of the Jacobian). One standard error of the parameters moves `½χ²` by
 `½ s²` (`s² = max(1, χ²/dof)` when the noise σ is stated, `χ²/dof` otherwise), so
 `gain ≤ gain_tol · s²` means every parameter is within `≈ √(2 gain_tol)` standard errors
-of the optimum of the local model: converged. A run also stops after `patience` trials
-in a row that the trust region rejected (a stall: the model predicts a gain the
-function does not deliver) and at its step limit; the three are told apart by the
-gain at the end (`FitState`). A point where the simulation failed has infinite cost:
-every trial there is rejected, a start there ends at once.
+of the optimum of the local model: converged. A run also stops after `patience`
+rejected trials in a row (a stall) and at its step limit, told apart by the gain at the
+end (`FitState`). A failed simulation has infinite cost: every trial there is rejected.
 
-**Uncertainty.** `(JᵀJ)⁻¹` at the optimum in the unconstrained space: nominal (σ as
-stated) and scaled by `s² = χ²/dof`; standard errors by the delta method, 95 % intervals
-mapped back from the unconstrained space (positive parameters keep positive intervals),
-and the correlation matrix. The inverse is taken from the SVD of `J`; a direction with
-`σ ≤ 1e-8 σ_max` is not determined by the record, and every parameter with a share in
-it gets an infinite standard error and the whole of its domain as interval.
+**Uncertainty.** `(JᵀJ)⁻¹` at the optimum in the unconstrained space (from the SVD of
+`J`), nominal and scaled by `s² = χ²/dof`; delta-method standard errors, 95 % intervals
+mapped back (positive parameters keep positive intervals), correlations. A direction
+with `σ ≤ 1e-8 σ_max` is not determined: its parameters get infinite errors and their
+domain as interval.
 """
 
 from __future__ import annotations
@@ -52,6 +46,9 @@ Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 CHI2_95_1DOF = 3.841459  # 95 % quantile of χ² with one degree of freedom
 NULL_RATIO = 1e-8  # σ/σ_max of a Jacobian direction the record does not determine
 NULL_SHARE = 1e-6  # a parameter's component in such a direction that makes it undetermined
+# A direction two parameters share this much each, determined worse than VALLEY_SE (in
+# z), is a valley: curved, the partners' Gauss–Newton intervals fail there (ρ → ±1).
+VALLEY_SHARE, VALLEY_SE = 0.1, 0.2
 # The quadratic check widens a direction's errors when the cost rises by less than this
 # fraction of the predicted 4 at ±2 SE (milder shortfalls are ordinary nonlinearity).
 QUADRATIC_SHORTFALL = 0.75
@@ -78,18 +75,35 @@ def residuals_and_jacobian(z, problem) -> tuple[Float[Array, " m"], Float[Array,
 
 
 def gain_and_scale(
-    r: Float[Array, " m"], jac: Float[Array, "m p"], n_data, noise_known: bool, xp=jnp
+    r: Float[Array, " m"],
+    jac: Float[Array, "m p"],
+    n_data,
+    noise_known: bool,
+    xp=jnp,
+    resolve=None,
 ) -> tuple[Array, Array, Array]:
     """`(gain, s², χ²)`: the Gauss–Newton model's predicted reduction of `½χ²`, the
     variance scale of one standard error (module docstring) and `χ² = Σ r²`. `xp`:
-    `jax.numpy` (in the solver) or `numpy` (on the host, after a run)."""
-    u, sv, _ = xp.linalg.svd(jac, full_matrices=False)
-    keep = sv > 1e-12 * xp.max(sv)
-    proj = (u.T @ r) * keep
-    gain = 0.5 * xp.sum(proj**2)
+    `jax.numpy` (in the solver) or `numpy` (on the host, after a run).
+
+    `resolve` (optional): the gain counts only the singular directions the record
+    resolves, those whose standard error `1/σ_k` (`√(χ²/dof)/σ_k` without a stated
+    noise) is at most `resolve` — along the others the data say nothing the fit could
+    converge to, and a fit that waits for them crawls along a valley to its step limit;
+    nor, with a finite `resolve`, a valley (`VALLEY_SHARE`, `VALLEY_SE`), where only
+    the combination is reported (`_combinations.py`)."""
+    u, sv, vt = xp.linalg.svd(jac, full_matrices=False)
     chi2 = xp.sum(r**2)
     dof = xp.maximum(n_data - jac.shape[1], 1)
     s2 = chi2 / dof
+    keep = sv > 1e-12 * xp.max(sv)
+    if resolve is not None:
+        noise = 1.0 if noise_known else xp.sqrt(s2)
+        shared = xp.sum(xp.abs(vt) >= VALLEY_SHARE, axis=1) >= 2
+        valley = shared & (sv * VALLEY_SE < noise) & xp.isfinite(resolve)  # off with inf
+        keep = keep & (sv * resolve >= noise) & ~valley
+    proj = (u.T @ r) * keep
+    gain = 0.5 * xp.sum(proj**2)
     if noise_known:
         s2 = xp.maximum(s2, 1.0)
     return gain, s2, chi2
@@ -177,9 +191,12 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
       the quiet solvers (the library's default) stay cacheable.
     - `max_step`: the trust region's largest radius in the unconstrained coordinates
       (default 1: a factor e in a log-transformed parameter; `CappedDescent`).
+    - `resolve`: the first-order test counts only the directions the record determines
+      to this standard error in `z` or better (`gain_and_scale`; default `inf`: all).
 
-    `gain_tol`, `patience` and `max_step` are array leaves, so solvers that differ in them
-    share one compilation; `progress` decides whether the callback is compiled in.
+    `gain_tol`, `patience`, `max_step` and `resolve` are array leaves, so solvers that
+    differ in them share one compilation; `progress` decides whether the callback is
+    compiled in.
 
     Options (the `options` of `optimistix.least_squares`): `n_data` — the number of
     data residuals (default: all residuals); `noise_known` — whether the residuals are
@@ -195,6 +212,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
     gain_tol: Array
     patience: Array
     progress: Array
+    resolve: Array
     report: bool = eqx.field(static=True)
 
     def __init__(
@@ -203,6 +221,7 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         patience: int = 12,
         progress: bool = False,
         max_step: float = 1.0,
+        resolve: float = math.inf,
     ):
         # optimistix's Cauchy test on accepted steps never fires with zero tolerances.
         self.rtol, self.atol = 0.0, 0.0
@@ -216,13 +235,15 @@ class LevenbergMarquardt(optx.AbstractGaussNewton):
         self.gain_tol = jnp.asarray(gain_tol, dtype=float)
         self.patience = jnp.asarray(patience, dtype=int)
         self.progress = jnp.asarray(progress, dtype=bool)
+        self.resolve = jnp.asarray(resolve, dtype=float)
         self.report = bool(progress)
 
     def terminate(self, fn, y, args, options, state, tags):
         r = state.f_info.residual
         jac = state.f_info.jac.as_matrix()
         n_data = options.get("n_data", r.shape[0])
-        gain, s2, chi2 = gain_and_scale(r, jac, n_data, bool(options.get("noise_known", False)))
+        noise_known = bool(options.get("noise_known", False))
+        gain, s2, chi2 = gain_and_scale(r, jac, n_data, noise_known, resolve=self.resolve)
         started = jnp.invert(state.first_step) & (state.num_accepted_steps > 0)
         finite = jnp.isfinite(chi2)
         # gain_tol = inf is a probe: done once the start is evaluated, finite or not.
@@ -289,7 +310,9 @@ def _run(solver, z0, problem, max_steps):
     state = sol.state
     r = state.f_info.residual
     jac = state.f_info.jac.as_matrix()
-    gain, s2, chi2 = gain_and_scale(r, jac, options["n_data"], problem.noise_known)
+    gain, s2, chi2 = gain_and_scale(
+        r, jac, options["n_data"], problem.noise_known, resolve=solver.resolve
+    )
     return FitState(
         z=sol.value,
         cost=0.5 * chi2,

@@ -1,9 +1,13 @@
 """The outcome of an identification: what happened, in words, with an exit code.
 
 An identification is `converged` only when the scale-free first-order test holds at
-the end (the Gauss–Newton model predicts less than `gain_tol · s²` reduction of `½χ²`),
-no parameter sits at a bound, and the residuals are what the stated noise explains.
-Everything else is said as what it is.
+the end (the Gauss–Newton model predicts less than `gain_tol · s²` reduction of `½χ²`
+along every direction the record determines), no parameter sits at a bound, and the
+residuals are what the stated noise explains (χ²/dof inside the noise band, on both
+sides). `misfit` is said only where several starts agree on the optimum; a misfit that
+no other start confirms is `not_reached` (a local minimum or a valley). A record whose
+Jacobian determines no direction is `undetermined`. Everything else is said as what it
+is.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ class Outcome(enum.Enum):
     AT_BOUND = "at_bound"
     STALLED = "stalled"
     MAX_STEPS = "max_steps"
+    NOT_REACHED = "not_reached"
+    UNDETERMINED = "undetermined"
     FAILED = "failed"
 
     @property
@@ -38,12 +44,24 @@ EXIT_CODES = {
     Outcome.STALLED: 5,
     Outcome.MAX_STEPS: 6,
     Outcome.FAILED: 7,
+    Outcome.NOT_REACHED: 8,
+    Outcome.UNDETERMINED: 9,
 }
 DESCRIPTIONS = {
     Outcome.CONVERGED: "converged: the first-order test holds and the residuals are noise",
     Outcome.MISFIT: (
-        "misfit: the optimum was found, but the residuals are larger than the stated noise "
-        "explains — the model does not fit this record (or the noise is understated)"
+        "misfit: several starts agree on the optimum, but the residuals are not what the "
+        "stated noise explains — the model does not fit this record, or the noise is "
+        "misstated"
+    ),
+    Outcome.NOT_REACHED: (
+        "not reached: the optimum was not reached — the residuals are not noise and no "
+        "other start agrees with this end point (a local minimum, or a valley the fit still "
+        "moves along)"
+    ),
+    Outcome.UNDETERMINED: (
+        "undetermined: the record determines none of the free parameters or their "
+        "combinations (the Jacobian carries no information above the noise)"
     ),
     Outcome.AT_BOUND: "at a bound: a parameter ended at a bound of its range",
     Outcome.STALLED: (
@@ -54,7 +72,8 @@ DESCRIPTIONS = {
         "not converged: the step limit was reached before the first-order test held"
     ),
     Outcome.FAILED: (
-        "failed: the simulation failed (step limit or non-finite state) at the end point"
+        "failed: no finite χ² at the end point (the simulation failed — step limit or "
+        "non-finite state — or the residuals overflow)"
     ),
 }
 # Misfit band: χ²/dof beyond 1 ± this many standard deviations √(2/dof) of pure noise.
@@ -75,14 +94,36 @@ def classify(
     max_steps_reached: bool,
     at_bound: list[str],
     misfit: bool,
+    informative: bool = True,
 ) -> Outcome:
-    """The outcome from the run's end state (the worst that applies)."""
+    """The outcome from the run's end state (the worst that applies). `informative`:
+    the Jacobian determines at least one direction. Whether a misfit is confirmed by
+    other starts is decided by the caller (`confirm_misfit`)."""
     if not finite:
         return Outcome.FAILED
     if not converged:
         return Outcome.MAX_STEPS if max_steps_reached else Outcome.STALLED
     if at_bound:
         return Outcome.AT_BOUND
-    if misfit:
+    if misfit:  # residuals the noise does not explain say more than a lost direction
         return Outcome.MISFIT
+    if not informative:
+        return Outcome.UNDETERMINED
     return Outcome.CONVERGED
+
+
+ADVICE = (
+    "more starts over the plausible box (--starts N / identify(starts=N)), a prior on "
+    "the parameter that trades off (--prior / priors=), or a start from the record's "
+    "measured modes"
+)
+
+
+def not_reached_message(chi2_dof: float, band, tried: str, agreeing: int) -> str:
+    """The message of a `not_reached` outcome: what the residuals say, what was tried
+    and what the user can do."""
+    return (
+        f"{Outcome.NOT_REACHED.description} (χ²/dof {chi2_dof:.4f} outside "
+        f"{band[0]:.3f}…{band[1]:.3f}; tried: {tried}; {agreeing} start(s) at the best "
+        f"cost). Try {ADVICE}"
+    )

@@ -9,6 +9,7 @@ import numpy as np
 
 from .._data._io import write_json
 from .._physics._parameters import parameter_unit, truth_value
+from ._combinations import combination_lines
 from ._outcome import Outcome
 
 
@@ -39,6 +40,12 @@ class FitOptions:
     - `quadratic_check`: at a converged fit, check the quadratic model at ±2 standard
       errors along every direction and widen the errors where the cost rises less
       (2p extra evaluations of the residuals).
+    - `restart_kind`: where the restarts of a fit that did not converge (and the starts
+      that confirm a misfit) come from: `"box"` (default) — log-uniform over a factor
+      `restart_factor` each way of the start, a scrambled Sobol sequence — or
+      `"local"` — random within ±`start_spread` of the start.
+    - `restart_count`: how many starts a restart solves together (the start and the
+      user's start among them).
     """
 
     max_steps: int = 60
@@ -53,8 +60,15 @@ class FitOptions:
     quadratic_check: bool = True
     reach_check: bool = True
     tolerance_check: bool = True
+    restart_kind: str = "box"
+    restart_count: int = 16
+    restart_factor: float = 3.0
 
     def __post_init__(self):
+        if self.restart_kind not in ("box", "local"):
+            raise ValueError(f"restart_kind must be 'box' or 'local', got {self.restart_kind!r}")
+        if not (int(self.restart_count) >= 2 and self.restart_factor > 1):
+            raise ValueError("need restart_count >= 2 and restart_factor > 1")
         if self.path not in ("auto", "exact", "adaptive"):
             raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {self.path!r}")
         if not (int(self.max_steps) >= 1 and int(self.patience) >= 1):
@@ -97,6 +111,14 @@ class Identification(eqx.Module):
       `fallback` (`"spectrum"` when the spectrum start followed, else None); `steps`,
       `starts`, `starts_converged`,
       `starts_at_best`, `restarts`, `strategy`, `priors`, `warnings`, `wall_time`.
+    - `combinations`: what the record determines where it does not determine every
+      parameter (a direction of the information matrix it does not resolve, or a pair
+      correlated beyond |ρ| 0.99): one dict per determined combination — `name` (e.g.
+      "series stiffness C·c_h/(C + c_h)", or a product of powers "C^0.83·c_h^0.17"),
+      `parameters`, `exponents`, `value`, `relative_standard_error`, `interval_95` — and
+      last, when some direction is not resolved, `{"name": "undetermined",
+      "parameters", "directions", "relative_standard_error"}`; the parameters in it
+      have infinite standard errors and their domain as interval.
     """
 
     outcome: Outcome
@@ -135,6 +157,7 @@ class Identification(eqx.Module):
     reach: tuple[dict, ...] = ()
     tolerance: dict | None = None
     start_stage: dict | None = None
+    combinations: tuple[dict, ...] = ()
 
     @property
     def converged(self) -> bool:
@@ -252,6 +275,7 @@ class Identification(eqx.Module):
             "warnings": list(self.warnings),
             "wall_time_s": self.wall_time,
             "jacobian_singular_values": np.asarray(self.jacobian_singular_values).tolist(),
+            "combinations": [dict(c) for c in self.combinations],
         }
 
     def summary(self, truth: dict | None = None) -> str:
@@ -278,6 +302,7 @@ class Identification(eqx.Module):
                 f"  {lab:<12} {h['value']:>13.6g} {unit:<6} {note:>29}"
                 + _truth_cells(truth, lab, h["value"])
             )
+        rows += combination_lines(self.combinations)
         rows.append(
             f"  χ²/dof {self.chi2 / self.dof:.4f} (noise alone: {self.misfit_band[0]:.3f}…"
             f"{self.misfit_band[1]:.3f}), RMS/σ per record "

@@ -20,8 +20,10 @@ def _dominant_frequency(ts, values) -> float:
         return 0.0
     dt = float(ts[1] - ts[0])
     n = 1 << (int(len(ts)) * 4 - 1).bit_length()  # zero-padded for a finer peak
-    spec = np.abs(np.fft.rfft(v * np.hanning(len(ts))[:, None], n=n, axis=0)) ** 2
-    power = (spec / np.maximum(spec.max(axis=0, keepdims=True), 1e-300)).sum(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # data near the float range
+        spec = np.abs(np.fft.rfft(v * np.hanning(len(ts))[:, None], n=n, axis=0)) ** 2
+        power = (spec / np.maximum(spec.max(axis=0, keepdims=True), 1e-300)).sum(axis=1)
+    power = np.nan_to_num(power, nan=0.0, posinf=0.0)
     freqs = np.fft.rfftfreq(n, dt)
     # Below two periods per record a "peak" is the leakage of a drift or a decay.
     power[freqs < 2.0 / (dt * len(ts))] = 0.0
@@ -59,10 +61,12 @@ def spectrum_start(predict, model, free, record, values, stream, progress):
     fuzzy = isinstance(model.rods.stiffness, FuzzyStiffness) and {"C_m", "C_a"} <= set(labels)
     n = ts.shape[0]
     early, late = slice(0, max(16, n // 6)), slice(n // 2, n)
-    scale = np.sum(meas**2, axis=0) + 1e-300
+    with np.errstate(over="ignore"):  # data near the float range: an infinite energy
+        scale = np.sum(meas**2, axis=0) + 1e-300
 
     def misfit(pred):  # scale-free: each channel relative to its own energy
-        return float(np.sum(np.sum((pred - meas) ** 2, axis=0) / scale))
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.sum(np.sum((pred - meas) ** 2, axis=0) / scale))
 
     values = list(values)
     f_drive = _excitation_frequency(record)
