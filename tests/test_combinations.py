@@ -13,6 +13,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import jaxhex
 from jaxhex import FitOptions, FreeParameter, Outcome
@@ -26,6 +28,7 @@ from jaxhex._identification._least_squares import FitState
 from jaxhex._identification._multistart import Ending, box_starts, confirm
 from jaxhex._identification._outcome import misfit_band
 from tests.synthetic import SENSORS
+from tests.test_fuzz_api import fuzz_settings
 
 C, C_H = 2.0e6, 3.0e6
 W = np.array([C_H, C]) / (C + C_H)  # d log(C·c_h/(C + c_h)) / d(log C, log c_h)
@@ -425,3 +428,40 @@ def test_a_parameter_alone_in_a_null_direction_at_the_start_is_not_determined():
     pair = q[:, :2] @ np.array([[1e4, 0, 0], [0, 1, 1]])  # only (z₂ + z₃) is determined
     np.testing.assert_allclose(_relative_se(pair, np.zeros(3), stand_in), [1e-4, 0.5, 0.5])
     assert np.all(np.isinf(_relative_se(np.zeros((300, 2)), np.zeros(2), _Problem((1, 1), 300))))
+
+
+@pytest.fixture(scope="module")
+def prototype():
+    return jaxhex.load_prototype()
+
+
+@fuzz_settings(25)
+@given(
+    n=st.integers(min_value=50, max_value=2000),
+    channels=st.integers(min_value=1, max_value=6),
+    sigma=st.floats(min_value=1e-8, max_value=1e-5),
+    scale=st.one_of(st.just(0.0), st.floats(min_value=0.0, max_value=0.9)),
+    seed=st.integers(min_value=0, max_value=2**16),
+)
+def test_fuzz_records_without_signal_are_refused_and_one_signal_is_enough(
+    prototype, n, channels, sigma, scale, seed
+):
+    # Any record whose channels hold zeros or noise below their stated σ is refused
+    # before any computation, whatever its length, channel count and noise level; the
+    # same record with a sinusoid of 20 σ added to one channel is let through.
+    def record(values):
+        sensors = {
+            s["name"]: jaxhex.Sensor(
+                s["name"], s["point"], s["direction"], s["range"], sigma, sigma / 4
+            )
+            for s in SENSORS[:channels]
+        }
+        columns = {name: values[:, j] for j, name in enumerate(sensors)}
+        return jaxhex.Record.from_arrays(np.arange(n) * 5e-4, columns, sensors=sensors)
+
+    values = scale * sigma * np.random.default_rng(seed).standard_normal((n, channels))
+    with pytest.raises(jaxhex.FitError, match="no channel carries a signal above"):
+        jaxhex.identify([record(values)], "C,c_h", model=prototype)
+    signal = np.array(values)
+    signal[:, 0] += 20 * sigma * np.sin(np.arange(n) * 0.3)
+    signal_check([record(signal)])
