@@ -32,7 +32,8 @@ and `"smooth"`):
    Sobol; `FitOptions.restart_kind`; free breakpoints: the amplitude grid around the
    best point so far) are solved together and the best is kept if it is better;
 7. **confirmation** — a misfit stands only where another start reaches the same
-   optimum (box starts, if no batch so far did): else `not_reached` (`_multistart.py`).
+   optimum (box starts, if no batch so far did and the strategy has `"restart"`): else
+   `not_reached` (`_multistart.py`).
 
 The first-order test counts the directions of the information matrix that the record
 determines (standard error at most `FitOptions.determinacy`): along the others the fit
@@ -397,7 +398,11 @@ def identify(
         else:
             result["n_agreeing"] = agree_with(result, state_r, options.gain_tol)
         tried_text = tried(tried_text, restarts, options.restart_kind, options.restart_factor)
-    result, state, confirming = confirm(end, result, state, tried_text, seed)
+    # Without "restart" (an inner fit, or a user's single pass) nothing more is run: an
+    # unconfirmed misfit is then said to be not reached.
+    result, state, confirming = confirm(
+        end, result, state, tried_text, seed, search="restart" in strategy
+    )
     restarts += confirming
     steps = end.steps
     if start_failed and progress:

@@ -211,14 +211,17 @@ def agree_with(result: dict, state: FitState, gain_tol: float) -> int:
     return int(np.sum(near & state.converged(gain_tol)))
 
 
-def confirm(end: Ending, result: dict, state: FitState, tried_text: str, seed: int):
+def confirm(
+    end: Ending, result: dict, state: FitState, tried_text: str, seed: int, search: bool = True
+):
     """A `misfit` stands only where another start reaches the same optimum: otherwise
-    the whole record is fitted from `restart_count` box starts (with the end point among
-    them) and the better end kept; still unconfirmed, the outcome is `not_reached`.
+    (`search`: the strategy restarts) the whole record is fitted from `restart_count`
+    box starts (with the end point among them) and the better end kept; still
+    unconfirmed, the outcome is `not_reached`.
     A step limit or stall with residuals outside the noise band says what was tried and
     what to do. Returns `(result, state, restarts)`."""
     restarts = 0
-    if result["outcome"] is Outcome.MISFIT and result["n_agreeing"] < 2:
+    if search and result["outcome"] is Outcome.MISFIT and result["n_agreeing"] < 2:
         end.say("  misfit: confirming the optimum from starts over the box")
         zr = restart_starts(end, np.asarray(result["z"])[None], seed + 1, 0.5)
         restarts = int(zr.shape[0])
