@@ -96,7 +96,7 @@ def peaks_first(
         strategy=("window",),
         windows=windows,
         # only the values are kept: no small-angle comparison, no quadratic, reach or
-        # tolerance check
+        # tolerance check, no search that would confirm a misfit
         options=dataclasses.replace(
             options,
             path=path,
@@ -104,6 +104,7 @@ def peaks_first(
             quadratic_check=False,
             reach_check=False,
             tolerance_check=False,
+            confirm_misfit=False,
         ),
         progress=stream is not None,
         stream=stream,

@@ -32,7 +32,7 @@ and `"smooth"`):
    Sobol; `FitOptions.restart_kind`; free breakpoints: the amplitude grid around the
    best point so far) are solved together and the best is kept if it is better;
 7. **confirmation** — a misfit stands only where another start reaches the same
-   optimum (box starts, if no batch so far did and the strategy has `"restart"`): else
+   optimum (box starts, if no batch so far did; `FitOptions.confirm_misfit`): else
    `not_reached` (`_multistart.py`).
 
 The first-order test counts the directions of the information matrix that the record
@@ -398,10 +398,8 @@ def identify(
         else:
             result["n_agreeing"] = agree_with(result, state_r, options.gain_tol)
         tried_text = tried(tried_text, restarts, options.restart_kind, options.restart_factor)
-    # Without "restart" (an inner fit, or a user's single pass) nothing more is run: an
-    # unconfirmed misfit is then said to be not reached.
     result, state, confirming = confirm(
-        end, result, state, tried_text, seed, search="restart" in strategy
+        end, result, state, tried_text, seed, search=options.confirm_misfit
     )
     restarts += confirming
     steps = end.steps

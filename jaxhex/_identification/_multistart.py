@@ -215,7 +215,7 @@ def confirm(
     end: Ending, result: dict, state: FitState, tried_text: str, seed: int, search: bool = True
 ):
     """A `misfit` stands only where another start reaches the same optimum: otherwise
-    (`search`: the strategy restarts) the whole record is fitted from `restart_count`
+    (`search`: `FitOptions.confirm_misfit`) the whole record is fitted from `restart_count`
     box starts (with the end point among them) and the better end kept; still
     unconfirmed, the outcome is `not_reached`.
     A step limit or stall with residuals outside the noise band says what was tried and

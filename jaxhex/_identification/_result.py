@@ -46,6 +46,10 @@ class FitOptions:
       `"local"` — random within ±`start_spread` of the start.
     - `restart_count`: how many starts a restart solves together (the start and the
       user's start among them).
+    - `confirm_misfit`: a fit that ends outside the noise band, with no other start at
+      the same optimum, is fitted again from `restart_count` box starts; a misfit stands
+      only where one of them agrees. `False` skips that search (the outcome is then
+      `not_reached`); inner fits whose outcome is not used turn it off.
     """
 
     max_steps: int = 60
@@ -63,6 +67,7 @@ class FitOptions:
     restart_kind: str = "box"
     restart_count: int = 16
     restart_factor: float = 3.0
+    confirm_misfit: bool = True
 
     def __post_init__(self):
         if self.restart_kind not in ("box", "local"):
