@@ -95,8 +95,8 @@ def peaks_first(
         insist=list(insist),
         strategy=("window",),
         windows=windows,
-        # only the values are kept: no small-angle comparison, no quadratic, reach or
-        # tolerance check
+        # only the values are kept: no small-angle comparison, no quadratic, reach,
+        # tolerance or truncation check
         options=dataclasses.replace(
             options,
             path=path,
@@ -104,6 +104,7 @@ def peaks_first(
             quadratic_check=False,
             reach_check=False,
             tolerance_check=False,
+            truncation_check=False,
         ),
         progress=stream is not None,
         stream=stream,

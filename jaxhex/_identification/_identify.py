@@ -93,6 +93,7 @@ from ._starts import (
     start_point,
 )
 from ._tolerance import tightened, tolerance_check, tolerance_warnings
+from ._truncation import truncation_check, truncation_warnings
 
 STRATEGIES = ("modal", "spectrum", "peaks", "window", "smooth", "restart")
 DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
@@ -436,7 +437,8 @@ def identify(
     band = misfit_band(unc.dof)
     fit_labels = tuple(p.label for p in fit_free)
     warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof, reasons)
-    warns += tolerance_warnings(tolerance, refits=True)
+    truncation = truncation_check(final, result, unc, options, stream if progress else None)
+    warns += tolerance_warnings(tolerance, refits=True) + truncation_warnings(truncation)
     if small_angle is not None:  # the same comparison at the estimate
         finite_fit = finite_model
         for lab, h in held.items():
@@ -488,6 +490,7 @@ def identify(
         small_angle=small_angle,
         reach=tuple(reach),
         tolerance=tolerance,
+        truncation=truncation,
         start_stage=start_stage,
         combinations=tuple(result["combinations"]),
     )

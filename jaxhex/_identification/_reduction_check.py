@@ -1,8 +1,9 @@
 """The truncation-bias check of a fit on a reduced rod model: does condensing the rod
 modes above the band (`jaxhex.BandReduction`) move the estimate?
 
-As the tolerance check does for the solver's error: at the estimate the residuals are
-evaluated once more with the `full` model. Their change `Δr = r_full − r_reduced`
+As the tolerance check does for the solver's error, and by its rule
+(`_tolerance.predicted_shift`): at the estimate the residuals are evaluated once more
+with the `full` model. Their change `Δr = r_full − r_reduced`
 shifts the Gauss–Newton estimate by `δz = −J⁺ Δr` (J of the reduced model, at the
 estimate); in the fit's standard errors that is the bias the reduction causes, to first
 order. Above `SHIFT_LIMIT` the fit should be repeated with more modes kept (or the full
@@ -16,6 +17,7 @@ import numpy as np
 
 from ._least_squares import probe, residuals_at
 from ._problem import make_problem
+from ._tolerance import largest_shift, predicted_shift
 
 SHIFT_LIMIT = 0.1  # standard errors: a larger bias of the reduction calls for a refit
 
@@ -41,14 +43,12 @@ def reduction_shift(fit, records, free, *, reduced, full, max_steps: int = 100_0
     r, jac = np.asarray(state.residuals), np.asarray(state.jacobian)
     full_problem = make_problem(full, free, est, records, path=fit.path, max_steps=max_steps)
     r_full = residuals_at(z, full_problem, max_steps)
-    labels = [p.label for p in free]
-    if not (np.all(np.isfinite(r_full)) and np.all(np.isfinite(jac))):
-        return {"shift_se": float("inf"), "per_parameter": {}, "refit": True}
-    dz = np.linalg.lstsq(jac, r - r_full, rcond=None)[0]
-    dtheta = np.abs(np.asarray(problem.physical_slopes(z)) * dz)
     scaled = fit.error_basis == "scaled"
-    se = np.asarray(fit.standard_error_scaled if scaled else fit.standard_error, dtype=float)
-    counted = np.isfinite(se) & (se > 0)
-    per = {lab: float(d / s) for lab, d, s, c in zip(labels, dtheta, se, counted) if c}
-    shift = max(per.values(), default=0.0)
+    se = fit.standard_error_scaled if scaled else fit.standard_error
+    slopes = problem.physical_slopes(z)
+    shifts = predicted_shift(jac, r, r_full, slopes, se)
+    if shifts is None:
+        return {"shift_se": float("inf"), "per_parameter": {}, "refit": True}
+    per = {p.label: float(s) for p, s in zip(free, shifts) if np.isfinite(s)}
+    shift = largest_shift(shifts)
     return {"shift_se": shift, "per_parameter": per, "refit": shift > SHIFT_LIMIT}

@@ -37,6 +37,10 @@ class FitOptions:
     - `tolerance_check`: after an adaptive fit, predict the shift of the estimate when
       the residuals come from a solve at 1/100 of both tolerances; above 0.05 standard
       errors the last stage is fitted again there (`Identification.tolerance`).
+    - `truncation_check`: after a fit, predict the shift of the estimate when the rods'
+      modal series keeps twice the model's N modes (one residual evaluation of that
+      model); above 0.1 standard errors a warning says the N-mode intervals are too
+      narrow for the truncation (`Identification.truncation`).
     - `quadratic_check`: at a converged fit, check the quadratic model at ±2 standard
       errors along every direction and widen the errors where the cost rises less
       (2p extra evaluations of the residuals).
@@ -60,6 +64,7 @@ class FitOptions:
     quadratic_check: bool = True
     reach_check: bool = True
     tolerance_check: bool = True
+    truncation_check: bool = True
     restart_kind: str = "box"
     restart_count: int = 16
     restart_factor: float = 3.0
@@ -106,6 +111,12 @@ class Identification(eqx.Module):
       `rtol`, `atol` of the fit, `rtol_check`, `atol_check`, `shift_se` (the predicted
       largest shift at the check's tolerances, standard errors), `refit` (the last stage
       was fitted again at the check's tolerances, which the estimate then belongs to);
+      `truncation`: None (the check is off, or the fit failed), else the truncation
+      check (`FitOptions.truncation_check`): `n_modes` (N), `n_modes_check` (2N),
+      `shift_se` (the predicted largest shift from N to 2N modes per rod, standard
+      errors; None when skipped, inf when its simulation failed), `per_parameter`,
+      `warned` (above 0.1 SE: a warning), `skipped` (None, or why the check did not
+      run), `seconds` (its wall time);
       `start_stage`: which start the fit used and why (strategy `"modal"`): `used`
       (the modal start), `reason`, `pairs` (measured and model `f_n` (Hz), `ζ`, MAC),
       `fallback` (`"spectrum"` when the spectrum start followed, else None); `steps`,
@@ -156,6 +167,7 @@ class Identification(eqx.Module):
     small_angle: dict | None = None
     reach: tuple[dict, ...] = ()
     tolerance: dict | None = None
+    truncation: dict | None = None
     start_stage: dict | None = None
     combinations: tuple[dict, ...] = ()
 
@@ -265,6 +277,7 @@ class Identification(eqx.Module):
             "small_angle_kinematics": self.small_angle,
             "reach_tests": list(self.reach),
             "tolerance_check": self.tolerance,
+            "truncation_check": self.truncation,
             "start_stage": self.start_stage,
             "steps": self.steps,
             "starts": self.starts,

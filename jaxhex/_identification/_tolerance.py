@@ -29,6 +29,34 @@ def tightened(problem: Problem, factor: float = TIGHTER) -> Problem:
     )
 
 
+def predicted_shift(jac, r, r_other, slopes, se) -> np.ndarray | None:
+    """The shift of an estimate, per parameter in its standard errors, when its residuals
+    `r` (m,) become `r_other`: the Gauss–Newton step `δz = −J⁺ (r_other − r)` of the
+    fit's Jacobian `jac` (m, p), mapped to physical units by `slopes` (`dθ_j/dz_j`) and
+    divided by the standard errors `se` (p,). The shared rule of the checks that compare
+    two evaluations of the residuals at an estimate (tolerances, mode truncation, band
+    reduction). **Returns** `|δθ|/SE` (p,), NaN where the error is infinite or zero (a
+    direction the record does not determine has no shift), or None when `r_other` or the
+    Jacobian is not finite (that evaluation failed)."""
+    jac, r, r_other = np.asarray(jac), np.asarray(r), np.asarray(r_other)
+    if not (np.all(np.isfinite(r_other)) and np.all(np.isfinite(jac))):
+        return None
+    dz = np.linalg.lstsq(jac, r - r_other, rcond=None)[0]  # δz = −J⁺Δr
+    dtheta = np.abs(np.asarray(slopes) * dz)
+    se = np.asarray(se, dtype=float)
+    counted = np.isfinite(se) & (se > 0)
+    return np.where(counted, dtheta / np.where(counted, se, 1.0), np.nan)
+
+
+def largest_shift(shift: np.ndarray | None) -> float:
+    """The largest counted entry of a `predicted_shift` (0 if none is counted; `inf`
+    when the evaluation failed)."""
+    if shift is None:
+        return float("inf")
+    counted = shift[np.isfinite(shift)]
+    return float(np.max(counted)) if counted.size else 0.0
+
+
 def tolerance_shift(problem: Problem, z, r, jac, unc: Uncertainty, max_steps: int) -> dict:
     """The largest shift (standard errors of the fit's uncertainty `unc`) of the
     estimate at `z` (residuals `r`, Jacobian `jac`) when the residuals come from a solve
@@ -43,15 +71,9 @@ def tolerance_shift(problem: Problem, z, r, jac, unc: Uncertainty, max_steps: in
         "atol_check": float(tight.atol),
     }
     r_tight = residuals_at(np.asarray(z), tight, max_steps)
-    r, jac = np.asarray(r), np.asarray(jac)
-    if not (np.all(np.isfinite(r_tight)) and np.all(np.isfinite(jac))):
-        return out | {"shift_se": float("inf")}
-    dz = np.linalg.lstsq(jac, r - r_tight, rcond=None)[0]  # δz = −J⁺Δr
-    dtheta = np.abs(np.asarray(problem.physical_slopes(np.asarray(z))) * dz)
     se = unc.standard_error if problem.noise_known else unc.standard_error_scaled
-    counted = np.isfinite(se) & (se > 0)
-    shift = dtheta[counted] / se[counted]
-    return out | {"shift_se": float(np.max(shift)) if shift.size else 0.0}
+    slopes = problem.physical_slopes(np.asarray(z))
+    return out | {"shift_se": largest_shift(predicted_shift(jac, r, r_tight, slopes, se))}
 
 
 def tolerance_check(problem: Problem, result: dict, max_steps: int, stream=None) -> dict:
