@@ -49,6 +49,6 @@ def reduction_shift(fit, records, free, *, reduced, full, max_steps: int = 100_0
     shifts = predicted_shift(jac, r, r_full, slopes, se)
     if shifts is None:
         return {"shift_se": float("inf"), "per_parameter": {}, "refit": True}
-    per = {p.label: float(s) for p, s in zip(free, shifts) if np.isfinite(s)}
+    per = {p.label: float(s) for p, s in zip(free, shifts) if not np.isnan(s)}
     shift = largest_shift(shifts)
     return {"shift_se": shift, "per_parameter": per, "refit": shift > SHIFT_LIMIT}

@@ -53,7 +53,7 @@ def largest_shift(shift: np.ndarray | None) -> float:
     when the evaluation failed)."""
     if shift is None:
         return float("inf")
-    counted = shift[np.isfinite(shift)]
+    counted = shift[~np.isnan(shift)]
     return float(np.max(counted)) if counted.size else 0.0
 
 

@@ -8,8 +8,9 @@ error does. After the fit the residuals are evaluated once more at the estimate 
 as `Hexapod.with_options` does). Their change `Δr = r_2N − r_N` shifts the Gauss–Newton
 estimate by `δz = −J⁺ Δr` (J of the N-mode fit); in the fit's reported standard errors
 that is the bias of the truncation, to first order — the rule of the tolerance check
-(`_tolerance.predicted_shift`). It measures the step from N to 2N modes, a lower bound
-on the whole truncation's bias (the modes above 2N add to it, less and less).
+(`_tolerance.predicted_shift`). It measures the step from N to 2N modes only; the
+modes above 2N add their own, smaller shares, so the whole truncation usually shifts
+the estimate further (no bound: the shares need not share a sign).
 
 Above `SHIFT_LIMIT` the fit is **warned about, not fitted again**. The tolerance check
 can refit cheaply because the tolerances are data of the compiled program; the number
@@ -89,7 +90,7 @@ def truncation_shift(problem: Problem, z, r, jac, unc: Uncertainty, stream=None)
     shift = largest_shift(shifts)
     if shifts is not None:
         out["per_parameter"] = {
-            p.label: float(s) for p, s in zip(problem.free, shifts) if np.isfinite(s)
+            p.label: float(s) for p, s in zip(problem.free, shifts) if not np.isnan(s)
         }
     out |= {"shift_se": shift, "warned": not shift <= SHIFT_LIMIT, "skipped": None}
     out["seconds"] = time.perf_counter() - t0
