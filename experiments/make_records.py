@@ -13,7 +13,9 @@ Any robot: a `RecordSpec` names the robot's TOML (`config`, read through
 `phase = 0`) or `step` (raised-cosine ramp, `rise_time > 0`), as `jaxhex.signal_from_dict`
 reads them (`Drive`). `commented_toml` writes a robot TOML with a comment on every value.
 `--robustness` hands over to `experiments/robustness_records.py`, the robustness
-benchmark's 24 records, each on a robot of its own.
+benchmark's 30 records, each on a robot of its own. A `sampled` table (`target =
+"drive"`) with the spec's `samples` drives the rods by the natural cubic spline through
+those samples (docs/records.md), written as the CSV's `d_k` columns of the driven rods.
 
 "Data that no one can tune to": jaxhex identifies its parameters from these records, so
 they must not come from jaxhex's own model (an inverse crime). The generator shares
@@ -90,6 +92,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.interpolate import CubicSpline
 from scipy.linalg import eigh
 
 from jaxhex import atomic_path  # file writing only, no model code
@@ -363,7 +366,10 @@ class Drive:
       `packet`);
     - harmonic `A sin(ω t + ψ)` from t = 0 (kind `harmonic`, `ω = 2π frequency`);
     - raised-cosine step `A (1 − cos(π (t − t_0)/τ_r))/2` on `[t_0, t_0 + τ_r]`, then
-      `A` (kind `step`, `τ_r = rise_time`).
+      `A` (kind `step`, `τ_r = rise_time`);
+    - sampled `d_k` (kind `sampled`, the CSV's `d1…d6` columns): `samples[i]` at
+      `t = i·SAMPLE`, joined by the natural cubic spline through every sample (as
+      docs/records.md states), the end values held outside.
 
     Per-rod arrays `(6,)`; a rod without a term has amplitude 0 in it.
     """
@@ -377,6 +383,7 @@ class Drive:
     step_amplitude: np.ndarray = field(default_factory=lambda: np.zeros(6))
     step_start: np.ndarray = field(default_factory=lambda: np.zeros(6))
     step_rise: np.ndarray = field(default_factory=lambda: np.ones(6))
+    samples: np.ndarray | None = None  # (n, 6) sampled drive at t = i·SAMPLE (kind sampled)
 
     @classmethod
     def zero(cls) -> Drive:
@@ -391,7 +398,27 @@ class Drive:
         harmonic = self.harmonic_amplitude * np.sin(self.harmonic_omega * t + self.harmonic_phase)
         ramp = np.clip((t - self.step_start) / self.step_rise, 0.0, 1.0)
         step = self.step_amplitude * 0.5 * (1.0 - np.cos(np.pi * ramp))
-        return pulse + harmonic + step
+        out = pulse + harmonic + step
+        if self.samples is not None:
+            out = out + self.spline()(np.clip(t[..., 0], 0.0, self.sampled_end()))
+        return out
+
+    def spline(self) -> CubicSpline:
+        """The natural cubic spline through the samples (scipy's, not jaxhex's)."""
+        ts = np.arange(self.samples.shape[0]) * SAMPLE
+        return CubicSpline(ts, self.samples, axis=0, bc_type="natural")
+
+    def sampled_end(self) -> float:
+        return (self.samples.shape[0] - 1) * SAMPLE
+
+    def spline_pieces(self) -> np.ndarray:
+        """Per sample interval the cubic's coefficients `(c_3, c_2, c_1, c_0)` in the
+        time since the interval's start, shape `(n, 4, 6)`; the last piece is the end
+        value held (`(0, 0, 0, d_n)`)."""
+        coef = np.moveaxis(self.spline().c, 0, 1)  # (n − 1, 4, 6)
+        hold = np.zeros((1, 4, 6))
+        hold[0, 3] = self.samples[-1]
+        return np.concatenate([coef, hold])
 
     @property
     def harmonic(self) -> bool:
@@ -399,11 +426,11 @@ class Drive:
 
     def end(self) -> float | None:
         """End (s) of the last pulse or step ramp; None for a drive with a harmonic (it
-        never ends) or without any term."""
+        never ends), a sampled drive or without any term."""
         ends = [(self.start + self.duration)[self.amplitude != 0.0]]
         ends.append((self.step_start + self.step_rise)[self.step_amplitude != 0.0])
         ends = np.concatenate(ends)
-        if self.harmonic or ends.size == 0:
+        if self.harmonic or self.samples is not None or ends.size == 0:
             return None
         return float(np.max(ends))
 
@@ -435,8 +462,9 @@ class Drive:
         }
 
     def params(self) -> dict:
-        """The drive's arrays for the vector field."""
-        return {
+        """The drive's arrays for the vector field (`spline`: only for a sampled drive)."""
+        extra = {} if self.samples is None else {"spline": self.spline_pieces()}
+        return extra | {
             "amplitude": self.amplitude,
             "start": self.start,
             "duration": self.duration,
@@ -454,16 +482,28 @@ _EXCITATION_KEYS = {
     "packet": {"kind", "amplitude", "duration", "spacing", "start", "rods"},
     "harmonic": {"kind", "rod", "amplitude", "frequency", "phase"},
     "step": {"kind", "rod", "amplitude", "start", "rise_time"},
+    "sampled": {"kind", "target"},
 }
 
 
-def drive_from_tables(tables: Sequence[Mapping]) -> Drive:
+def drive_from_tables(tables: Sequence[Mapping], samples: np.ndarray | None = None) -> Drive:
     """The drive of `[[excitation]]` tables (docs/records.md; every key given, drive
     target only). A rod gets at most one term of each kind; a harmonic must start at
     rest (`phase = 0`: the reference starts from rest with `d(0) = 0`) and a step needs a
     ramp (`rise_time > 0`: an ideal step would ring in every FE mode, which no element
-    count resolves)."""
+    count resolves). A `sampled` table (`target = "drive"`) takes `samples`, the
+    `d1…d6` columns `(n, 6)` at the record's samples, starting at rest (`d(0) = 0`)."""
     arr = {k: v.copy() for k, v in Drive.zero().params().items()}
+    sampled = [t for t in tables if t.get("kind") == "sampled"]
+    if len(sampled) > 1 or (samples is not None) != bool(sampled):
+        raise ValueError("a sampled drive needs exactly one sampled table and its samples")
+    if sampled:
+        if sampled[0].get("target") != "drive":
+            raise ValueError("the reference has no base motion: sampled target must be 'drive'")
+        samples = np.asarray(samples, dtype=float)
+        if samples.ndim != 2 or samples.shape[1] != 6 or np.any(samples[0] != 0.0):
+            raise ValueError("sampled drive: shape (n, 6), starting at d(0) = 0")
+        tables = [t for t in tables if t.get("kind") != "sampled"]
     used = {"pulse": set(), "harmonic": set(), "step": set()}
 
     def claim(term, rod):
@@ -503,7 +543,7 @@ def drive_from_tables(tables: Sequence[Mapping]) -> Drive:
             k = claim("step", tab["rod"])
             arr["step_amplitude"][k], arr["step_start"][k] = tab["amplitude"], tab["start"]
             arr["step_rise"][k] = tab["rise_time"]
-    return Drive(**arr)
+    return Drive(**arr, samples=samples)
 
 
 # --- the reference model -------------------------------------------------------------
@@ -525,8 +565,9 @@ class State(NamedTuple):
 
 def _vector_field(t, s: State, pieces, par) -> State:
     """`ds/dt` at time `t`; `pieces` are three (6,) masks decided at the step's start:
-    the rod's half-sine pulse covers this step, its step ramp covers it, the ramp is over."""
-    on, ramp, after = pieces
+    the rod's half-sine pulse covers this step, its step ramp covers it, the ramp is over;
+    with a sampled drive (`par["spline"]`) a fourth entry, the step's sample interval."""
+    on, ramp, after = pieces[:3]
     phase = (t - par["start"]) / par["duration"]
     d = jnp.where(on, par["amplitude"] * jnp.sin(jnp.pi * phase), 0.0)
     d_rate = jnp.where(
@@ -540,6 +581,11 @@ def _vector_field(t, s: State, pieces, par) -> State:
     rs = jnp.pi * (t - par["step_start"]) / rise
     d = d + jnp.where(ramp, 0.5 * a * (1.0 - jnp.cos(rs)), jnp.where(after, a, 0.0))
     d_rate = d_rate + jnp.where(ramp, 0.5 * a * jnp.pi / rise * jnp.sin(rs), 0.0)
+    if "spline" in par:  # traced only for a sampled drive: the other graphs are unchanged
+        c3, c2, c1, c0 = (par["spline"][pieces[3], j] for j in range(4))
+        tau = t - pieces[3] * SAMPLE
+        d = d + ((c3 * tau + c2) * tau + c1) * tau + c0
+        d_rate = d_rate + (3.0 * c3 * tau + 2.0 * c2) * tau + c1
     u_top, v_top = s.u[:, -1], s.v[:, -1]
     w = jnp.clip((par["A_2"] - jnp.abs(u_top - d)) / (par["A_2"] - par["A_1"]), 0.0, 1.0)
     c = par["C_a"] + w * (par["C_m"] - par["C_a"])  # exactly C when C_m = C_a
@@ -582,6 +628,8 @@ def _integrate(par, y0: State, windows, h, substeps, *, n_samples: int):
         on = (n >= windows["pulse_on"]) & (n < windows["pulse_off"])
         ramp = (n >= windows["ramp_on"]) & (n < windows["ramp_off"])
         pieces = (on, ramp, n >= windows["ramp_off"])
+        if "spline" in par:  # the sample interval; knots fall on step boundaries
+            pieces += (jnp.minimum(n // substeps, par["spline"].shape[0] - 1),)
         k1 = _vector_field(t, s, pieces, par)
         k2 = _vector_field(t + 0.5 * h, axpy(0.5 * h, k1, s), pieces, par)
         k3 = _vector_field(t + 0.5 * h, axpy(0.5 * h, k2, s), pieces, par)
@@ -731,6 +779,7 @@ class RecordSpec:
     config: Path | None = None  # the robot's TOML (default: the prototype's)
     sensors: Sequence = SENSORS  # (name, point in platform axes, beam direction)
     sensor_scale: float = 0.15  # m: rotations as displacements in the observability check
+    samples: np.ndarray | None = None  # (n, 6) sampled drive (with a `sampled` table)
 
 
 def sensor_matrix(sensors) -> np.ndarray:
@@ -1096,7 +1145,7 @@ def fuzzy_config_text(prototype: Path = PROTOTYPE) -> str:
 def run_record(spec: RecordSpec, robot: Robot, n_e: int, substeps: int) -> dict:
     """Simulate and measure one record (nothing written)."""
     sensors = sensor_tables(spec.sensors, spec.sensor_scale)
-    drive = drive_from_tables(spec.excitation)
+    drive = drive_from_tables(spec.excitation, spec.samples)
     n_samples = int(round(spec.duration / SAMPLE)) + 1
     sim = Reference(robot, spec.law, n_e, substeps).simulate(drive, n_samples)
     clean = sensor_readings(sensors, sim["pos"], rotations(sim["quat"]))
@@ -1115,6 +1164,8 @@ def write_record(spec: RecordSpec, robot: Robot, out: Path, n_e: int, substeps: 
     end = res["drive"].end()
     free = ts >= (end if end is not None else np.inf)
     kinks = "pulse and ramp kinks" if np.any(res["drive"].step_amplitude) else "pulse kinks"
+    if spec.samples is not None:
+        kinks = "the sampled drive's spline knots (every sample)"
     meta = {
         "generator": "experiments/make_records.py",
         "reference_model": (
@@ -1164,8 +1215,15 @@ def write_record(spec: RecordSpec, robot: Robot, out: Path, n_e: int, substeps: 
         "excitation": spec.excitation,
         "truth": truth_table(robot, spec.law),
     }
-    text = csv_text(ts, res["read"], names)
-    check_csv(text, names, res["read"])
+    columns = res["read"]
+    if spec.samples is not None:  # the drive columns d_k of the driven rods
+        driven = [k for k in range(6) if np.any(spec.samples[:, k] != 0.0)]
+        names = names + [f"d{k + 1}" for k in driven]
+        columns = np.hstack([columns, spec.samples[:, driven]])
+        if spec.samples.shape[0] != ts.size:
+            raise AssertionError("the sampled drive has not one value per sample")
+    text = csv_text(ts, columns, names)
+    check_csv(text, names, columns)
     size = len(text.encode())
     if size > 200_000:
         raise AssertionError(f"{csv_path}: CSV is {size} bytes (> 200 kB)")

@@ -1,7 +1,7 @@
-"""The robustness benchmark's records: 24 synthetic records, each on a robot of its own.
+"""The robustness benchmark's records: 30 synthetic records, each on a robot of its own.
 
 Usage: python -m experiments.make_records --robustness [--out data/records/robustness]
-       [--only r07] [--list]          (the whole set: a few minutes on 2 cores)
+       [--only r07,r25] [--list]      (the whole set: a few minutes on 2 cores)
 
 Every record comes from the finite-element reference of `experiments/make_records.py`
 (the same independent model as the shipped records) on a robot drawn here and written
@@ -9,19 +9,33 @@ first as a robot TOML (`robots/rNN.toml`, valid for `jaxhex.load_config`, every 
 commented with how it was drawn), which the generator then reads back like any robot.
 Writes, per record, `rNN_<geometry>_<excitation>_<rods>.csv` + sidecar (`[truth]` under
 the robot-schema names, `[meta]` with the seeds) and `robots/rNN.toml`; and
-`manifest.toml` over the set (`write_manifest`). Deterministic: a rerun writes the same
-bytes.
+`manifest.toml` over the set (`write_manifest`; with `--only` the named records' entries
+are replaced or added and the others kept as written). Deterministic: a rerun writes the
+same bytes.
 
 The design (`DESIGN`) crosses three geometries (the prototype's layout, a round 6-6 with
 its own radii, height, pair gaps, platform mass and full inertia tensor, the regular
 octahedron), the four excitation kinds (impulse, packet, harmonic, step) and linear or
 fuzzy rods, with the rods' first fixed–fixed mode below or above the 1 kHz Nyquist rate
 of the 0.5 ms sampling (fuzzy rods also straddling it: below at `C_m`, above at `C_a`).
+Records r01…r24 are that cross; r25…r30 (`_WIDENED`) widen it with robots unlike
+them and drives given as sampled `d_k` columns (`[[excitation]] kind = "sampled"`, the
+reference driven by the natural cubic spline through exactly the written samples):
 
-Drawn per robot (NumPy `default_rng([SEED, 2000 + i, purpose])`, record i = 1…24):
+- r25, r26: a wide, flat, heavy 6-6 (`wide`: base radius 0.40–0.55 m, platform radius
+  0.75–0.95 of it, height 0.12–0.20 m, a thick steel disc and a 20–60 kg payload, so
+  140–180 kg with a full inertia tensor), linear rods below Nyquist under a sampled
+  harmonic (r25), above it under a sampled chirp through the platform modes (r26);
+- r27: a round 6-6 with stiff rods (`C` ≥ 1.5e7 N/m) on hinges ten or more times
+  softer (`c_h` in 1e6–2e6 N/m): the series stiffness dominates; an impulse;
+- r28: the octahedron, soft rods, a sampled packet of sin² pulses;
+- r29: the wide robot with fuzzy rods straddling Nyquist, a sampled packet ("through");
+- r30: a round 6-6, soft rods, independent band-limited multisines on all six rods.
+
+Drawn per robot (NumPy `default_rng([SEED, 2000 + i, purpose])`, record i = 1…30):
 
 - rods: steel (7850 kg/m³), section, hinge mass, hinge stiffness `c_h` log-uniform in
-  1e6–5e7 N/m, hinge damping 100–2500 N·s/m, drive damping, one ξ for all modes
+  1e6–5e7 N/m (r27: 1e6–2e6), hinge damping 100–2500 N·s/m, drive damping, one ξ for all modes
   log-uniform in 0.001–0.01; `C` (or `C_m` and `C_a = r C_m`, r in 2–3) log-uniform in
   the part of 0.5e6–3e7 N/m that puts every rod's first mode `√(C/m_r)/2` on the
   design's side of Nyquist (≤ 800 Hz, ≥ 1250 Hz; straddling: `C_m` ≤ 900 Hz, `C_a` ≥
@@ -34,12 +48,13 @@ Drawn per robot (NumPy `default_rng([SEED, 2000 + i, purpose])`, record i = 1…
   observe all six platform coordinates (condition number < 100 with rotations counted as
   rim displacements);
 - the excitation's details (rod, pulse length, spacing, frequency, rise time, length
-  of the record 0.2–0.5 s). Its amplitude follows a rule measured on a coarse version
-  of the same FE model (`PILOT_ELEMENTS` per rod): linear rods reach a drawn peak
-  reading (15–150 µm); fuzzy rods reach a peak elongation set by the record's
-  amplitude plan (`PLANS`) relative to its breakpoints, so some records cross `A_1` and
-  `A_2` and others stay below `A_1`, unless a reading would pass `READING_CAP`
-  (`choose_amplitude`).
+  of the record 0.2–0.5 s); a sampled drive's shape (`sampled_shape`, below 250 Hz so
+  that the spline through the samples follows it), stated in `[meta] sampled_drive`.
+  Its amplitude follows a rule measured on a coarse version of the same FE model
+  (`PILOT_ELEMENTS` per rod): linear rods reach a drawn peak reading (15–150 µm);
+  fuzzy rods reach a peak elongation set by the record's amplitude plan (`PLANS`)
+  relative to its breakpoints, so some records cross `A_1` and `A_2` and others stay
+  below `A_1`, unless a reading would pass `READING_CAP` (`choose_amplitude`).
 
 The manifest states per record what it holds, measured on the record's own run: the
 rods' first-mode frequencies against Nyquist, the elongation regimes the rods visit
@@ -103,11 +118,14 @@ SCHEMA = {"c_h": "hinge_stiffness", "xi": "modal_damping"}  # CLI name → robot
 
 @dataclass(frozen=True)
 class Design:
-    geometry: str  # "prototype" | "round" | "octahedron"
-    excitation: str  # "impulse" | "packet" | "harmonic" | "step"
+    geometry: str  # "prototype" | "round" | "octahedron" | "wide"
+    excitation: str  # "impulse" | "packet" | "harmonic" | "step" | "sampled"
     rods: str  # "linear" | "fuzzy"
     side: str  # rod first mode vs Nyquist: "below" | "above" | "straddles" (fuzzy)
     plan: str | None = None  # fuzzy: a key of PLANS
+    shape: str | None = None  # sampled: the drive columns' shape, a key of SHAPES
+    hinge: tuple[float, float] | None = None  # c_h range (N/m), default HINGE_RANGE
+    c_min: float | None = None  # a floor (N/m) on C's range (with `hinge`: c_h ≪ C)
 
 
 _KINDS = ("impulse", "packet", "harmonic", "step")
@@ -136,11 +154,29 @@ _FUZZY = {  # (side, plan) per excitation kind
         ("below", "large"),
     ),
 }
+# r25…r30: robots unlike r01…r24 (the wide, flat, heavy 6-6; a round 6-6 whose hinges
+# are far softer than its rods) and drives given as sampled d_k columns.
+_WIDENED = (
+    Design("wide", "sampled", "linear", "below", shape="harmonic"),
+    Design("wide", "sampled", "linear", "above", shape="chirp"),
+    Design("round", "impulse", "linear", "above", hinge=(1e6, 2e6), c_min=1.5e7),
+    Design("octahedron", "sampled", "linear", "below", shape="packet"),
+    Design("wide", "sampled", "fuzzy", "straddles", "through", shape="packet"),
+    Design("round", "sampled", "linear", "below", shape="noise"),
+)
 DESIGN = tuple(
     [Design(g, k, "linear", s) for g, sides in _LINEAR_SIDES.items() for k, s in zip(_KINDS, sides)]
     + [Design(g, k, "fuzzy", s, p) for g, row in _FUZZY.items() for k, (s, p) in zip(_KINDS, row)]
+    + list(_WIDENED)
 )
-SHORT = {"prototype": "proto", "round": "round", "octahedron": "octa"}
+SHORT = {"prototype": "proto", "round": "round", "octahedron": "octa", "wide": "wide"}
+HINGE_RANGE = (1e6, 5e7)  # N/m
+SHAPES = {  # sampled drives (unit peak; `sampled_shape`)
+    "harmonic": "a harmonic amid the lowest platform modes on one rod or all, raised-cosine onset",
+    "chirp": "a linear chirp through the platform modes on one or two rods, tapered, then free",
+    "packet": "a packet of raised-cosine (sin²) pulses, one per rod in a drawn order",
+    "noise": "independent band-limited multisines on all six rods, raised-cosine onset",
+}
 
 
 def record_name(i: int) -> str:
@@ -216,6 +252,29 @@ def draw_geometry(design: Design, rng, tag: str) -> tuple[list, list, dict]:
             },
         )
         joint_radius = g["platform_radius"]
+    elif design.geometry == "wide":
+        base = sig(rng.uniform(0.40, 0.55))
+        g = {
+            "kind": "six_six",
+            "base_radius": base,
+            "platform_radius": sig(base * rng.uniform(0.75, 0.95)),
+            "height": sig(rng.uniform(0.12, 0.20)),
+            "base_gap_deg": sig(rng.uniform(8.0, 30.0)),
+            "platform_gap_deg": sig(rng.uniform(8.0, 30.0)),
+        }
+        geometry = _rows(
+            g,
+            {
+                "kind": "a wide, flat 6-6 with crossing pairs "
+                "(platform almost as wide as the base)",
+                "base_radius": f"m: uniform in [0.40, 0.55], {tag}",
+                "platform_radius": f"m: base_radius × uniform in [0.75, 0.95], {tag}",
+                "height": f"m: uniform in [0.12, 0.20] (flat: rods steeply inclined), {tag}",
+                "base_gap_deg": f"deg: uniform in [8, 30], {tag}",
+                "platform_gap_deg": f"deg: uniform in [8, 30], {tag}",
+            },
+        )
+        joint_radius = g["platform_radius"]
     else:
         g = {"kind": "octahedron", "edge": sig(rng.uniform(0.32, 0.55))}
         geometry = _rows(
@@ -227,13 +286,16 @@ def draw_geometry(design: Design, rng, tag: str) -> tuple[list, list, dict]:
         )
         joint_radius = g["edge"] / math.sqrt(3.0)
     # Platform: a disc (radius R, thickness t) with a payload cube (side a) hung below
-    # it off-centre; mass and inertia about the combined centre of mass (the pole).
+    # it off-centre; mass and inertia about the combined centre of mass (the pole). The
+    # wide robot's is heavy: a thick steel plate and a large payload.
+    heavy = design.geometry == "wide"
     radius = joint_radius * rng.uniform(1.1, 1.35)
-    thick = rng.uniform(0.012, 0.03)
+    thick = rng.uniform(*((0.015, 0.025) if heavy else (0.012, 0.03)))
     material = ("aluminium", 2700.0) if rng.uniform() < 0.5 else ("steel", 7850.0)
+    material = ("steel", 7850.0) if heavy else material
     m_d = material[1] * math.pi * radius**2 * thick
-    m_p = rng.uniform(0.5, 8.0)
-    side = rng.uniform(0.05, 0.12)
+    m_p = rng.uniform(*((20.0, 60.0) if heavy else (0.5, 8.0)))
+    side = rng.uniform(*((0.15, 0.3) if heavy else (0.05, 0.12)))
     offset = np.array(
         [rng.uniform(-0.4, 0.4) * radius, rng.uniform(-0.4, 0.4) * radius, -rng.uniform(0.04, 0.12)]
     )
@@ -288,18 +350,23 @@ def draw_rods(design: Design, rng, lengths: np.ndarray, tag: str) -> tuple[list,
         ratio = round(rng.uniform(2.0, 3.0), 2) if design.rods == "fuzzy" else 1.0
         m_r = density * area * lengths
         lo, hi = _side_interval(design.side, m_r.min(), m_r.max(), ratio)
+        lo = max(lo, design.c_min or lo)
         if lo < 0.8 * hi:
             break
     else:
         raise RuntimeError(f"{tag}: no section puts the rods {design.side} Nyquist")
+    hinge = design.hinge or HINGE_RANGE
+    soft = " (hinges far softer than the rods)" if design.hinge else ""
     rods = [
         ("density", density, "kg/m³: steel rods"),
         ("area", area, f"m²: log-uniform in [1.5e-4, 4e-4], {tag}"),
         ("joint_mass", sig(rng.uniform(0.1, 0.5)), f"kg: uniform in [0.1, 0.5], {tag}"),
         (
             "hinge_stiffness",
-            sig(log_uniform(rng, 1e6, 5e7)),
-            f"N/m: c_h log-uniform in [1e6, 5e7], {tag}",
+            sig(log_uniform(rng, *hinge)),
+            f"N/m: c_h log-uniform in [{hinge[0]:.0e}, {hinge[1]:.0e}]{soft}, {tag}".replace(
+                "e+0", "e"
+            ),
         ),
         (
             "hinge_damping",
@@ -330,7 +397,9 @@ def draw_rods(design: Design, rng, lengths: np.ndarray, tag: str) -> tuple[list,
                 "C",
                 c,
                 f"N/m: log-uniform in [{lo:.3g}, {hi:.3g}] ({where[design.side]}: "
-                f"{span(f1)} Hz, Nyquist {NYQUIST:.0f} Hz), {tag}",
+                f"{span(f1)} Hz, Nyquist {NYQUIST:.0f} Hz"
+                + (f"; C ≥ {design.c_min:.3g}" if design.c_min else "")
+                + f"), {tag}",
             ),
         ]
         return rods, stiffness
@@ -498,6 +567,76 @@ def excitation_shape(i: int, robot: mr.Robot, law) -> tuple[dict, float]:
     return table, float(rng.choice([0.2, 0.3]))
 
 
+def _onset(t: np.ndarray, length: float) -> np.ndarray:
+    """Raised-cosine onset over `length` (s): 0 with zero slope at t = 0, then 1."""
+    return 0.5 * (1.0 - np.cos(np.pi * np.clip(t / length, 0.0, 1.0)))
+
+
+def sampled_shape(i: int, robot: mr.Robot, law) -> tuple[dict, float, np.ndarray, dict]:
+    """A sampled drive of unit peak: the `[[excitation]]` table, the record's length (s),
+    the unit drive `(n, 6)` at the samples (`d(0) = 0`, at rest) and its description
+    for `[meta]`. Every shape stays below 250 Hz (8 samples a period), where the spline
+    through the samples follows the drawn signal."""
+    design = DESIGN[i - 1]
+    rng = np.random.default_rng(seed(i, EXCITATION))
+    ms = 1e-3
+    duration = float(rng.choice([0.3, 0.4, 0.5]))
+    n = int(round(duration / mr.SAMPLE)) + 1
+    t = np.arange(n) * mr.SAMPLE
+    unit = np.zeros((n, 6))
+    modes = platform_modes(robot, law.secant(np.zeros(6)))
+    f_low, f_high = float(modes[0]), float(modes[-1])
+    info: dict = {"shape": design.shape, "what": SHAPES[design.shape]}
+    if design.shape == "harmonic":
+        frequency = round(f_low * rng.uniform(0.6, 1.5), 1)  # amid the lowest modes
+        rod = int(rng.integers(0, 7))
+        onset = float(rng.choice([10.0, 20.0, 30.0])) * ms
+        wave = _onset(t, onset) * np.sin(2 * np.pi * frequency * t)
+        unit[:, [rod - 1] if rod else slice(None)] = wave[:, None]
+        info |= {"rods": [rod] if rod else [1, 2, 3, 4, 5, 6], "frequency": frequency}
+        info["onset"] = onset
+    elif design.shape == "chirp":
+        f0 = round(0.3 * f_low, 1)
+        f1 = round(min(1.3 * f_high, 250.0), 1)
+        rods = sorted(int(r) + 1 for r in rng.permutation(6)[: int(rng.integers(1, 3))])
+        sweep = round(duration * rng.uniform(0.55, 0.75), 3)
+        taper = 10 * ms
+        phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) * t**2 / sweep)
+        window = _onset(t, taper) * _onset(sweep - t, taper)
+        unit[:, [r - 1 for r in rods]] = (window * np.sin(phase))[:, None]
+        info |= {"rods": rods, "f_start": f0, "f_end": f1, "sweep": sweep, "taper": taper}
+    elif design.shape == "packet":
+        rods = [int(r) + 1 for r in rng.permutation(6)[: int(rng.integers(3, 7))]]
+        width = float(rng.choice([3.0, 4.0, 5.0] if design.rods == "linear" else [5.0, 6.0, 8.0]))
+        spacing = float(rng.choice([15.0, 20.0, 25.0, 30.0])) * ms
+        start, width = 2 * ms, width * ms
+        for j, rod in enumerate(rods):
+            x = (t - start - j * spacing) / width
+            unit[:, rod - 1] += np.where((x >= 0) & (x <= 1), np.sin(np.pi * x) ** 2, 0.0)
+        info |= {"rods": rods, "start": start, "spacing": spacing, "width": width}
+    else:  # noise: a multisine per rod, frequencies and phases drawn
+        f_lo, f_hi = round(0.2 * f_low, 1), round(min(1.2 * f_high, 200.0), 1)
+        count, onset = 40, 20 * ms
+        for k in range(6):
+            freq = rng.uniform(f_lo, f_hi, count)
+            phase = rng.uniform(0.0, 2 * np.pi, count)
+            unit[:, k] = np.sin(2 * np.pi * freq[None] * t[:, None] + phase[None]).sum(axis=1)
+        unit *= _onset(t, onset)[:, None]
+        info |= {"rods": [1, 2, 3, 4, 5, 6], "band": [f_lo, f_hi], "lines_per_rod": count}
+        info["onset"] = onset
+    unit[0] = 0.0
+    unit /= np.max(np.abs(unit))
+    info["platform_modes"] = [round(f_low, 1), round(f_high, 1)]
+    return {"kind": "sampled", "target": "drive"}, duration, unit, info
+
+
+def sampled_values(unit: np.ndarray, amplitude: float) -> np.ndarray:
+    """The drive columns: `amplitude · unit` as the CSV writes them (7 digits), so the
+    reference is driven by exactly the values a reader gets."""
+    flat = [float(f"{x:.6e}") for x in (amplitude * unit).ravel()]
+    return np.array(flat).reshape(unit.shape) + 0.0
+
+
 def substeps_for(robot: mr.Robot, law, n_e: int) -> int:
     """RK4 steps per sample so that the stiffest chain mode (at the largest stiffness of
     the law, hinge spring on the top node) has `h·ω ≤ OMEGA_STEP`."""
@@ -517,7 +656,7 @@ def scaled(table: dict, amplitude: float) -> dict:
     return {**table, "amplitude": amplitude}
 
 
-def choose_amplitude(i: int, robot, law, table, duration, sensors) -> tuple[float, str]:
+def choose_amplitude(i: int, robot, law, table, duration, sensors, unit=None) -> tuple[float, str]:
     """The drive amplitude (m, 2 significant digits) by the record's rule, measured on
     the coarse pilot model; and the rule in words.
 
@@ -541,7 +680,11 @@ def choose_amplitude(i: int, robot, law, table, duration, sensors) -> tuple[floa
         rule = f"plan '{design.plan}': peak |elongation| {words} = {target * 1e6:.2f} µm"
     amplitude, capped = 10e-6, False
     for _ in range(8):
-        sim = pilot.simulate(mr.drive_from_tables([scaled(table, amplitude)]), PILOT_SAMPLES)
+        if unit is None:
+            drive = mr.drive_from_tables([scaled(table, amplitude)])
+        else:  # (the pilot runs on past the record with the last value held)
+            drive = mr.drive_from_tables([table], sampled_values(unit, amplitude))
+        sim = pilot.simulate(drive, PILOT_SAMPLES)
         clean = mr.sensor_readings(sensors, sim["pos"][:n], mr.rotations(sim["quat"][:n]))
         peak = float(np.max(np.abs(clean)))
         if design.rods == "linear":
@@ -645,11 +788,21 @@ def build(i: int, out: Path) -> tuple[mr.RecordSpec, mr.Robot]:
     robot, law = mr.load_robot(robot_path), mr.load_law(robot_path)
     layout, scale = draw_sensors(i, disc)
     sensors = mr.sensor_tables(layout, scale)
-    table, duration = excitation_shape(i, robot, law)
-    amplitude, rule = choose_amplitude(i, robot, law, table, duration, sensors)
-    table = scaled(table, amplitude)
+    unit, samples, extra = None, None, {}
+    if design.excitation == "sampled":
+        table, duration, unit, info = sampled_shape(i, robot, law)
+        extra = {"sampled_drive": info}
+    else:
+        table, duration = excitation_shape(i, robot, law)
+    amplitude, rule = choose_amplitude(i, robot, law, table, duration, sensors, unit)
+    if unit is None:
+        table = scaled(table, amplitude)
+    else:
+        samples = sampled_values(unit, amplitude)
+        extra["sampled_drive"] |= {"peak": amplitude, "columns": "d_k of the driven rods"}
     kind = {"impulse": "half-sine drive impulse", "packet": "packet of half-sine drive impulses"}
     kind |= {"harmonic": "harmonic drive", "step": "raised-cosine drive step"}
+    kind |= {"sampled": f"sampled drive columns, {design.shape}"}
     desc = (
         f"robustness benchmark {record_name(i)}: {design.geometry} geometry, {design.rods} "
         f"rods (first mode {design.side} Nyquist), {kind[design.excitation]} "
@@ -662,6 +815,7 @@ def build(i: int, out: Path) -> tuple[mr.RecordSpec, mr.Robot]:
         "sensor_seed": seed(i, SENSORS),
         "excitation_seed": seed(i, EXCITATION),
         "amplitude_rule": rule,
+        **extra,
     }
     spec = mr.RecordSpec(
         record_name(i),
@@ -675,6 +829,7 @@ def build(i: int, out: Path) -> tuple[mr.RecordSpec, mr.Robot]:
         config=robot_path,
         sensors=layout,
         sensor_scale=scale,
+        samples=samples,
     )
     return spec, robot
 
@@ -710,6 +865,7 @@ def generate(i: int, out: Path) -> dict:
         "robot": f"robots/r{i:02d}.toml",
         "geometry": design.geometry,
         "excitation": design.excitation,
+        **({"drive_shape": design.shape} if design.shape else {}),
         "rods": design.rods,
         "duration": spec.duration,
         "n_elements": N_ELEMENTS,
@@ -814,7 +970,7 @@ def select_many(names: Sequence[str]) -> list[int]:
 
 
 def select(only: str | None) -> list[int]:
-    return select_many([only]) if only else list(range(1, len(DESIGN) + 1))
+    return select_many(only.split(",")) if only else list(range(1, len(DESIGN) + 1))
 
 
 def markdown_table(out: Path = OUT) -> str:
@@ -851,7 +1007,11 @@ def markdown_table(out: Path = OUT) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="The robustness benchmark's records.")
     parser.add_argument("--out", type=Path, default=OUT, help="output directory")
-    parser.add_argument("--only", help="one record (r07 or its full name); no manifest then")
+    parser.add_argument(
+        "--only",
+        help="records (r07 or full names, comma separated); their manifest entries are "
+        "replaced or added, the others kept as written",
+    )
     parser.add_argument("--list", action="store_true", help="list the records and exit")
     parser.add_argument(
         "--table", action="store_true", help="print the shipped set as a Markdown table and exit"
@@ -879,8 +1039,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             flush=True,
         )
         entries.append(e)
-    if not args.only:
-        write_manifest(entries, out)
+    if args.only and (out / "manifest.toml").is_file():  # merge into the shipped manifest
+        kept = tomllib.loads((out / "manifest.toml").read_text(encoding="utf-8"))["record"]
+        new = {e["name"] for e in entries}
+        entries = sorted(
+            [e for e in kept if e["name"] not in new] + entries, key=lambda e: e["name"]
+        )
+    write_manifest(entries, out)
     print(f"total {time.perf_counter() - total:.1f} s")
     return 0
 

@@ -58,14 +58,22 @@ def test_records_load_with_their_robot(loaded):
         assert record.config.resolve() == (BENCH / e["robot"]).resolve()
         assert model.n_modes == 4 and robot["model"]["n_modes"] == 4
         assert model.geometry is not None
-        assert robot["geometry"]["kind"] == {"prototype": "six_six", "round": "six_six"}.get(
-            e["geometry"], e["geometry"]
-        )
+        assert robot["geometry"]["kind"] == {
+            "prototype": "six_six",
+            "round": "six_six",
+            "wide": "six_six",
+        }.get(e["geometry"], e["geometry"])
         assert abs(record.dt - 0.5e-3) < 1e-12
         assert 0.2 - 1e-9 <= float(record.ts[-1] - record.ts[0]) <= 0.5 + 1e-9
         sidecar = tomllib.loads((BENCH / e["sidecar"]).read_text(encoding="utf-8"))
         assert [t["kind"] for t in sidecar["excitation"]] == [e["excitation"]]
         assert sidecar["meta"]["seed"] and sidecar["meta"]["robot_seed"]
+        if e["excitation"] == "sampled":  # the drive is the CSV's d columns, nothing else
+            assert sidecar["excitation"] == [{"kind": "sampled", "target": "drive"}]
+            assert record.inputs and all(c.startswith("d") for c in record.inputs)
+            assert e["drive_shape"] == sidecar["meta"]["sampled_drive"]["shape"]
+        else:
+            assert not record.inputs
 
 
 def test_six_sensors_in_range_observing_all_coordinates(loaded):
@@ -116,8 +124,16 @@ def test_truth_is_the_robot_toml(loaded):
 
 
 def test_design_covers_the_benchmark():
-    assert {e["geometry"] for e in ENTRIES} == {"prototype", "round", "octahedron"}
-    assert {e["excitation"] for e in ENTRIES} == {"impulse", "packet", "harmonic", "step"}
+    assert {e["geometry"] for e in ENTRIES} == {"prototype", "round", "octahedron", "wide"}
+    kinds = {"impulse", "packet", "harmonic", "step", "sampled"}
+    assert {e["excitation"] for e in ENTRIES} == kinds
+    shapes = {e["drive_shape"] for e in ENTRIES if e["excitation"] == "sampled"}
+    assert shapes == {"harmonic", "chirp", "packet", "noise"}
+    # Sampled drives on both sides of Nyquist, on the wide robot and the octahedron.
+    sampled = {
+        (e["geometry"], e["rod_first_mode_vs_nyquist"]) for e in ENTRIES if e.get("drive_shape")
+    }
+    assert {("wide", "below"), ("wide", "above"), ("octahedron", "below")} <= sampled
     assert {e["rods"] for e in ENTRIES} == {"linear", "fuzzy"}
     sides = {e["rod_first_mode_vs_nyquist"] for e in ENTRIES}
     assert {"below", "above"} <= sides
@@ -138,6 +154,7 @@ def test_design_covers_the_benchmark():
 
 
 def test_parameter_ranges(loaded):
+    ratios = []
     for e in ENTRIES:
         record, _, robot = loaded[e["name"]]
         rods, law = robot["rods"], robot["rods"]["stiffness"]
@@ -149,6 +166,9 @@ def test_parameter_ranges(loaded):
         assert 0.001 <= rods["modal_damping"] <= 0.01
         if law["kind"] == "fuzzy":
             assert 4e-6 <= law["A_1"] <= 6e-6 and 30e-6 <= law["A_2"] <= 40e-6
+        else:
+            ratios.append(law["C"] / rods["hinge_stiffness"])
+    assert max(ratios) > 10.0  # a record whose hinges are far softer than its rods
 
 
 def test_manifest_starts_within_half_of_the_truth(loaded):
