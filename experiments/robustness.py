@@ -133,6 +133,8 @@ def run_one(
         lab for j, lab in enumerate(res.labels) if not np.isfinite(res.standard_error[j])
     ) + sorted(res.held)
     row["tolerance_check"] = res.tolerance
+    row["truncation_check"] = res.truncation
+    row["warnings"] = list(res.warnings)
     truth = free_set["truth"]
     params = {}
     for lab, value in res.values().items():
@@ -178,6 +180,12 @@ def summarise(rows: list[dict]) -> dict:
     shifts = [
         c["shift_se"] for c in checks if c["shift_se"] is not None and np.isfinite(c["shift_se"])
     ]
+    truncations = [r["truncation_check"] for r in rows if r.get("truncation_check")]
+    truncation_shifts = [
+        t["shift_se"]
+        for t in truncations
+        if t["shift_se"] is not None and np.isfinite(t["shift_se"])
+    ]
     verdicts: dict[str, int] = {}
     for r in rows:
         verdicts[r.get("verdict", "?")] = verdicts.get(r.get("verdict", "?"), 0) + 1
@@ -195,6 +203,9 @@ def summarise(rows: list[dict]) -> dict:
         "tolerance_checks": len(checks),
         "tolerance_refits": sum(bool(c["refit"]) for c in checks),
         "tolerance_shift_se_max": max(shifts) if shifts else None,
+        "truncation_checks": len(truncation_shifts),
+        "truncation_warned": sum(bool(t["warned"]) for t in truncations),
+        "truncation_shift_se_max": max(truncation_shifts) if truncation_shifts else None,
         "criteria_met": bool(
             n
             and success / n >= 0.9
@@ -250,6 +261,10 @@ def markdown(rows: list[dict], summary: dict) -> str:
         f"Tolerance check of the {s['tolerance_checks']} adaptive fits: largest predicted "
         f"shift of an estimate by the solver tolerances {_se(s['tolerance_shift_se_max'])}; "
         f"{s['tolerance_refits']} fitted again at 1/100 of them.",
+        "",
+        f"Truncation check of {s['truncation_checks']} fits: largest predicted shift of an "
+        f"estimate from N to 2N modes per rod {_se(s['truncation_shift_se_max'])}; "
+        f"{s['truncation_warned']} warned (above 0.1 SE).",
     ]
     return "\n".join(lines) + "\n"
 
