@@ -27,14 +27,19 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _benchmark_row(tmp_path, record: str, free_set: str = "default") -> dict:
-    """The benchmark's row for `record`'s `free_set`, run in a fresh process."""
+def _benchmark_rows(tmp_path, record: str, free_set: str, *extra: str) -> list[dict]:
+    """The benchmark's rows for `record`'s `free_set`, run in a fresh process."""
     out = tmp_path / f"{record}.json"
     cmd = [sys.executable, "-m", "experiments.robustness", "--only", record]
-    cmd += ["--sets", free_set, "--out", str(out)]
+    cmd += ["--sets", free_set, "--out", str(out), *extra]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
-    (row,) = json.loads(out.read_text())["rows"]
+    return json.loads(out.read_text())["rows"]
+
+
+def _benchmark_row(tmp_path, record: str, free_set: str = "default") -> dict:
+    """The benchmark's row for `record`'s `free_set` from the manifest's start."""
+    (row,) = _benchmark_rows(tmp_path, record, free_set)
     return row
 
 
@@ -48,6 +53,20 @@ def test_stiff_rod_packet_record_converges_within_tolerance(tmp_path):
     assert row["success"] and not row["dishonest"]
     for lab in ("C", "c_h"):
         assert abs(row["parameters"][lab]["error_in_se"]) < 3
+
+
+@pytest.mark.slow
+def test_far_starts_in_opposite_directions_reach_the_truth(tmp_path):
+    """`r02` from C ×2 with c_h ×½ and from C ×½ with c_h ×2: the single start walks
+    along the series-stiffness valley, far from the noise on the first window, and the
+    restarts over the box (the best four of 16 screened on that window) reach the
+    truth."""
+    args = ("--patterns", "x2", "--reduced", "--no-manifest-start")
+    rows = _benchmark_rows(tmp_path, "r02", "held_xi", *args)
+    assert sorted(r["start_name"] for r in rows) == ["x2:C+,c_h-", "x2:C-,c_h+"]
+    for row in rows:
+        assert row["outcome"] == "converged", (row["start_name"], row["message"])
+        assert row["success"] and not row["dishonest"], row["parameters"]
 
 
 @pytest.mark.slow

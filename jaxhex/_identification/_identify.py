@@ -27,10 +27,12 @@ and `"smooth"`):
    record (where phase errors are small), then on longer ones, ending on the whole;
 5. **smooth continuation** (optional, `"smooth"`; fuzzy rods) — the C² ramp between
    the breakpoints first, then the crisp law;
-6. **restart** — when the outcome is not `converged`, the start, the user's start and
-   14 starts over the plausible box (a factor 3 each way of the user's start, scrambled
-   Sobol; `FitOptions.restart_kind`; free breakpoints: the amplitude grid around the
-   best point so far) are solved together and the best is kept if it is better;
+6. **restart** — when the outcome is not `converged` (or a leading window ends far
+   from the noise: `_multistart.lost`), the start, the user's start and 14 starts over
+   the plausible box (a factor 3 each way of the user's start, scrambled Sobol;
+   `FitOptions.restart_kind`; free breakpoints: the amplitude grid around the best
+   point so far) are solved together on the windows, the best `restart_keep` going on
+   after the first, and the best end is kept if it is better;
 7. **confirmation** — a misfit stands only where another start reaches the same
    optimum (box starts, if no batch so far did; `FitOptions.confirm_misfit`): else
    `not_reached` (`_multistart.py`).
@@ -78,6 +80,7 @@ from ._multistart import (
     box_starts,
     confirm,
     finish,
+    lost,
     restart_starts,
     stage,
     tried,
@@ -291,9 +294,9 @@ def identify(
     refs, z0 = start_point(fit_free, fit_values)
     rng = np.random.default_rng(seed)
     z = z0[None]
+    user = [v for p, v in zip(free, user_values) if p.label not in held]  # the box's centre
     if starts > 1 and options.restart_kind == "box":
-        center = [v for p, v in zip(free, user_values) if p.label not in held]
-        box = box_starts(fit_free, center, refs, starts - 1, options.restart_factor, seed)
+        box = box_starts(fit_free, user, refs, starts - 1, options.restart_factor, seed)
         z = np.vstack([z, box])
     elif starts > 1:
         z = np.vstack([z, random_starts(fit_free, fit_values, refs, starts - 1, start_spread, rng)])
@@ -316,8 +319,8 @@ def identify(
     if not windows or windows[-1] != 1.0:
         windows = (*windows, 1.0)  # the last stage is always the whole record
     history: list[float] = []
-    steps = 0
-    state = None
+    steps, state, z_lost = 0, None, None
+    restarting, gain_tol = "restart" in strategy and starts == 1, options.gain_tol
     for smooth in laws:
         stage_model = fit_model
         if smooth is not None:
@@ -332,17 +335,19 @@ def identify(
             if progress:
                 kind = "" if smooth is None else (" (smooth ramp)" if smooth else " (crisp law)")
                 n_res = int(np.asarray(problem.n_data()))
-                print(
-                    f"  stage: {frac:.0%} of the record{kind}, {n_res} residuals, "
-                    f"{z.shape[0]} start(s)",
-                    file=stream,
-                    flush=True,
-                )
+                msg = f"{frac:.0%} of the record{kind}, {n_res} residuals, {z.shape[0]} start(s)"
+                print(f"  stage: {msg}", file=stream, flush=True)
             state = stage(problem, verbose, batch, z, options.max_steps, history, progress, stream)
             steps += int(np.max(np.asarray(state.steps)))
             z = np.asarray(state.z)
-
+            if frac < 1.0 and smooth is None and restarting and lost(state, problem, gain_tol):
+                z_lost = z  # the restarts, with this point among them, take over
+                break
     final = problem_for(fit_free, fit_values, fit_model)
+    if z_lost is not None:  # one step on the whole record, to compare the restarts with
+        if progress:
+            print(f"  far from the noise on {frac:.0%} of the record: restarting", file=stream)
+        state = stage(final, verbose, batch, z, 1, history, progress, stream)
     end = Ending(
         final,
         fit_free,
@@ -358,15 +363,16 @@ def identify(
         progress,
         stream,
         steps,
-        box_center=[v for p, v in zip(free, user_values) if p.label not in held],
+        box_center=user,
     )
     result = finish(final, fit_free, state, options, resolve)
     restarts = 0
     tried_text = f"{z.shape[0]} start(s)" + (", spectrum start" if "spectrum" in strategy else "")
-    if "restart" in strategy and starts == 1 and result["outcome"] is not Outcome.CONVERGED:
+    if restarting and result["outcome"] is not Outcome.CONVERGED:
         end.say(
-            f"  outcome {result['outcome'].value}: restarting (the given start and "
-            f"{options.restart_count - 2} starts "
+            f"  outcome {result['outcome'].value}: restarting (the start, the given start"
+            + ("" if z_lost is None else ", the point left")
+            + f" and {options.restart_count - 2 - (z_lost is not None)} starts "
             + (
                 f"over the box ×/÷{options.restart_factor:g} around the start"
                 if options.restart_kind == "box"
@@ -376,9 +382,9 @@ def identify(
         )
         # The given start is among them: a spectrum start can lower the cost and still
         # lead into another basin (a mode ordering that differs between model and record).
-        user = [v for p, v in zip(free, user_values) if p.label not in held]
         z_user = np.array([p.to_unconstrained(v, r) for p, v, r in zip(fit_free, user, refs)])
-        zr = restart_starts(end, np.vstack([z0, z_user]), seed, start_spread)
+        kept = [z0, z_user] + ([] if z_lost is None else [z_lost])
+        zr = restart_starts(end, np.vstack(kept), seed, start_spread)
         if any(p.name in BREAKPOINTS for p in fit_free):
             # Breakpoints: a grid over the amplitudes the rods go through, from the best
             # point so far (the stiffness peaks are usually right by then).

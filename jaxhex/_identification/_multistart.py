@@ -159,8 +159,16 @@ class Ending:
     box_center: list | None = None  # the user's start (default: `values`)
 
     def run(self, zr, fractions) -> FitState:
+        """`zr`'s rows fitted over the leading windows `fractions` in turn; after the
+        first of several windows only the `FitOptions.restart_keep` best rows go on.
+
+        A batch runs until its slowest row ends, and the starts in wrong basins are the
+        ones that crawl to the step limit: screening them on the shortest window keeps
+        the longer windows' cost to a few rows (the right basin's starts fit the short
+        window best)."""
         state = None
-        for frac in fractions:
+        keep = self.options.restart_keep
+        for i, frac in enumerate(fractions):
             problem = self.final if frac == 1.0 else self.stage_problem(frac)
             state = stage(
                 problem,
@@ -174,11 +182,31 @@ class Ending:
             )
             self.steps += int(np.max(np.asarray(state.steps)))
             zr = np.asarray(state.z)
+            if i == 0 and len(fractions) > 1 and zr.shape[0] > keep:
+                cost = np.asarray(state.cost)
+                best = np.argsort(np.where(np.isfinite(cost), cost, np.inf), kind="stable")
+                zr = zr[best[:keep]]
+                self.say(f"    the {keep} best of {len(cost)} go on to the longer windows")
         return state
 
     def say(self, text: str) -> None:
         if self.progress:
             print(text, file=self.stream, flush=True)
+
+
+LOST = 10.0  # χ² per residual: a start this far from the noise is in another basin
+
+
+def lost(state: FitState, problem, gain_tol: float) -> bool:
+    """A single start that ended a leading window unconverged (step limit or stall)
+    with χ² per residual above `LOST`: the longer windows would crawl on from a point
+    the restarts can replace, so the first pass goes to them directly (records with a
+    stated noise only; the χ² scale means nothing without it)."""
+    cost = np.asarray(state.cost)
+    if cost.shape[0] != 1 or not problem.noise_known or not np.isfinite(cost[0]):
+        return False
+    n = float(np.asarray(problem.n_data()))
+    return bool(not state.converged(gain_tol)[0] and 2.0 * cost[0] / max(n, 1.0) > LOST)
 
 
 def restart_starts(end: Ending, z_keep, seed: int, spread: float) -> np.ndarray:

@@ -50,6 +50,9 @@ class FitOptions:
       `"local"` — random within ±`start_spread` of the start.
     - `restart_count`: how many starts a restart solves together (the start and the
       user's start among them).
+    - `restart_keep`: of a restart's starts, how many go on from the first (shortest)
+      window to the longer ones — the best by cost there (at least 2, so that two can
+      agree on an optimum).
     - `confirm_misfit`: a fit that ends outside the noise band, with no other start at
       the same optimum, is fitted again from `restart_count` box starts; a misfit stands
       only where one of them agrees. `False` skips that search (the outcome is then
@@ -72,6 +75,7 @@ class FitOptions:
     restart_kind: str = "box"
     restart_count: int = 16
     restart_factor: float = 3.0
+    restart_keep: int = 4
     confirm_misfit: bool = True
 
     def __post_init__(self):
@@ -79,6 +83,8 @@ class FitOptions:
             raise ValueError(f"restart_kind must be 'box' or 'local', got {self.restart_kind!r}")
         if not (int(self.restart_count) >= 2 and self.restart_factor > 1):
             raise ValueError("need restart_count >= 2 and restart_factor > 1")
+        if not 2 <= int(self.restart_keep):
+            raise ValueError(f"need restart_keep >= 2, got {self.restart_keep}")
         if self.path not in ("auto", "exact", "adaptive"):
             raise ValueError(f"path must be 'auto', 'exact' or 'adaptive', got {self.path!r}")
         if not (int(self.max_steps) >= 1 and int(self.patience) >= 1):
