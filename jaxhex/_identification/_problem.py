@@ -27,7 +27,7 @@ from .._physics._excitation import Delayed, Excitation
 from .._physics._model import Hexapod
 from .._physics._observation import Observation
 from .._physics._parameters import NUISANCE, PARAMETERS, parameter_value, set_parameter
-from .._solution._discrete import PATHS
+from .._solution._discrete import PATHS, split_decision
 from .._solution._rig import AbstractSetup, RobotSetup
 
 TRANSFORMS = ("log", "bounded", "none")
@@ -262,7 +262,9 @@ class RecordData(eqx.Module):
     `mask` (n,) selects the samples of the current window; windows change only this
     array, so growing the window does not recompile. `setup` says what the record
     measured (the robot, or its rods on the test rig): the prediction simulates
-    `setup.build(model)`, so records of both kinds share the robot's parameters."""
+    `setup.build(model)`, so records of both kinds share the robot's parameters.
+    `split_knots` (static): the exact path's `simulate_linear(split_knots=…)` for this
+    record's own excitation and times (`record_data` decides it; None: at run time)."""
 
     ts: Float[Array, " n"]
     values: Float[Array, "n k"]
@@ -270,6 +272,7 @@ class RecordData(eqx.Module):
     mask: Float[Array, " n"]
     excitation: Excitation
     setup: AbstractSetup = RobotSetup()
+    split_knots: bool | None = eqx.field(static=True, default=None)
 
 
 def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> RecordData:
@@ -281,8 +284,11 @@ def record_data(record: Record, window: tuple[float, float] = (0.0, 1.0)) -> Rec
     last = max(first + 8, int(round(window[1] * n)))
     index = np.arange(n)
     mask = ((index >= first) & (index < last)).astype(float)
+    # Decided once here, on the concrete record: under the residuals' trace it could only
+    # be decided at run time, with both variants of the exact path compiled.
+    split = split_decision(record.excitation, np.asarray(record.ts, dtype=float))
     return RecordData(
-        record.ts, record.values, obs, jnp.asarray(mask), record.excitation, record.setup
+        record.ts, record.values, obs, jnp.asarray(mask), record.excitation, record.setup, split
     )
 
 
@@ -351,8 +357,10 @@ class Problem(eqx.Module):
                 model = p.apply(model, theta[j])
         d = self.data[k]
         exc = d.excitation
+        split = d.split_knots
         if any(p.name == "delay" and p.record == k for p in self.free):
             exc = Excitation(Delayed(exc.drive, delay), Delayed(exc.base, delay))
+            split = None  # the delay moves the knots: decided at run time
         ts = d.ts
         if self.path == "adaptive":
             # The adaptive solve ends at the window's last sample: the outputs after it
@@ -370,6 +378,7 @@ class Problem(eqx.Module):
             rtol=self.rtol,
             atol=self.atol,
             max_steps=self.max_steps,
+            split_knots=split,
         )
         pred = d.observation.predict_trajectory(system, exc, traj)
         shift = jnp.array([offsets.get(c, 0.0) for c in d.observation.channels])

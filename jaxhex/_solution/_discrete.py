@@ -402,23 +402,81 @@ def _inputs(excitation: Excitation, t, dt):
     return w.reshape(*jnp.shape(t), 18)
 
 
-def _signal_kinks(signal: AbstractSignal) -> list[Array]:
-    # A Sampled signal is a cubic between knots: its third derivative jumps at every
-    # knot, and ḋ jumps at the first and last knot, where the end value is held.
+def _signal_kinks(signal: AbstractSignal) -> tuple[list[Array], list[Array]]:
+    """`(kinks, smooth)`: times where an input or its first or second derivative jumps,
+    and the interior knots of `Sampled` signals, where only the third derivative does.
+
+    A `Sampled` signal is a cubic between knots: its third derivative jumps at every
+    knot, and ḋ jumps at the first and last knot, where the end value is held."""
     if isinstance(signal, Sampled):
-        return [signal.times]
+        return [signal.times[jnp.array([0, -1])]], [signal.times[1:-1]]
     if isinstance(signal, Sum):
-        return [k for term in signal.terms for k in _signal_kinks(term)]
+        parts = [_signal_kinks(term) for term in signal.terms]
+        return [k for p in parts for k in p[0]], [k for p in parts for k in p[1]]
     if isinstance(signal, Delayed):
-        return [k + signal.delay for k in _signal_kinks(signal.signal)]
-    return []
+        hard, smooth = _signal_kinks(signal.signal)
+        return [k + signal.delay for k in hard], [k + signal.delay for k in smooth]
+    return [], []
+
+
+def _kink_sets(excitation: Excitation) -> tuple[Array, Array]:
+    """`(kinks, smooth)` of `excitation`: `breakpoints()` and the end knots of `Sampled`
+    signals; the interior knots of `Sampled` signals (`_signal_kinks`)."""
+    drive, base = _signal_kinks(excitation.drive), _signal_kinks(excitation.base)
+    empty = jnp.zeros((0,))
+    hard = jnp.concatenate([excitation.breakpoints(), *drive[0], *base[0]])
+    return hard, jnp.concatenate([empty, *drive[1], *base[1]])
 
 
 def kinks(excitation: Excitation) -> Array:
     """Times (s) where an input or one of its derivatives jumps:
     `excitation.breakpoints()` and the knots of `Sampled` signals."""
-    extra = _signal_kinks(excitation.drive) + _signal_kinks(excitation.base)
-    return jnp.concatenate([excitation.breakpoints(), *extra])
+    return jnp.concatenate(_kink_sets(excitation))
+
+
+ON_GRID = 1e-6  # a knot this close to a sample time (fraction of a sample) is on it
+
+
+def knots_off_grid(excitation: Excitation, ts, dt=None) -> Array:
+    """Whether an interior knot of a `Sampled` input lies inside a sample of the
+    uniform `ts` (more than `ON_GRID` of a sample from every sample time); `dt` as in
+    `input_plan`.
+
+    Only there must `propagate` split samples at those knots: the natural spline's
+    value and first two derivatives are continuous at an interior knot, so a knot on a
+    sample time leaves one cubic inside each sample, which the sample's own rule
+    integrates exactly. A knot `δ` of a sample (δ ≤ `ON_GRID`) from a sample time and
+    not split changes that sample's input integral by ≲ δ²/2 relative (the base
+    acceleration's slope jump; δ³/6 for ė, δ⁴/24 for e). **Returns** a boolean scalar
+    (False without `Sampled` inputs)."""
+    smooth = _kink_sets(excitation)[1]
+    if smooth.shape[0] == 0:
+        return jnp.asarray(False)
+    n_samples = ts.shape[0] - 1
+    dt = (ts[-1] - ts[0]) / n_samples if dt is None else dt
+    u = (smooth - ts[0]) / dt
+    frac = u - jnp.floor(u)
+    inside = (u > ON_GRID) & (u < n_samples - ON_GRID)
+    return jnp.any(inside & (frac > ON_GRID) & (frac < 1.0 - ON_GRID))
+
+
+def split_decision(excitation: Excitation, ts, split_knots: bool | None = None) -> bool | None:
+    """The static `split_knots` of `propagate` for `excitation` at `ts`: `split_knots`
+    if given; True without interior `Sampled` knots (nothing to skip); outside a trace,
+    `knots_off_grid` evaluated now; under a trace None (decided at run time).
+
+    Splitting a sample at a knot costs two dyadic walks (≈ 2·levels products with `Φ`
+    of the pieces, for every member of a batch and every column of a forward-mode
+    Jacobian): a record's own input columns put a knot on every sample time, where
+    splitting changes nothing."""
+    if split_knots is not None:
+        return bool(split_knots)
+    smooth = _kink_sets(excitation)[1]
+    if smooth.shape[0] == 0:
+        return True
+    if isinstance(smooth, jax.core.Tracer) or isinstance(ts, jax.core.Tracer):
+        return None
+    return bool(knots_off_grid(excitation, jnp.asarray(ts, dtype=float)))
 
 
 # --- pieces of a sample, for samples with kinks ---------------------------------------
@@ -526,22 +584,41 @@ def input_plan(
     substeps: int = 1,
     levels: int = 12,
     dt=None,
+    smooth_knots: bool = True,
 ) -> InputPlan:
     """The model-independent part of `propagate` for uniform `ts`: the inputs at the
     nodes of every sample and the pieces of the samples that contain kinks, for a
     discretisation of that `degree`, `substeps` and `levels` (static) and interval `dt`
-    (default the spacing of `ts`; it places the pieces of the kink samples)."""
+    (default the spacing of `ts`; it places the pieces of the kink samples).
+
+    `smooth_knots=False` (static) does not split samples at the interior knots of
+    `Sampled` inputs: exact to ≲ `ON_GRID`² when those knots lie on sample times
+    (`knots_off_grid` is False), e.g. a record's own input columns, and one kink walk
+    per knot cheaper."""
+    w = _sample_inputs(excitation, ts, degree, substeps)
+    return InputPlan(w, *_kink_plan(excitation, ts, degree, substeps, levels, dt, smooth_knots))
+
+
+def _sample_inputs(excitation, ts, degree, substeps):
+    """`w̃` at the nodes of every sample of `ts`, `(n − 1, Q, 18)`."""
     n_samples = ts.shape[0] - 1
     t0, h = ts[0], (ts[-1] - ts[0]) / n_samples
-    dt = h if dt is None else dt
     c = _gauss_nodes(degree)
     nodes = jnp.asarray(np.concatenate([(r + c) / substeps for r in range(substeps)]))
     starts = t0 + h * jnp.arange(n_samples)
-    w = _inputs(excitation, starts[:, None] + nodes[None, :] * h, h)
-    times = jnp.sort(kinks(excitation))
+    return _inputs(excitation, starts[:, None] + nodes[None, :] * h, h)
+
+
+def _kink_plan(excitation, ts, degree, substeps, levels, dt, smooth_knots):
+    """The kink fields of an `InputPlan`: `(head, tail, where, valid, mask)`."""
+    n_samples = ts.shape[0] - 1
+    t0 = ts[0]
+    dt = (ts[-1] - t0) / n_samples if dt is None else dt
+    hard, smooth = _kink_sets(excitation)
+    times = jnp.sort(jnp.concatenate([hard, smooth]) if smooth_knots else hard)
     if times.shape[0] == 0:
         none = jnp.zeros((0,), dtype=bool)
-        return InputPlan(w, None, None, jnp.zeros((0,), jnp.int64), none, jnp.zeros(n_samples))
+        return None, None, jnp.zeros((0,), jnp.int64), none, jnp.zeros(n_samples)
     u = (times - t0) / dt
     index = jnp.floor(u)
     valid = (index >= 0) & (index < n_samples)
@@ -562,7 +639,7 @@ def input_plan(
     head, tail = jax.vmap(walks)(sample_t0, start_frac, frac, last)
     where = jnp.clip(index, 0, n_samples - 1).astype(jnp.int64)
     mask = jnp.zeros(n_samples).at[where].max(valid * 1.0)
-    return InputPlan(w, head, tail, where, valid, mask)
+    return head, tail, where, valid, mask
 
 
 def compact_plan(plan: InputPlan) -> tuple[InputPlan, tuple[int, ...]]:
@@ -607,16 +684,19 @@ def compact_plan(plan: InputPlan) -> tuple[InputPlan, tuple[int, ...]]:
 
 def _kink_corrections(disc, plan: InputPlan):
     """Contributions of the samples that contain kinks, `(n − 1, 2m)`."""
+    return _corrections(disc, plan.head, plan.tail, plan.where, plan.valid, plan.w.shape[0])
+
+
+def _corrections(disc, head, tail, where, valid, n_samples):
     size = disc.phi.shape[0]
-    n_samples = plan.w.shape[0]
-    if plan.head is None:
+    if head is None:
         return jnp.zeros((n_samples, size))
 
     def one(head, tail):
         return _walk(disc, tail, _walk(disc, head, jnp.zeros(size)))
 
-    contrib = jax.vmap(one)(plan.head, plan.tail) * plan.valid[:, None]
-    return jnp.zeros((n_samples, size)).at[plan.where].add(contrib)
+    contrib = jax.vmap(one)(head, tail) * valid[:, None]
+    return jnp.zeros((n_samples, size)).at[where].add(contrib)
 
 
 def propagate_planned(disc: LinearDiscretisation, plan: InputPlan, x0):
@@ -627,9 +707,14 @@ def propagate_planned(disc: LinearDiscretisation, plan: InputPlan, x0):
 
 def _propagate_balanced(disc, plan, x0):
     """`propagate_planned` in the balanced coordinates `x̃` (`x0` physical)."""
-    drive = jnp.einsum("nqj,qij->ni", plan.w, disc.gamma)
-    fix = _kink_corrections(disc, plan)
-    drive = drive * (1.0 - plan.mask[:, None]) + fix
+    return _recursion(disc, plan.w, plan.mask, _kink_corrections(disc, plan), x0)
+
+
+def _recursion(disc, w, mask, fix, x0):
+    """`x̃_{n+1} = Φ x̃_n + g_n`: `g_n` from the node inputs `w`, or `fix` where `mask`
+    is 1 (the samples with kinks); `x0` physical, returns `x̃` at every sample."""
+    drive = jnp.einsum("nqj,qij->ni", w, disc.gamma)
+    drive = drive * (1.0 - mask[:, None]) + fix
 
     def step(x, g):
         new = disc.phi @ x + g
@@ -640,11 +725,28 @@ def _propagate_balanced(disc, plan, x0):
     return jnp.concatenate([x0[None], xs])
 
 
-def propagate(disc: LinearDiscretisation, excitation, ts, x0):
+def propagate(disc: LinearDiscretisation, excitation, ts, x0, split_knots: bool | None = None):
     """The states `(z, ż)` at every `ts` (uniform, spacing `disc.dt`) from `x0` at
-    `ts[0]`, shape `(n, 2m)`."""
-    plan = input_plan(excitation, ts, disc.degree, disc.substeps, disc.levels, disc.dt)
-    return propagate_planned(disc, plan, x0)
+    `ts[0]`, shape `(n, 2m)`.
+
+    `split_knots` (static): whether samples are split at the interior knots of
+    `Sampled` inputs (True), not (False: exact only while `knots_off_grid` is False,
+    see `split_decision`), or `None`: split only when a knot lies inside a sample,
+    decided at run time (`lax.cond`; both branches are compiled)."""
+    config = (disc.degree, disc.substeps, disc.levels, disc.dt)
+    n_samples = ts.shape[0] - 1
+
+    def kink_terms(smooth_knots):  # the samples with kinks: their inputs and mask
+        head, tail, where, valid, mask = _kink_plan(excitation, ts, *config, smooth_knots)
+        return _corrections(disc, head, tail, where, valid, n_samples), mask
+
+    if _kink_sets(excitation)[1].shape[0] == 0 or split_knots is not None:
+        fix, mask = kink_terms(True if split_knots is None else bool(split_knots))
+    else:  # only the kink pieces differ: the rest is shared by both branches
+        off_grid = knots_off_grid(excitation, ts, disc.dt)
+        fix, mask = jax.lax.cond(off_grid, lambda: kink_terms(True), lambda: kink_terms(False))
+    w = _sample_inputs(excitation, ts, disc.degree, disc.substeps)
+    return _recursion(disc, w, mask, fix, x0) @ disc.from_balanced.T
 
 
 def simulate_planned(
@@ -684,12 +786,12 @@ def simulate_planned(
 
 
 @jit
-def _run(model, disc, excitation, ts, y0, config, outputs, throw):
+def _run(model, disc, excitation, ts, y0, config, outputs, throw, split_knots):
     if disc is None:
         dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
         disc = _discretise(model, dt, *config, throw=throw)
     x0 = state_to_vector(model.rest_state() if y0 is None else y0)
-    xs = propagate(disc, excitation, ts, x0)
+    xs = propagate(disc, excitation, ts, x0, split_knots)
     return _trajectory(model, excitation, ts, xs, outputs)
 
 
@@ -726,6 +828,7 @@ def simulate_linear(
     substeps: int = 1,
     levels: int = 12,
     throw: bool = True,
+    split_knots: bool | None = None,
 ) -> Trajectory:
     """Simulate a linear hexapod model by its exact discretisation at the output rate.
 
@@ -751,6 +854,11 @@ def simulate_linear(
     - `throw`: a model too stiff for `levels` raises (at run time under `jit`); with
       `throw=False` the trajectory is non-finite and `Trajectory.ok` is False (as
       `simulate` reports a failed solve), e.g. for one member of a batch.
+    - `split_knots`: split the samples that contain an interior knot of a `Sampled`
+      input (True) or not (False; exact only when every such knot lies on a sample
+      time). Default None: decided here from the knots (`split_decision`) — a record's
+      own input columns, a knot on every sample time, are not split — or, under a
+      trace, at run time (both variants compiled). Static.
 
     **Returns:** a `Trajectory` (`num_steps` = number of samples, `num_rejected` = 0).
     """
@@ -771,7 +879,10 @@ def simulate_linear(
                 f"ts is spaced by {h:.6g} s"
             )
     config = (int(degree), int(substeps), int(levels))
-    return _run(model, discretisation, excitation, ts, y0, config, tuple(outputs), bool(throw))
+    split = split_decision(excitation, ts, split_knots)
+    return _run(
+        model, discretisation, excitation, ts, y0, config, tuple(outputs), bool(throw), split
+    )
 
 
 def _trajectory(model, excitation, ts, xs, outputs) -> Trajectory:

@@ -47,7 +47,13 @@ from .._physics._rods._rod_models import (
     rod_model,
 )
 from .._physics._stiffness import LinearStiffness
-from ._discrete import balanced_system, discretise_balanced, propagate, simulate_linear
+from ._discrete import (
+    balanced_system,
+    discretise_balanced,
+    propagate,
+    simulate_linear,
+    split_decision,
+)
 from ._simulate import OUTPUTS, Trajectory, simulate
 
 
@@ -160,12 +166,12 @@ def rig_is_linear(rig: RodRig) -> bool:
 
 
 @jit
-def _rig_exact(rig: RodRig, excitation, ts, config):
+def _rig_exact(rig: RodRig, excitation, ts, config, split_knots):
     dt = (ts[-1] - ts[0]) / (ts.shape[0] - 1)
     system, inputs = rig.linear_system()
     disc = discretise_balanced(*balanced_system(system, inputs, dt), dt, *config, throw=False)
     n = system.M.shape[0]
-    xs = propagate(disc, excitation, ts, jnp.zeros(2 * n))
+    xs = propagate(disc, excitation, ts, jnp.zeros(2 * n), split_knots)
     m = n // 6
     lead = ts.shape[0]
     state = RodState(
@@ -192,14 +198,15 @@ def simulate_rig(
     degree: int = 5,
     substeps: int = 1,
     levels: int = 12,
+    split_knots: bool | None = None,
 ) -> Trajectory:
     """Simulate the rods on the rig from rest (`q = 0`, top ends at the stretch).
 
     `path`: `"exact"` — the exact discretisation at the spacing of `ts` (uniform; linear
     rods only), `"adaptive"` — `simulate` (diffrax; any stiffness law), `"auto"` —
     exact when the rods are linear. `outputs` as in `simulate`; the exact path gives
-    `"state"` (the others through the adaptive path). Returns a `Trajectory` with
-    `X = 0`.
+    `"state"` (the others through the adaptive path); `split_knots` as in
+    `simulate_linear` (exact path). Returns a `Trajectory` with `X = 0`.
     """
     unknown = set(outputs) - set(OUTPUTS)
     if unknown:
@@ -228,7 +235,8 @@ def simulate_rig(
     if set(outputs) - {"state"}:
         raise ValueError("simulate_rig: the exact path gives only the 'state' output")
     ts = jnp.asarray(ts, dtype=float)
-    state, ok = _rig_exact(rig, excitation, ts, (int(degree), int(substeps), int(levels)))
+    config = (int(degree), int(substeps), int(levels))
+    state, ok = _rig_exact(rig, excitation, ts, config, split_decision(excitation, ts, split_knots))
     if throw and not isinstance(ok, jax.core.Tracer) and not bool(ok):
         raise ValueError("simulate_rig: the exact path gave non-finite states")
     n = ts.shape[0]
@@ -262,10 +270,21 @@ class AbstractSetup(eqx.Module):
 
     @abc.abstractmethod
     def simulate(
-        self, model: Hexapod, excitation, ts, *, path, outputs, rtol, atol, max_steps
+        self,
+        model: Hexapod,
+        excitation,
+        ts,
+        *,
+        path,
+        outputs,
+        rtol,
+        atol,
+        max_steps,
+        split_knots: bool | None = None,
     ) -> tuple[AbstractHexapod, Trajectory]:
         """`(system, trajectory)` for the robot `model` under `excitation` at `ts`
-        (`path` `"exact"` or `"adaptive"`; forward mode, no exception on failure)."""
+        (`path` `"exact"` or `"adaptive"`; forward mode, no exception on failure;
+        `split_knots` as in `simulate_linear`, for the exact path)."""
 
 
 class RobotSetup(AbstractSetup):
@@ -276,9 +295,14 @@ class RobotSetup(AbstractSetup):
     def build(self, model: Hexapod) -> Hexapod:
         return model
 
-    def simulate(self, model, excitation, ts, *, path, outputs, rtol, atol, max_steps):
+    def simulate(
+        self, model, excitation, ts, *, path, outputs, rtol, atol, max_steps, split_knots=None
+    ):
         if path == "exact":
-            return model, simulate_linear(model, excitation, ts, outputs=outputs, throw=False)
+            traj = simulate_linear(
+                model, excitation, ts, outputs=outputs, throw=False, split_knots=split_knots
+            )
+            return model, traj
         traj = simulate(
             model,
             excitation,
@@ -305,7 +329,9 @@ class RigSetup(AbstractSetup):
     def build(self, model: Hexapod) -> RodRig:
         return RodRig.from_model(model, self.stretch)
 
-    def simulate(self, model, excitation, ts, *, path, outputs, rtol, atol, max_steps):
+    def simulate(
+        self, model, excitation, ts, *, path, outputs, rtol, atol, max_steps, split_knots=None
+    ):
         rig = self.build(model)
         if path == "exact" and not rig_is_linear(rig):
             path = "adaptive"
@@ -320,5 +346,6 @@ class RigSetup(AbstractSetup):
             max_steps=max_steps,
             adjoint=diffrax.ForwardMode() if path == "adaptive" else None,
             throw=False,
+            split_knots=split_knots,
         )
         return rig, traj

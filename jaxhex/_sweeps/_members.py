@@ -38,6 +38,7 @@ from .._solution._discrete import (
     compact_plan,
     input_plan,
     simulate_planned,
+    split_decision,
 )
 from .._solution._simulate import SimulationError, simulate
 
@@ -253,7 +254,8 @@ def evaluate_members(
         # The excitation's inputs and kink pieces do not depend on the members: computed
         # once, without the kinks and input channels that contribute exactly zero.
         check_linear(model, "the exact path")
-        plan, channels = compact_plan(_plan(excitation, ts))
+        split = split_decision(excitation, ts) is not False  # no split on the sample grid
+        plan, channels = compact_plan(_plan(excitation, ts, smooth_knots=split))
 
     # Members split over all devices (and processes); one device: a plain jitted vmap.
     # Module-level and cached by shape: a second sweep of the same structure reuses it.
