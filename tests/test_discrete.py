@@ -234,6 +234,93 @@ def test_errors(prototype):
         )
 
 
+class _Ramp(jaxhex.AbstractSignal):
+    """`rate·(t − a)` between `a` and `b` (s), held outside: piecewise linear, so a
+    natural spline through samples of it (knots including `a` and `b`) is this signal."""
+
+    rate: jax.Array  # (6,) m/s
+    a: float
+    b: float
+
+    def __call__(self, t):
+        held = jnp.where(t < self.a, self.a, jnp.where(t > self.b, self.b, t))
+        return self.rate * (held - self.a)
+
+    def breakpoints(self):
+        return jnp.array([self.a, self.b])
+
+
+def _sampled_ramp(shift=0.0):
+    times = TS[10:41] + shift  # 5 … 20 ms, knots on the sample times unless shifted
+    rate = np.eye(6)[2] * 1e-3  # m/s in rod 3: 15 µm over the ramp
+    values = (times - times[0])[:, None] * rate[None, :]
+    ramp = _Ramp(jnp.asarray(rate), float(times[0]), float(times[-1]))
+    return jaxhex.Excitation(jaxhex.Sampled(times, values)), jaxhex.Excitation(ramp)
+
+
+def test_sampled_knots_on_the_sample_times_are_not_split(prototype):
+    # A record's own input columns put a knot of the spline on every sample time; the
+    # input inside each sample is then one cubic, integrated exactly by the sample's
+    # own rule, so those samples are not split (two dyadic walks each otherwise).
+    sampled, ramp = _sampled_ramp()
+    off_grid, _ = _sampled_ramp(shift=0.3 * DT)
+    assert _discrete.split_decision(sampled, TS) is False
+    assert _discrete.split_decision(off_grid, TS) is True
+    assert _discrete.split_decision(ramp, TS) is True  # no Sampled input: nothing to skip
+    assert _discrete.split_decision(sampled, TS, split_knots=True) is True
+    seen = []
+    jax.jit(lambda e: seen.append(_discrete.split_decision(e, TS)) or 0.0)(sampled)
+    assert seen == [None]  # traced knots: decided at run time
+    # The plan keeps the end knots only (ḋ jumps there): 2 walks instead of 31.
+    for smooth_knots, walks in ((True, 31), (False, 2)):
+        plan = jax.eval_shape(
+            lambda e: _discrete.input_plan(e, TS, smooth_knots=smooth_knots), sampled
+        )
+        assert plan.head.active.shape[0] == walks
+
+    fast = jaxhex.simulate_linear(prototype, sampled, TS).X
+    split = jaxhex.simulate_linear(prototype, sampled, TS, split_knots=True).X
+    assert _rel(fast, split) < 1e-12  # the same as splitting every sample
+
+
+def _sampled_sine(shift=0.0):
+    # A 40 Hz sine in rod 1 sampled at 0.5 ms over two periods: zero curvature at both
+    # ends, as the natural spline assumes.
+    omega, amplitude = 2 * np.pi * 40.0, np.eye(6)[0] * 5e-6
+    times = TS + shift
+    values = np.sin(omega * np.asarray(times))[:, None] * amplitude[None, :]
+    harmonic = jaxhex.Excitation(jaxhex.Harmonic(amplitude, omega))
+    return jaxhex.Excitation(jaxhex.Sampled(times, values)), harmonic
+
+
+@pytest.mark.slow
+def test_sampled_input_on_the_sample_times_agrees_with_the_analytic_signal(prototype):
+    # The sampled ramp is the ramp: equal to the analytic signal on the exact path, and
+    # to its adaptive solve within the exact path's usual agreement (≤ 1e-6). The
+    # sampled sine against the analytic harmonic: within the spline's interpolation
+    # error, (5/384)(ω·dt)⁴ ≈ 3e-6 relative.
+    sampled, ramp = _sampled_ramp()
+    fast = jaxhex.simulate_linear(prototype, sampled, TS).X
+    assert _rel(fast, jaxhex.simulate_linear(prototype, ramp, TS).X) < 1e-12
+    ref = jaxhex.simulate(prototype, ramp, TS, rtol=1e-11, atol=1e-18)
+    assert _rel(fast, ref.X) < 1e-6
+    sine, harmonic = _sampled_sine()
+    assert _discrete.split_decision(sine, TS) is False
+    exact = jaxhex.simulate_linear(prototype, harmonic, TS).X
+    on_grid = jaxhex.simulate_linear(prototype, sine, TS).X
+    assert _rel(on_grid, exact) < 2e-5
+    assert _rel(on_grid, jaxhex.simulate_linear(prototype, sine, TS, split_knots=True).X) < 1e-12
+    # Under a trace the choice is made at run time, per excitation; off the grid the
+    # samples must be split (not splitting there is measurably different).
+    off_grid, _ = _sampled_sine(shift=0.3 * DT)
+    traced = jax.jit(lambda e: jaxhex.simulate_linear(prototype, e, TS).X)
+    assert _rel(traced(sine), on_grid) < 1e-14
+    off_split = jaxhex.simulate_linear(prototype, off_grid, TS, split_knots=True).X
+    assert _rel(traced(off_grid), off_split) < 1e-14
+    off_unsplit = jaxhex.simulate_linear(prototype, off_grid, TS, split_knots=False).X
+    assert _rel(off_unsplit, off_split) > 1e-9
+
+
 @pytest.mark.slow
 def test_sampled_signal_and_jacfwd(prototype):
     # A natural-spline drive held outside its samples: ḋ jumps at both ends and the

@@ -1,14 +1,17 @@
 """The residual problem: its Jacobian through the crisp fuzzy law against finite
-differences."""
+differences; a record's own input columns on the exact path."""
 
+import dataclasses
+
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxhex
 from jaxhex._identification._least_squares import evaluate
-from jaxhex._identification._problem import make_problem
-from tests.synthetic import make_record, prototype_config
+from jaxhex._identification._problem import make_problem, record_data
+from tests.synthetic import SENSORS, make_record, prototype_config
 
 
 @pytest.mark.slow
@@ -47,3 +50,60 @@ def test_jacobian_through_the_crisp_fuzzy_law_matches_finite_differences(tmp_pat
         rel = np.linalg.norm(jac[:, j] - fd) / np.linalg.norm(fd)
         print(f"{free[j].label}: |J − FD|/|FD| = {rel:.2e}")
         assert rel < 1e-3
+
+
+def _sampled_drive_record(path) -> jaxhex.Record:
+    # 0.1 s at 0.5 ms from t = 0.1 s, written at the default 11 digits (the times are
+    # rounded off the exact grid): a 40 Hz drive in rods 1 and 4 as d1, d4 columns.
+    model = jaxhex.load_prototype()
+    ts = 0.1 + np.arange(201) * 5e-4
+    d = np.zeros((ts.size, 6))
+    d[:, 0] = 5e-6 * np.sin(2 * np.pi * 40 * (ts - ts[0]))
+    d[:, 3] = 0.5 * d[:, 0]
+    exc = jaxhex.Excitation(jaxhex.Sampled(ts, d))
+    traj = jaxhex.simulate_linear(model, exc, jnp.asarray(ts), split_knots=True)
+    sensors = tuple(
+        jaxhex.Sensor(
+            s["name"], s["point"], s["direction"], s["range"], s["noise"], s["resolution"]
+        )
+        for s in SENSORS
+    )
+    names = tuple(s.name for s in sensors)
+    obs = jaxhex.Observation(names, sensors, jnp.ones(6))
+    clean = np.asarray(jaxhex.predict_channels(traj.X, obs))
+    noisy = clean + 2e-7 * np.random.default_rng(0).standard_normal(clean.shape)
+    channels = {**dict(zip(names, noisy.T)), "d1": d[:, 0], "d4": d[:, 3]}
+    sidecar = {"config": "jaxhex:prototype", "sensor": SENSORS, "excitation": [{"kind": "sampled"}]}
+    return jaxhex.load_record(jaxhex.write_record(path, ts, channels, sidecar))
+
+
+def test_a_records_own_input_columns_are_not_split_on_the_exact_path(tmp_path):
+    # The d columns become a spline with a knot on every sample time: the record's
+    # residuals need no split samples (decided once, on the concrete record), and
+    # give the residuals and Jacobian of splitting every sample.
+    record = _sampled_drive_record(tmp_path / "d.csv")
+    assert isinstance(record.excitation.drive, jaxhex.Sampled)
+    assert record_data(record).split_knots is False
+    model = jaxhex.load_prototype()
+    free = jaxhex.parse_free("C,c_h")
+    refs = np.array([1.2 * float(np.mean(model.rods.stiffness.C)), 3e6])
+    problem = make_problem(model, free, refs, [record], path="exact")
+    split = dataclasses.replace(problem.data[0], split_knots=True)
+    forced = eqx.tree_at(lambda p: p.data, problem, (split,))
+    z = jnp.zeros(2)
+    r, jac = (np.asarray(a) for a in evaluate(z, problem))
+    r_split, jac_split = (np.asarray(a) for a in evaluate(z, forced))
+    assert np.max(np.abs(r)) > 1.0  # the start is off: the residuals carry the signal
+    np.testing.assert_allclose(r, r_split, rtol=0, atol=1e-10 * np.max(np.abs(r)))
+    np.testing.assert_allclose(jac, jac_split, rtol=0, atol=1e-10 * np.max(np.abs(jac)))
+
+
+@pytest.mark.slow
+def test_a_sampled_drive_record_is_fitted_on_the_exact_path(tmp_path):
+    record = _sampled_drive_record(tmp_path / "d.csv")
+    model = jaxhex.load_prototype()
+    start = {"C": 1.2 * float(np.mean(model.rods.stiffness.C))}
+    fit = jaxhex.identify([record], "C,c_h", model=model, start=start, strategy=())
+    assert fit.path == "exact" and fit.outcome == jaxhex.Outcome.CONVERGED
+    truth = [float(np.mean(model.rods.stiffness.C)), float(np.mean(model.rods.hinge_stiffness))]
+    np.testing.assert_allclose(fit.estimate, truth, rtol=0.05)
