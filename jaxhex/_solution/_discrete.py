@@ -18,7 +18,11 @@ interpolation error of the input, independent of how fast the modes are.
 Samples that contain a kink of the input (`excitation.breakpoints()`, plus the knots
 of `Sampled` signals: cubics between knots, held beyond the ends) are split at each
 kink, so piecewise-cubic inputs are integrated exactly; the cost grows with the number
-of kinks inside the record. A
+of kinks inside the record. The interior knots of a `Sampled` signal (where only the
+third derivative jumps) split nothing when every one lies on a sample time, as the
+knots of a record's own input columns do: each sample then holds one cubic, which its
+own rule integrates exactly (`split_decision`; before this, a 0.25 s record's 501
+knots cost 2 × 13 walk products each and ten times an impulse record's LM step). A
 piece of arbitrary length is composed exactly from dyadic pieces `h/2^j`,
 `j ≤ levels`, whose rules come from one Taylor series at the finest level and repeated
 squaring of the augmented exponential; the remainder (`< h/2^levels`) is a third-order
