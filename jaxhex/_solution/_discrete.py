@@ -406,20 +406,23 @@ def _inputs(excitation: Excitation, t, dt):
     return w.reshape(*jnp.shape(t), 18)
 
 
-def _signal_kinks(signal: AbstractSignal) -> tuple[list[Array], list[Array]]:
+def _signal_kinks(signal: AbstractSignal, xp=jnp) -> tuple[list[Array], list[Array]]:
     """`(kinks, smooth)`: times where an input or its first or second derivative jumps,
-    and the interior knots of `Sampled` signals, where only the third derivative does.
+    and the interior knots of `Sampled` signals, where only the third derivative does
+    (`xp`: `jax.numpy`, or `numpy` for a concrete signal).
 
     A `Sampled` signal is a cubic between knots: its third derivative jumps at every
     knot, and ḋ jumps at the first and last knot, where the end value is held."""
     if isinstance(signal, Sampled):
-        return [signal.times[jnp.array([0, -1])]], [signal.times[1:-1]]
+        times = xp.asarray(signal.times)
+        return [times[xp.array([0, -1])]], [times[1:-1]]
     if isinstance(signal, Sum):
-        parts = [_signal_kinks(term) for term in signal.terms]
+        parts = [_signal_kinks(term, xp) for term in signal.terms]
         return [k for p in parts for k in p[0]], [k for p in parts for k in p[1]]
     if isinstance(signal, Delayed):
-        hard, smooth = _signal_kinks(signal.signal)
-        return [k + signal.delay for k in hard], [k + signal.delay for k in smooth]
+        hard, smooth = _signal_kinks(signal.signal, xp)
+        delay = xp.asarray(signal.delay)
+        return [k + delay for k in hard], [k + delay for k in smooth]
     return [], []
 
 
@@ -453,15 +456,18 @@ def knots_off_grid(excitation: Excitation, ts, dt=None) -> Array:
     not split changes that sample's input integral by ≲ δ²/2 relative (the base
     acceleration's slope jump; δ³/6 for ė, δ⁴/24 for e). **Returns** a boolean scalar
     (False without `Sampled` inputs)."""
-    smooth = _kink_sets(excitation)[1]
+    return _off_grid(_kink_sets(excitation)[1], ts, dt, jnp)
+
+
+def _off_grid(smooth, ts, dt, xp):
     if smooth.shape[0] == 0:
-        return jnp.asarray(False)
+        return xp.asarray(False)
     n_samples = ts.shape[0] - 1
     dt = (ts[-1] - ts[0]) / n_samples if dt is None else dt
     u = (smooth - ts[0]) / dt
-    frac = u - jnp.floor(u)
+    frac = u - xp.floor(u)
     inside = (u > ON_GRID) & (u < n_samples - ON_GRID)
-    return jnp.any(inside & (frac > ON_GRID) & (frac < 1.0 - ON_GRID))
+    return xp.any(inside & (frac > ON_GRID) & (frac < 1.0 - ON_GRID))
 
 
 def split_decision(excitation: Excitation, ts, split_knots: bool | None = None) -> bool | None:
@@ -475,12 +481,15 @@ def split_decision(excitation: Excitation, ts, split_knots: bool | None = None) 
     splitting changes nothing."""
     if split_knots is not None:
         return bool(split_knots)
-    smooth = _kink_sets(excitation)[1]
+    signals = (excitation.drive, excitation.base)
+    leaves = jax.tree_util.tree_leaves((excitation, ts))
+    if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):
+        return None if any(_signal_kinks(s)[1] for s in signals) else True
+    # Concrete: in NumPy, so that deciding compiles and dispatches nothing.
+    smooth = np.concatenate([np.zeros(0)] + [k for s in signals for k in _signal_kinks(s, np)[1]])
     if smooth.shape[0] == 0:
         return True
-    if isinstance(smooth, jax.core.Tracer) or isinstance(ts, jax.core.Tracer):
-        return None
-    return bool(knots_off_grid(excitation, jnp.asarray(ts, dtype=float)))
+    return bool(_off_grid(smooth, np.asarray(ts, dtype=float), None, np))
 
 
 # --- pieces of a sample, for samples with kinks ---------------------------------------
