@@ -4,6 +4,7 @@ the README's main job from a directory outside the repository."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -63,8 +64,19 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
     assert record.is_relative_to(venv) and record.with_suffix(".toml").is_file()
     assert probe[3] == "consistent"
 
+    t_version = time.perf_counter()
     version = _run([jaxhex_cmd, "--version"], cwd=work, env=env).stdout.strip()
+    t_version = time.perf_counter() - t_version
     assert version == f"jaxhex {probe[1]}"
+    print(f"\njaxhex --version from the fresh install: {t_version:.2f} s")
+
+    # The README's Python example as written, by the installed package, outside the
+    # repository (a block that needed the checkout would fail here).
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    example = re.findall(r"```python\n(.*?)```", readme, flags=re.S)[0]
+    (work / "readme_example.py").write_text(example, encoding="utf-8")
+    shown = _run([python, "readme_example.py"], cwd=work, env=env).stdout.splitlines()
+    assert shown[0] == "(101, 6)" and len(shown) >= 2, shown
     t1 = time.perf_counter()
     job = _run(
         [
