@@ -217,6 +217,26 @@ def _rows(table: dict, comments: dict) -> list[tuple]:
     return [(k, v, comments[k]) for k, v in table.items()]
 
 
+# The 6-6 geometries drawn: (description, base radius range (m), platform/base radius
+# ratio range, height range (m), a note on the height); the draws in this order.
+SIX_SIX = {
+    "round": (
+        "a round 6-6 with crossing pairs (no base stretch)",
+        (0.20, 0.36),
+        (0.45, 0.8),
+        (0.25, 0.50),
+        "",
+    ),
+    "wide": (
+        "a wide, flat 6-6 with crossing pairs (platform almost as wide as the base)",
+        (0.40, 0.55),
+        (0.75, 0.95),
+        (0.12, 0.20),
+        " (flat: rods steeply inclined)",
+    ),
+}
+
+
 def draw_geometry(design: Design, rng, tag: str) -> tuple[list, list, dict]:
     """`[geometry]` and `[platform]` rows and the disc the sensors look at (centre in
     platform axes, radius, thickness)."""
@@ -230,46 +250,24 @@ def draw_geometry(design: Design, rng, tag: str) -> tuple[list, list, dict]:
         ]
         disc = {"centre": mr.DISC, "radius": 0.18, "thickness": 0.02}
         return geometry, platform, disc
-    if design.geometry == "round":
-        base = sig(rng.uniform(0.20, 0.36))
+    if design.geometry in SIX_SIX:
+        text, base_r, ratio, height, note = SIX_SIX[design.geometry]
+        base = sig(rng.uniform(*base_r))
         g = {
             "kind": "six_six",
             "base_radius": base,
-            "platform_radius": sig(base * rng.uniform(0.45, 0.8)),
-            "height": sig(rng.uniform(0.25, 0.50)),
+            "platform_radius": sig(base * rng.uniform(*ratio)),
+            "height": sig(rng.uniform(*height)),
             "base_gap_deg": sig(rng.uniform(8.0, 30.0)),
             "platform_gap_deg": sig(rng.uniform(8.0, 30.0)),
         }
         geometry = _rows(
             g,
             {
-                "kind": "a round 6-6 with crossing pairs (no base stretch)",
-                "base_radius": f"m: uniform in [0.20, 0.36], {tag}",
-                "platform_radius": f"m: base_radius × uniform in [0.45, 0.8], {tag}",
-                "height": f"m: uniform in [0.25, 0.50], {tag}",
-                "base_gap_deg": f"deg: uniform in [8, 30], {tag}",
-                "platform_gap_deg": f"deg: uniform in [8, 30], {tag}",
-            },
-        )
-        joint_radius = g["platform_radius"]
-    elif design.geometry == "wide":
-        base = sig(rng.uniform(0.40, 0.55))
-        g = {
-            "kind": "six_six",
-            "base_radius": base,
-            "platform_radius": sig(base * rng.uniform(0.75, 0.95)),
-            "height": sig(rng.uniform(0.12, 0.20)),
-            "base_gap_deg": sig(rng.uniform(8.0, 30.0)),
-            "platform_gap_deg": sig(rng.uniform(8.0, 30.0)),
-        }
-        geometry = _rows(
-            g,
-            {
-                "kind": "a wide, flat 6-6 with crossing pairs "
-                "(platform almost as wide as the base)",
-                "base_radius": f"m: uniform in [0.40, 0.55], {tag}",
-                "platform_radius": f"m: base_radius × uniform in [0.75, 0.95], {tag}",
-                "height": f"m: uniform in [0.12, 0.20] (flat: rods steeply inclined), {tag}",
+                "kind": text,
+                "base_radius": f"m: uniform in [{base_r[0]:.2f}, {base_r[1]:.2f}], {tag}",
+                "platform_radius": f"m: base_radius × uniform in [{ratio[0]}, {ratio[1]}], {tag}",
+                "height": f"m: uniform in [{height[0]:.2f}, {height[1]:.2f}]{note}, {tag}",
                 "base_gap_deg": f"deg: uniform in [8, 30], {tag}",
                 "platform_gap_deg": f"deg: uniform in [8, 30], {tag}",
             },

@@ -405,9 +405,7 @@ def identify(
         else:
             result["n_agreeing"] = agree_with(result, state_r, options.gain_tol)
         tried_text = tried(tried_text, restarts, options.restart_kind, options.restart_factor)
-    result, state, confirming = confirm(
-        end, result, state, tried_text, seed, search=options.confirm_misfit
-    )
+    result, state, confirming = confirm(end, result, state, tried_text, seed)
     restarts += confirming
     steps = end.steps
     if start_failed and progress:

@@ -56,6 +56,14 @@ def box_starts(free, values, refs, count: int, factor: float = BOX_FACTOR, seed:
     return np.array(rows, dtype=float)
 
 
+def _near(cost: np.ndarray, ref: float, scale: float) -> np.ndarray:
+    """Runs whose cost lies within half a standard error's rise `½ s²` of `ref` (the
+    scale `s²` at least 1)."""
+    scale = max(float(scale), 1.0) if math.isfinite(scale) else 1.0
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(cost) & (np.abs(cost - ref) <= 0.5 * scale)
+
+
 def agreeing(state: FitState, gain_tol: float) -> int:
     """How many runs of a batch ended converged (first-order test) at the best cost,
     within half a standard error's rise `½ s²` of it."""
@@ -64,9 +72,7 @@ def agreeing(state: FitState, gain_tol: float) -> int:
     if not finite.any():
         return 0
     best = int(np.argmin(np.where(finite, cost, np.inf)))
-    scale = float(np.asarray(state.scale)[best])
-    scale = max(scale, 1.0) if math.isfinite(scale) else 1.0
-    near = finite & (cost <= cost[best] + 0.5 * scale)
+    near = _near(cost, cost[best], float(np.asarray(state.scale)[best]))
     return int(np.sum(near & state.converged(gain_tol)))
 
 
@@ -123,13 +129,12 @@ def finish(problem, free, state: FitState, options, resolve: float = math.inf) -
         check=options.quadratic_check,
         resolve=resolve,
     )
-    scale = max(1.0, out["scale"]) if np.isfinite(out["scale"]) else 1.0
     out["z"] = np.asarray(state.z)[best]
     out["residuals"] = np.asarray(state.residuals)[best]
     out["jacobian"] = np.asarray(state.jacobian)[best]
     out["cost"] = float(costs[best])
     out["n_converged"] = int(np.sum(state.converged(options.gain_tol)))
-    out["n_at_best"] = int(np.sum(finite & (costs <= costs[best] + 0.5 * scale)))
+    out["n_at_best"] = int(np.sum(_near(costs, costs[best], out["scale"])))
     out["n_agreeing"] = agreeing(state, options.gain_tol)
     return out
 
@@ -230,26 +235,25 @@ def restart_starts(end: Ending, z_keep, seed: int, spread: float) -> np.ndarray:
 def agree_with(result: dict, state: FitState, gain_tol: float) -> int:
     """Runs of `state` that ended converged within `½ s²` of `result`'s cost, plus
     `result` itself when its first-order test held."""
-    cost = np.asarray(state.cost)
     if not np.isfinite(result["cost"]):
         return 0
-    scale = max(float(result.get("scale", 1.0)), 1.0) if np.isfinite(result["scale"]) else 1.0
-    with np.errstate(invalid="ignore"):
-        near = np.isfinite(cost) & (np.abs(cost - result["cost"]) <= 0.5 * scale)
+    near = _near(np.asarray(state.cost), result["cost"], result["scale"])
     return int(np.sum(near & state.converged(gain_tol)))
 
 
-def confirm(
-    end: Ending, result: dict, state: FitState, tried_text: str, seed: int, search: bool = True
-):
+def confirm(end: Ending, result: dict, state: FitState, tried_text: str, seed: int):
     """A `misfit` stands only where another start reaches the same optimum: otherwise
-    (`search`: `FitOptions.confirm_misfit`) the whole record is fitted from `restart_count`
+    (`FitOptions.confirm_misfit`) the whole record is fitted from `restart_count`
     box starts (with the end point among them) and the better end kept; still
     unconfirmed, the outcome is `not_reached`.
     A step limit or stall with residuals outside the noise band says what was tried and
     what to do. Returns `(result, state, restarts)`."""
     restarts = 0
-    if search and result["outcome"] is Outcome.MISFIT and result["n_agreeing"] < 2:
+    if (
+        end.options.confirm_misfit
+        and result["outcome"] is Outcome.MISFIT
+        and result["n_agreeing"] < 2
+    ):
         end.say("  misfit: confirming the optimum from starts over the box")
         zr = restart_starts(end, np.asarray(result["z"])[None], seed + 1, 0.5)
         restarts = int(zr.shape[0])
