@@ -21,6 +21,7 @@ OWN = {
     # the assessment's combinations and outcome on a stand-in problem, the confirmation
     "test_combinations.py": {"_assessment", "_least_squares", "_multistart", "_outcome"},
     "test_multistart.py": {"_least_squares"},  # a FitState to judge
+    "test_window_box.py": {"_assessment", "_least_squares", "_problem", "_starts"},
     "test_damper.py": {"_damper"},
     # the reach test at an estimate: its problem, residuals and Gauss–Newton errors
     "test_reach.py": {"_reach", "_least_squares", "_problem", "_starts"},

@@ -210,8 +210,8 @@ def _problem(model: Hexapod, free, ts, obs: Observation, excitation, refs) -> Pr
         excitation,
         RobotSetup(),
     )
-    zero = jnp.zeros(len(free))
-    return Problem(model, free, refs, (data,), zero, zero, path="exact")
+    zero, inf = jnp.zeros(len(free)), jnp.full(len(free), jnp.inf)
+    return Problem(model, free, refs, (data,), zero, zero, -inf, inf, path="exact")
 
 
 def fisher(model: Hexapod, free, ts, obs: Observation, excitation, refs=None):

@@ -24,7 +24,9 @@ and `"smooth"`):
    determined by the record: it is held at its start value (or fitted with a prior)
    unless the caller insists;
 4. **window continuation** — the fit is first made on a short leading window of the
-   record (where phase errors are small), then on longer ones, ending on the whole;
+   record (where phase errors are small), then on longer ones, ending on the whole; the
+   windows search inside the plausible box (`window_box`: ×/÷`restart_factor` around
+   the given and the stage's start), the whole record freely;
 5. **smooth continuation** (optional, `"smooth"`; fuzzy rods) — the C² ramp between
    the breakpoints first, then the crisp law;
 6. **restart** — when the outcome is not `converged` (or a leading window ends far
@@ -65,6 +67,7 @@ from .._physics._stiffness import FuzzyStiffness
 from .._solution._discrete import choose_path
 from ._arguments import identify_arguments
 from ._assessment import (
+    small_angle_at_estimate,
     small_angle_bias,
     small_angle_twin,
     undetermined,
@@ -94,6 +97,7 @@ from ._starts import (
     random_starts,
     spectrum_start,
     start_point,
+    window_box,
 )
 from ._tolerance import tightened, tolerance_check, tolerance_warnings
 from ._truncation import truncation_check, truncation_warnings
@@ -186,9 +190,11 @@ def identify(
     values = [float(start.get(p.label, p.value_in(model))) for p in free]
     start_point(free, values)  # validates each start against its transform's domain
     path = choose_path(options.path, model)
+    given = {p.label: v for p, v in zip(free, values)}
 
     def problem_for(fit_free, fit_values, fit_model, window=(0.0, 1.0), on=None):
         refs, _ = start_point(fit_free, fit_values)
+        box = window_box(fit_free, refs, given, options.restart_factor)
         return make_problem(
             fit_model,
             fit_free,
@@ -196,6 +202,7 @@ def identify(
             records,
             window=window,
             priors=prior_arrays(fit_free, refs, priors),
+            box=box if window[1] < 1.0 else None,  # the whole record searches freely
             path=path if on is None else on,
             rtol=options.rtol,
             atol=options.atol,
@@ -447,14 +454,9 @@ def identify(
             p = next(q for q in free if q.label == lab)
             finite_fit = p.apply(finite_fit, jnp.asarray(h["value"]))
         theta = [float(v) for v in unc.estimate]
-        at_end = small_angle_bias(problem_for, fit_free, theta, finite_fit, fit_model, options)
-        small_angle["bias_se_estimate"] = at_end
-        if not at_end < options.kinematic_bias:
-            warns.append(
-                f"at the estimate the small-angle kinematics shift the parameters by up to "
-                f"{at_end:.3g} SE (more than {options.kinematic_bias:g}): refit with "
-                "path='adaptive' (--path adaptive) for the finite kinematics"
-            )
+        warns += small_angle_at_estimate(
+            small_angle, problem_for, fit_free, theta, finite_fit, fit_model, options
+        )
     start_theta = np.asarray(final.physical(np.asarray(z0)))
     return Identification(
         outcome=result["outcome"],

@@ -31,6 +31,9 @@ from .._solution._discrete import PATHS, split_decision
 from .._solution._rig import AbstractSetup, RobotSetup
 
 TRANSFORMS = ("log", "bounded", "none")
+# The wall of a search box, in units of the noise per unit of z: 0.01 outside costs
+# ½χ² = 5e3, more than a window's data gain along a direction it does not resolve.
+WALL = 1e4
 
 
 def _namespace(*xs):
@@ -305,6 +308,12 @@ class Problem(eqx.Module):
     - `data`: the records (`RecordData`).
     - `prior_mean`, `prior_weight` (p,): a Gaussian prior in the unconstrained space,
       `(z − mean)·weight` appended to the residuals (weight 0: no prior).
+    - `box_lower`, `box_upper` (p,): a box in the unconstrained space whose walls the
+      same rows carry, `WALL · (max(z − upper, 0) − max(lower − z, 0))` (±inf: no
+      wall). Exactly zero inside, a steep quadratic cost outside: the leading windows'
+      search stays in the plausible box (`window_box`), where a short window would
+      otherwise walk along a direction it does not resolve (a hinge stiffness to
+      1e12 N/m) into simulations too stiff to finish.
     - `path` (static): `"exact"` — the linear model's exact sample-rate discretisation
       (`simulate_linear`) — or `"adaptive"` (`simulate`, diffrax, forward mode).
     - `rtol`, `atol`: the adaptive solve's tolerances (arrays: a new value does not
@@ -320,6 +329,8 @@ class Problem(eqx.Module):
     data: tuple[RecordData, ...]
     prior_mean: Float[Array, " p"]
     prior_weight: Float[Array, " p"]
+    box_lower: Float[Array, " p"]
+    box_upper: Float[Array, " p"]
     path: str = eqx.field(static=True, default="adaptive")
     rtol: Float[Array, ""] = eqx.field(default=1e-8, converter=_as_float)
     atol: Float[Array, ""] = eqx.field(default=1e-12, converter=_as_float)
@@ -407,7 +418,9 @@ class Problem(eqx.Module):
         return jnp.concatenate(parts), tuple(elongations)
 
     def _with_prior(self, z, data):
-        return jnp.concatenate([data, (z - self.prior_mean) * self.prior_weight])
+        outside = jnp.maximum(z - self.box_upper, 0.0) - jnp.maximum(self.box_lower - z, 0.0)
+        prior = (z - self.prior_mean) * self.prior_weight + WALL * outside
+        return jnp.concatenate([data, prior])
 
     def data_residuals(self, z: Float[Array, " p"]) -> Float[Array, " m"]:
         """`(prediction − measurement)/σ` of every record, window-masked, flattened."""
@@ -444,16 +457,18 @@ def make_problem(
     *,
     window=(0.0, 1.0),
     priors=None,
+    box=None,
     path: str = "adaptive",
     rtol: float = 1e-8,
     atol: float = 1e-12,
     max_steps: int = 100_000,
 ) -> Problem:
     """A `Problem` from records; `priors`: `(mean, weight)` arrays in the unconstrained
-    space (default none)."""
+    space (default none); `box`: `(lower, upper)` arrays there (default none)."""
     free = tuple(free)
     p = len(free)
     mean, weight = (np.zeros(p), np.zeros(p)) if priors is None else priors
+    lower, upper = (np.full(p, -np.inf), np.full(p, np.inf)) if box is None else box
     return Problem(
         model,
         free,
@@ -461,6 +476,8 @@ def make_problem(
         tuple(record_data(r, window) for r in records),
         jnp.asarray(mean, dtype=float),
         jnp.asarray(weight, dtype=float),
+        jnp.asarray(lower, dtype=float),
+        jnp.asarray(upper, dtype=float),
         path=path,
         rtol=rtol,
         atol=atol,

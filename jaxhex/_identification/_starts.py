@@ -129,6 +129,21 @@ def start_point(free, values) -> tuple[np.ndarray, np.ndarray]:
     return refs, z0
 
 
+def window_box(free, refs, given: Mapping[str, float], factor: float):
+    """`(lower, upper)` in the unconstrained coordinates of `refs`: the plausible box of
+    the leading windows' search, a `factor` each way of both the given start
+    (`given[label]`, physical units) and the stage's start (`z = 0`), for the log
+    parameters that are not nuisances; none (±inf) for the others, whose transforms
+    bound them already or whose scale no start sets."""
+    lower, upper = np.full(len(free), -np.inf), np.full(len(free), np.inf)
+    for j, p in enumerate(free):
+        if p.transform == "log" and not p.is_nuisance and p.label in given:
+            z_given = float(p.to_unconstrained(float(given[p.label]), float(refs[j])))
+            lower[j] = min(z_given, 0.0) - math.log(factor)
+            upper[j] = max(z_given, 0.0) + math.log(factor)
+    return lower, upper
+
+
 def random_starts(free, values, refs, count, spread, rng) -> np.ndarray:
     """`count` starts drawn log-uniformly within ±`spread` of `values` (bounded
     parameters clipped inside their bounds, nuisances at their start)."""
