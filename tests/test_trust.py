@@ -71,9 +71,10 @@ def test_a_prior_keeps_an_undetermined_parameter_free(stiff_record):
 
 
 def test_misfit_is_an_outcome_with_its_own_exit_code(tmp_path, stiff_record):
-    # The robot states a hinge 40 % too soft and only C is free: the fit finds its
-    # optimum, but the residuals are far above the noise. Plot and JSON are still written.
-    config = prototype_config(**STIFF, **{"rods.hinge_stiffness": 1.8e6})
+    # The robot states twice the hinge damping and only C is free: the fit finds its
+    # optimum (C compensates, several starts agree), but the residuals are far above the
+    # noise. Plot and JSON are still written.
+    config = prototype_config(**{**STIFF, "rods.hinge_damping": 2 * STIFF["rods.hinge_damping"]})
     robot = tmp_path / "robot.toml"
     robot.write_text(jaxhex.toml_dumps(config))
     out, png = tmp_path / "fit.json", tmp_path / "fit.png"
@@ -88,6 +89,25 @@ def test_misfit_is_an_outcome_with_its_own_exit_code(tmp_path, stiff_record):
     assert ratio == pytest.approx(np.sqrt(report["chi2"] / report["dof"]), rel=1e-9)
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert "Infinity" not in out.read_text() and "NaN" not in out.read_text()
+
+
+@pytest.mark.slow
+def test_a_fit_whose_best_compensation_is_a_rigid_rod_says_not_reached(tmp_path, stiff_record):
+    # The robot states a hinge 40 % too soft (below the record's series stiffness) and
+    # only C is free: the cost falls all the way to C → ∞ (rigid rods), still far above
+    # the noise. The starts end at different points of that slope, none agree, and the
+    # outcome says the optimum was not reached — never a confirmed misfit.
+    config = prototype_config(**STIFF, **{"rods.hinge_stiffness": 1.8e6})
+    robot = tmp_path / "robot.toml"
+    robot.write_text(jaxhex.toml_dumps(config))
+    out = tmp_path / "fit.json"
+    args = ["identify", str(stiff_record.path), "--config", str(robot), "--free", "C"]
+    code = main([*args, "--strategy", "spectrum,window", "--out", str(out)])
+    report = json.loads(out.read_text())
+    assert report["outcome"] == "not_reached" and code == Outcome.NOT_REACHED.exit_code == 8
+    assert "a valley the fit still moves along" in report["message"]
+    assert report["parameters"]["C"]["estimate"] > 10 * STIFF["rods.stiffness.C"]
+    assert report["chi2_per_dof"] > report["misfit_band"][1]
 
 
 @pytest.mark.slow
