@@ -82,7 +82,7 @@ def test_parse_free_and_errors():
     assert ps[0].transform == "log" and ps[3].transform == "none"
     with pytest.raises(ValueError, match="unknown free parameter"):
         parse_free("stiffness")
-    with pytest.raises(ValueError, match="rods must be distinct"):
+    with pytest.raises(ValueError, match="rods = 7: must be <= 6"):
         parse_free("C@7")
     with pytest.raises(ValueError, match="lower:upper"):
         parse_free("xi[0.1]")

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -24,16 +25,26 @@ from ._specs import (
 )
 
 
-def _check_identify_args(args) -> None:
-    """Everything `identify` is given, checked before any record is fitted: the flags,
-    and that no output is one of the inputs (records, their sidecars, configurations)
-    and every output can be written."""
+@dataclasses.dataclass(frozen=True)
+class Flags:
+    """The fit's flags, parsed once: `--free`, `--start`, `--strategy`, `--prior`."""
+
+    free: list
+    start: dict
+    strategy: tuple
+    priors: dict
+
+
+def _check_identify_args(args) -> Flags:
+    """Everything `identify` is given, checked before any record is fitted: the flags
+    (returned parsed), and that no output is one of the inputs (records, their sidecars,
+    configurations) and every output can be written."""
 
     free = parse_free_spec(args.free)
     _check_profiles(args.profile, free, args.free)
-    parse_start(args.start)
-    parse_strategy(args.strategy)
-    parse_priors(args.prior)
+    flags = Flags(
+        free, parse_start(args.start), parse_strategy(args.strategy), parse_priors(args.prior)
+    )
     check.integer(args.starts, "--starts", 1, 100_000, "the number of starts, e.g. 8")
     check.step_limit(args.max_steps)
     _check_distinct(args.records)
@@ -54,6 +65,7 @@ def _check_identify_args(args) -> None:
         from .._data._io import figure_format
 
         figure_format(args.plot)
+    return flags
 
 
 def _check_distinct(records) -> None:
@@ -101,7 +113,7 @@ def identify_command(args) -> int:
 
     from .._data._plot import plot_fit, plot_profile
 
-    _check_identify_args(args)
+    flags = _check_identify_args(args)
     _check_figure(args.plot)
     if args.save_config and args.each:
         raise ValueError("--save-config writes one fitted robot; it does not go with --each")
@@ -110,12 +122,10 @@ def identify_command(args) -> int:
         for w in r.warnings:
             if args.config is None or "config" not in w:
                 print(f"  {r.path.name}: {w}", file=sys.stderr)
-    free = jaxhex.parse_free(args.free)
-    start = parse_start(args.start)
+    free, start, strategy = flags.free, flags.start, flags.strategy
     unknown = set(start) - {p.label for p in free}
     if unknown:
         raise ValueError(f"--start names parameters that are not free: {sorted(unknown)}")
-    strategy = () if args.strategy == "none" else tuple(args.strategy.split(","))
     if args.config:
         model = jaxhex.load_config(_config_path(args.config))
         models = [model] * len(records)
@@ -129,7 +139,7 @@ def identify_command(args) -> int:
             )
         model = models[0]
     options = jaxhex.FitOptions(max_steps=args.max_steps, path=args.path)
-    priors = parse_priors(args.prior)
+    priors = flags.priors
     insist = [s.strip() for s in (args.insist or "").split(",") if s.strip()]
     if args.each:
         return _identify_each(args, records, models, free, start, strategy, options)

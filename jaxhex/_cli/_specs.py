@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import tomllib
 from pathlib import Path
 
@@ -162,57 +161,12 @@ def parse_start(spec: str | None) -> dict[str, float]:
     return start
 
 
-_BOUNDS = re.compile(r"\[([^\[\]:]*):([^\[\]:]*)\]")
-
-
 def parse_free_spec(spec: str):
-    """`--free`: `NAME[@rods][[lower:upper]]`, `offset:CHANNEL`, `delay`, comma-separated
-    → `FreeParameter`s (`jaxhex.parse_free`), with every piece checked first so that a
-    typo gets a message naming it."""
+    """`--free` → `FreeParameter`s: the one grammar of `jaxhex.parse_free`, its errors
+    naming the flag and the piece."""
     from .._identification._problem import parse_free
 
-    for item in filter(None, (s.strip() for s in spec.split(","))):
-        where = f"--free {shorten(item)}"
-        body = item
-        if "[" in item or "]" in item:
-            i = item.find("[")
-            m = _BOUNDS.fullmatch(item[i:]) if i >= 0 else None
-            if m is None:
-                raise InputError(
-                    f"{where}: bounds must be written [lower:upper] at the end, e.g. xi[0.0001:0.1]"
-                )
-            body = item[:i]
-            lo_hi = []
-            for label, text in (("lower", m.group(1)), ("upper", m.group(2))):
-                try:
-                    lo_hi.append(float(text))
-                except ValueError:
-                    raise InputError(
-                        f"{where}: {label} bound {shorten(text)} must be a number; give both, "
-                        "e.g. C[1e5:1e7]"
-                    ) from None
-                check.real(lo_hi[-1], f"{where}: {label} bound")
-            if not lo_hi[0] < lo_hi[1]:
-                raise InputError(f"{where}: need lower < upper, got [{lo_hi[0]}:{lo_hi[1]}]")
-        if body.startswith("offset:"):
-            if not body[len("offset:") :].strip():
-                raise InputError(f"{where}: an offset names its channel, e.g. offset:s1")
-            continue
-        name, at, rods = body.partition("@")
-        if at:
-            try:
-                check.rods([int(r) for r in rods.split("/")], f"{where}: rods")
-            except ValueError as e:
-                if isinstance(e, InputError):
-                    raise
-                raise InputError(
-                    f"{where}: rods = {shorten(rods)}: must be rod numbers 1…6 separated by "
-                    "'/', e.g. C@1/2"
-                ) from None
-    try:
-        return parse_free(spec)
-    except ValueError as e:
-        raise InputError(f"--free {shorten(spec)}: {e}") from None
+    return parse_free(spec, where="--free")
 
 
 def parse_strategy(spec: str) -> tuple[str, ...]:

@@ -11,6 +11,7 @@ masked to the samples of the current window.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 
 import equinox as eqx
@@ -41,17 +42,6 @@ def _namespace(*xs):
     concrete values (starts, uncertainty, reports) should not compile one XLA program
     per elementary operation."""
     return jnp if any(isinstance(x, jax.core.Tracer) for x in xs) else np
-
-
-def _rod_numbers(rods, what: str) -> tuple[int, ...]:
-    """Distinct rods 1…6 (integers), else `InputError`."""
-    ok = isinstance(rods, list | tuple) and all(
-        isinstance(r, int | np.integer) and not isinstance(r, bool) for r in rods
-    )
-    out = tuple(int(r) for r in rods) if ok else ()
-    if not out or any(not 1 <= r <= 6 for r in out) or len(set(out)) != len(out):
-        raise InputError(f"{what}: rods must be distinct 1…6, got {check.shorten(rods)}")
-    return out
 
 
 class FreeParameter(eqx.Module):
@@ -94,7 +84,7 @@ class FreeParameter(eqx.Module):
         if name == "offset" and not (isinstance(channel, str) and channel):
             raise ValueError("free parameter 'offset' needs a channel (its name, e.g. 's1')")
         if rods is not None:
-            rods = _rod_numbers(rods, f"free parameter {name}")
+            rods = check.rods(rods, f"free parameter {name}: rods")
         for key, bound in (("lower", lower), ("upper", upper)):
             if bound is not None:
                 check.real(bound, f"free parameter {name}: {key} bound")
@@ -185,29 +175,67 @@ class FreeParameter(eqx.Module):
         return set_parameter(model, self.name, self.rods, value)
 
 
-def parse_free(spec: str) -> list[FreeParameter]:
+_BOUNDS = re.compile(r"\[([^\[\]:]*):([^\[\]:]*)\]")
+
+
+def parse_free(spec: str, where: str = "free parameter") -> list[FreeParameter]:
     """`"E,c_h,xi"`, `"C@1,C@2"`, `"xi[0.001:0.05]"`, `"offset:s1,delay"` → parameters.
 
-    `NAME[@rods][[lower:upper]]`; rods separated by `/`.
+    The grammar of `--free` and of a string `free`: `NAME[@rods][[lower:upper]]`,
+    `offset:CHANNEL`, `delay`, comma-separated; rods separated by `/`. Every piece is
+    checked, and an `InputError` names it (`where`: how the caller calls the string,
+    e.g. `"--free"`).
     """
     out = []
     for item in filter(None, (s.strip() for s in spec.split(","))):
-        lower = upper = None
-        if item.endswith("]") and "[" in item:
-            item, _, bounds = item[:-1].partition("[")
-            lo, colon, hi = bounds.partition(":")
-            if not colon:
-                raise ValueError(f"free parameter bounds must be [lower:upper], got [{bounds}]")
-            lower, upper = float(lo), float(hi)
-        if item.startswith("offset:"):
-            out.append(FreeParameter("offset", channel=item.split(":", 1)[1]))
+        at = f"{where} {check.shorten(item)}"
+        body, lower, upper = item, None, None
+        if "[" in item or "]" in item:
+            i = item.find("[")
+            m = _BOUNDS.fullmatch(item[i:]) if i >= 0 else None
+            if m is None:
+                raise InputError(
+                    f"{at}: bounds must be written [lower:upper] at the end, e.g. xi[0.0001:0.1]"
+                )
+            body = item[:i]
+            lower, upper = (_bound(at, k, t) for k, t in zip(("lower", "upper"), m.groups()))
+            if not lower < upper:
+                raise InputError(f"{at}: need lower < upper, got [{lower}:{upper}]")
+        if body.startswith("offset:"):
+            channel = body[len("offset:") :].strip()
+            if not channel:
+                raise InputError(f"{at}: an offset names its channel, e.g. offset:s1")
+            out.append(FreeParameter("offset", channel=channel))
             continue
-        name, _, rods = item.partition("@")
-        rod_list = [int(r) for r in rods.split("/")] if rods else None
-        out.append(FreeParameter(name, rods=rod_list, lower=lower, upper=upper))
+        name, has_rods, rods = body.partition("@")
+        rod_list = None
+        if has_rods:
+            try:
+                rod_list = [int(r) for r in rods.split("/")]
+            except ValueError:
+                raise InputError(
+                    f"{at}: rods = {check.shorten(rods)}: must be rod numbers 1…6 separated "
+                    "by '/', e.g. C@1/2"
+                ) from None
+            check.rods(rod_list, f"{at}: rods")
+        try:
+            out.append(FreeParameter(name, rods=rod_list, lower=lower, upper=upper))
+        except ValueError as e:  # InputError too: the piece is named before the message
+            raise InputError(f"{at}: {e}") from None
     if not out:
-        raise ValueError("no free parameters given")
+        raise InputError(f"{where}: no free parameters given")
     return out
+
+
+def _bound(at: str, which: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(
+            f"{at}: {which} bound {check.shorten(text)} must be a number; give both, "
+            "e.g. C[1e5:1e7]"
+        ) from None
+    return check.real(value, f"{at}: {which} bound")
 
 
 def free_parameters(free) -> tuple[tuple[FreeParameter, ...], dict[str, float]]:
@@ -222,12 +250,7 @@ def free_parameters(free) -> tuple[tuple[FreeParameter, ...], dict[str, float]]:
     if isinstance(free, FreeParameter):
         free = [free]
     if isinstance(free, str):
-        try:
-            return tuple(parse_free(free)), {}
-        except InputError:
-            raise
-        except ValueError as e:
-            raise InputError(f"identify: free = {check.shorten(free)}: {e}") from None
+        return tuple(parse_free(free, where="identify: free")), {}
     if not isinstance(free, Mapping | Sequence):
         raise InputError(
             f"identify: free = {check.shorten(free)}: give FreeParameter objects or labels "
@@ -239,12 +262,7 @@ def free_parameters(free) -> tuple[tuple[FreeParameter, ...], dict[str, float]]:
     for i, (key, value) in enumerate(items):
         where = f"identify: free[{i}] = {check.shorten(key)}"
         if isinstance(key, str):
-            try:
-                parsed = parse_free(key)
-            except InputError:
-                raise
-            except ValueError as e:
-                raise InputError(f"{where}: {e}") from None
+            parsed = parse_free(key, where=f"identify: free[{i}]")
             if len(parsed) != 1:
                 raise InputError(f"{where}: name one parameter per entry")
             key = parsed[0]
