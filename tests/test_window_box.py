@@ -17,16 +17,18 @@ from jaxhex._identification._starts import start_point, window_box
 ROBUSTNESS = Path(__file__).resolve().parents[1] / "data" / "records" / "robustness"
 
 
-def test_the_box_spans_both_starts_a_factor_each_way_for_log_parameters_only():
-    free = jaxhex.parse_free("C,c_h,xi")
-    values = [2.0e6, 3.0e6, 0.01]  # the stage's start (z = 0)
+def test_the_box_spans_both_starts_a_factor_each_way_for_stiffnesses_only():
+    free = jaxhex.parse_free("C,c_h,xi,m_j,A_1")
+    values = [2.0e6, 3.0e6, 0.01, 0.25, 1e-6]  # the stage's start (z = 0)
     refs, _ = start_point(free, values)
-    lower, upper = window_box(free, refs, {"C": 1.0e6, "c_h": 3.0e6, "xi": 0.02}, 3.0)
+    given = {"C": 1.0e6, "c_h": 3.0e6, "xi": 0.02, "m_j": 0.3, "A_1": 2e-6}
+    lower, upper = window_box(free, refs, given, 3.0)
     # C: given at half the stage start, so the box runs from (1e6)/3 to (2e6)·3.
     np.testing.assert_allclose(np.exp(lower[0]) * 2.0e6, 1.0e6 / 3, rtol=1e-12)
     np.testing.assert_allclose(np.exp(upper[0]) * 2.0e6, 2.0e6 * 3, rtol=1e-12)
     np.testing.assert_allclose([lower[1], upper[1]], [-np.log(3.0), np.log(3.0)], rtol=1e-12)
-    assert lower[2] == -np.inf and upper[2] == np.inf  # ξ: its transform bounds it
+    # ξ (its transform bounds it), a mass and a breakpoint (from a grid) are not boxed.
+    assert np.all(lower[2:] == -np.inf) and np.all(upper[2:] == np.inf)
 
 
 @pytest.fixture(scope="module")

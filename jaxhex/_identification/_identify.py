@@ -25,8 +25,8 @@ and `"smooth"`):
    unless the caller insists;
 4. **window continuation** — the fit is first made on a short leading window of the
    record (where phase errors are small), then on longer ones, ending on the whole; the
-   windows search inside the plausible box (`window_box`: ×/÷`restart_factor` around
-   the given and the stage's start), the whole record freely;
+   windows search the stiffnesses inside the plausible box (`window_box`: ×/÷
+   `restart_factor` around the given and the stage's start), the whole record freely;
 5. **smooth continuation** (optional, `"smooth"`; fuzzy rods) — the C² ramp between
    the breakpoints first, then the crisp law;
 6. **restart** — when the outcome is not `converged` (or a leading window ends far

@@ -132,12 +132,16 @@ def start_point(free, values) -> tuple[np.ndarray, np.ndarray]:
 def window_box(free, refs, given: Mapping[str, float], factor: float):
     """`(lower, upper)` in the unconstrained coordinates of `refs`: the plausible box of
     the leading windows' search, a `factor` each way of both the given start
-    (`given[label]`, physical units) and the stage's start (`z = 0`), for the log
-    parameters that are not nuisances; none (±inf) for the others, whose transforms
-    bound them already or whose scale no start sets."""
+    (`given[label]`, physical units) and the stage's start (`z = 0`), for the
+    log-transformed stiffnesses (`C`, `E`, `C_m`, `C_a`, `c_h`: a short window that does
+    not separate two of them walks one to a rigid element); none (±inf) for the others
+    (breakpoints start from a grid over the rods' amplitudes, bounded parameters are
+    bounded by their transform)."""
     lower, upper = np.full(len(free), -np.inf), np.full(len(free), np.inf)
     for j, p in enumerate(free):
-        if p.transform == "log" and not p.is_nuisance and p.label in given:
+        info = PARAMETERS.get(p.name)
+        stiffness = info is not None and info.stiffness_like and not p.is_nuisance
+        if stiffness and p.transform == "log" and p.label in given:
             z_given = float(p.to_unconstrained(float(given[p.label]), float(refs[j])))
             lower[j] = min(z_given, 0.0) - math.log(factor)
             upper[j] = max(z_given, 0.0) + math.log(factor)
