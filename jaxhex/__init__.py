@@ -74,13 +74,13 @@ if TYPE_CHECKING:
     from ._identification._ensemble import EnsembleIdentification as EnsembleIdentification
     from ._identification._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
     from ._identification._ensemble import identify_ensemble as identify_ensemble
+    from ._identification._free import FreeParameter as FreeParameter
+    from ._identification._free import free_parameters as free_parameters
+    from ._identification._free import parse_free as parse_free
     from ._identification._identify import identify as identify
     from ._identification._modal_id import MeasuredModes as MeasuredModes
     from ._identification._modal_id import modal_identify as modal_identify
     from ._identification._outcome import Outcome as Outcome
-    from ._identification._problem import FreeParameter as FreeParameter
-    from ._identification._problem import free_parameters as free_parameters
-    from ._identification._problem import parse_free as parse_free
     from ._identification._problem import predict_records as predict_records
     from ._identification._profile import Profile as Profile
     from ._identification._profile import profile as profile

@@ -74,3 +74,38 @@ def test_shipped_files():
     assert "MIT License" in (ROOT / "LICENSE").read_text(encoding="utf-8")
     changelog = (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
     assert "## Unreleased" in changelog and f"## {jaxhex.__version__}" in changelog
+
+
+def _example_files() -> set[str]:
+    """What the package uses at run time, relative to `data/`: the configurations and
+    records `jaxhex.example_names()` names, each record with its sidecar."""
+    data = jaxhex.data_dir()
+    names = jaxhex.example_names()
+    paths = [jaxhex.example_config(n) for n in names["configs"]]
+    for name in names["records"]:
+        csv = jaxhex.example_record(name)
+        paths += [csv, csv.with_suffix(".toml")]
+    return {p.relative_to(data).as_posix() for p in paths}
+
+
+def _wheel_data_files() -> set[str]:
+    """The files pyproject.toml's force-include puts under `jaxhex/data/` in the wheel
+    (a directory entry: every file below it, as hatchling walks it), relative to it."""
+    forced = PYPROJECT["tool"]["hatch"]["build"]["targets"]["wheel"]["force-include"]
+    out = set()
+    for source, target in forced.items():
+        assert target == "jaxhex/" + source, (source, target)  # data/ keeps its tree
+        path = ROOT / source
+        files = [path] if path.is_file() else [p for p in path.rglob("*") if p.is_file()]
+        assert files, f"force-include {source}: nothing there"
+        out |= {f.relative_to(ROOT / "data").as_posix() for f in files}
+    return out
+
+
+def test_the_wheel_ships_the_example_data_and_nothing_else_of_data():
+    """The wheel's data are exactly the files the package names (the robustness
+    benchmark's records, test robots and static tests stay in the repository)."""
+    shipped = _wheel_data_files()
+    assert shipped == _example_files()
+    assert not any(p.startswith("records/robustness/") for p in shipped)
+    assert (ROOT / "data" / "records" / "robustness").is_dir()  # still in the repository

@@ -113,3 +113,26 @@ def test_the_damping_of_a_record_with_aliased_overtones_is_within_its_interval(t
     assert row["success"] and not row["dishonest"]
     for lab in ("C", "c_h", "xi"):
         assert abs(row["parameters"][lab]["error_in_se"]) < 3, row["parameters"][lab]
+
+
+@pytest.mark.slow
+def test_far_starts_where_the_small_angle_choice_changes_refit_with_finite_kinematics(tmp_path):
+    """`r03` (prototype, harmonic drive, finite kinematics) from C ×1.5 with c_h ×½ and
+    from C ×½ with c_h ×1.5: at the second start the small-angle model is predicted to
+    shift the estimates by 0.04 SE, so the fit runs on the exact path, but at its
+    optimum by 3.6 SE (it converged 4.9 SE from the truth with a warning). The check at
+    the estimate now refits from there with the finite kinematics."""
+    args = ("--patterns", "pm50", "--reduced", "--no-manifest-start")
+    rows = _benchmark_rows(tmp_path, "r03", "held_xi", *args)
+    assert sorted(r["start_name"] for r in rows) == ["pm50:C+,c_h-", "pm50:C-,c_h+"]
+    refits = []
+    for row in rows:
+        assert row["outcome"] == "converged", (row["start_name"], row["message"])
+        assert row["success"] and not row["dishonest"], row["parameters"]
+        for lab in ("C", "c_h"):
+            assert abs(row["parameters"][lab]["error_in_se"]) < 3, row["parameters"][lab]
+        angle = row["small_angle"]
+        if angle is not None and angle.get("refit"):
+            assert row["path"] == "adaptive" and angle["bias_se_estimate"] > angle["tolerance"]
+            refits.append(row["start_name"])
+    assert "pm50:C-,c_h+" in refits

@@ -8,11 +8,25 @@ import re
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _example_files() -> set[str]:
+    """The data files the package names (`jaxhex.example_names()`: configurations,
+    records and their sidecars), relative to `data/`."""
+    import jaxhex
+
+    names = jaxhex.example_names()
+    paths = [jaxhex.example_config(n) for n in names["configs"]]
+    for name in names["records"]:
+        csv = jaxhex.example_record(name)
+        paths += [csv, csv.with_suffix(".toml")]
+    return {p.relative_to(jaxhex.data_dir()).as_posix() for p in paths}
 
 
 def _run(cmd, cwd, env, timeout=900):
@@ -38,6 +52,12 @@ def test_wheel_installs_and_runs_the_main_job(tmp_path):
         env=env,
     )
     (wheel,) = dist.glob("jaxhex-*.whl")
+    # Its data: what the package uses at run time, no benchmark records.
+    with zipfile.ZipFile(wheel) as archive:
+        names = archive.namelist()
+    data = {n.removeprefix("jaxhex/data/") for n in names if n.startswith("jaxhex/data/")}
+    assert data == _example_files()
+    print(f"\nwheel: {wheel.stat().st_size / 1e3:.0f} kB, {len(names)} files")
     _run([sys.executable, "-m", "venv", venv], cwd=tmp_path, env=env)
     python, jaxhex_cmd = venv / "bin" / "python", venv / "bin" / "jaxhex"
     _run(

@@ -164,7 +164,7 @@ def parse_start(spec: str | None) -> dict[str, float]:
 def parse_free_spec(spec: str):
     """`--free` → `FreeParameter`s: the one grammar of `jaxhex.parse_free`, its errors
     naming the flag and the piece."""
-    from .._identification._problem import parse_free
+    from .._identification._free import parse_free
 
     return parse_free(spec, where="--free")
 

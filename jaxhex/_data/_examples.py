@@ -1,10 +1,10 @@
 """The example data shipped with jaxhex: robot configurations and measurement records.
 
-In a source tree they are the files of `data/`; in an installed wheel the same tree is
-`jaxhex/data/`, so a record's sidecar that names its robot by a relative path
-(`config = "../prototype.toml"`) finds it in both. A name with the prefix `jaxhex:`
-(`jaxhex:impulse_linear`, `jaxhex:octahedron`) stands for a shipped file wherever a
-path to a record or a configuration is expected.
+In a source tree they are files of `data/`; an installed wheel holds these files (and
+no others of `data/`) in the same tree under `jaxhex/data/`, so a record's sidecar that
+names its robot by a relative path (`config = "../prototype.toml"`) finds it in both.
+A name with the prefix `jaxhex:` (`jaxhex:impulse_linear`, `jaxhex:octahedron`) stands
+for a shipped file wherever a path to a record or a configuration is expected.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from .._base import _validation as check
 from .._base._errors import InputError
 from .._base._validation import shorten
 from .._data._records import Record
-from ._problem import free_parameters
+from ._free import free_parameters
 
 
 def records_list(records) -> list[Record]:

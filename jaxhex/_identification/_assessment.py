@@ -432,18 +432,3 @@ def small_angle_bias(problem_for, free, values, finite, small, options) -> float
         return float("inf")
     full = probe(z, problem_for(free, values, finite, on="adaptive"), options.max_steps)
     return kinematic_bias(lin.jacobian, full.residuals, lin.residuals)
-
-
-def small_angle_at_estimate(report, problem_for, free, theta, finite, small, options) -> list:
-    """`small_angle_bias` again at the estimate `theta`, stored in `report` (the fit's
-    `small_angle` entry) as `bias_se_estimate`; a warning when it exceeds the
-    tolerance (the fit then needs the finite kinematics it left)."""
-    at_end = small_angle_bias(problem_for, free, theta, finite, small, options)
-    report["bias_se_estimate"] = at_end
-    if at_end < options.kinematic_bias:
-        return []
-    return [
-        f"at the estimate the small-angle kinematics shift the parameters by up to "
-        f"{at_end:.3g} SE (more than {options.kinematic_bias:g}): refit with "
-        "path='adaptive' (--path adaptive) for the finite kinematics"
-    ]

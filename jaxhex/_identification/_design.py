@@ -37,7 +37,8 @@ from .._physics._excitation import Excitation, HalfSine, Harmonic, Tap
 from .._physics._model import Hexapod
 from .._physics._observation import Observation, RodSensor, Sensor
 from .._solution._rig import RobotSetup
-from ._problem import FreeParameter, Problem, RecordData
+from ._free import FreeParameter
+from ._problem import Problem, RecordData
 
 KINDS = ("impulse", "tap", "harmonic", "packet")
 _VARIABLES = {"impulse": ("duration",), "tap": ("duration",), "harmonic": ("frequency",)}

@@ -23,7 +23,7 @@ import numpy as np
 from .._physics._model import Hexapod
 from .._solution._rig import RobotSetup
 from ._design import DesignSpace, ExperimentDesign, fisher, optimise_design
-from ._problem import FreeParameter
+from ._free import FreeParameter
 from ._result import FitOptions
 
 

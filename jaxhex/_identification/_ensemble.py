@@ -30,9 +30,10 @@ from .._physics._model import Hexapod
 from .._physics._parameters import parameter_unit, truth_value
 from .._solution._discrete import choose_path
 from ._assessment import assess
+from ._free import FreeParameter
 from ._least_squares import LevenbergMarquardt, solve_members
 from ._outcome import Outcome
-from ._problem import FreeParameter, Problem, make_problem
+from ._problem import Problem, make_problem
 from ._reach import reach_tests
 from ._result import FitOptions
 from ._starts import start_point

@@ -67,7 +67,6 @@ from .._physics._stiffness import FuzzyStiffness
 from .._solution._discrete import choose_path
 from ._arguments import identify_arguments
 from ._assessment import (
-    small_angle_at_estimate,
     small_angle_bias,
     small_angle_twin,
     undetermined,
@@ -75,6 +74,7 @@ from ._assessment import (
 )
 from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
 from ._combinations import signal_check
+from ._free import FreeParameter
 from ._least_squares import LevenbergMarquardt, probe, residuals_at
 from ._modal_start import first_stage
 from ._multistart import (
@@ -89,7 +89,7 @@ from ._multistart import (
     tried,
 )
 from ._outcome import Outcome, misfit_band
-from ._problem import FreeParameter, make_problem
+from ._problem import make_problem
 from ._reach import reach_tests
 from ._result import FitOptions, Identification
 from ._starts import (
@@ -414,21 +414,30 @@ def identify(
         tried_text = tried(tried_text, restarts, options.restart_kind, options.restart_factor)
     result, state, confirming = confirm(end, result, state, tried_text, seed)
     restarts += confirming
-    steps = end.steps
     if start_failed and progress:
         print("  the simulation failed at the start point", file=stream)
-
+    if small_angle is not None and result["outcome"] is not Outcome.FAILED:
+        # The small-angle choice again at the estimate: a far start can pass it where the
+        # optimum does not; then the fit goes on from there with the finite kinematics.
+        for lab, h in held.items():
+            p = next(q for q in free if q.label == lab)
+            finite_model = p.apply(finite_model, jnp.asarray(h["value"]))
+        theta = [float(v) for v in final.physical(np.asarray(result["z"]))]
+        at_end = small_angle_bias(problem_for, fit_free, theta, finite_model, fit_model, options)
+        small_angle["bias_se_estimate"] = at_end
+        small_angle["refit"] = not at_end < options.kinematic_bias
+        if small_angle["refit"]:
+            end.say(f"  small-angle shift at the estimate {at_end:.3g} SE: refit, finite angles")
+            fit_model, path = finite_model, "adaptive"
+            final = problem_for(fit_free, fit_values, fit_model, on=path)
+            result = end.refit(final, result["z"])
     tolerance = None
     if path == "adaptive" and options.tolerance_check and result["outcome"] is not Outcome.FAILED:
         tolerance = tolerance_check(final, result, options.max_steps, stream if progress else None)
         if tolerance["refit"]:
             final = tightened(final)
-            z_end = np.asarray(result["z"])[None]
-            state = stage(
-                final, verbose, batch, z_end, options.max_steps, history, progress, stream
-            )
-            steps += int(np.max(np.asarray(state.steps)))
-            result = finish(final, fit_free, state, options, resolve)
+            result = end.refit(final, result["z"])
+    steps = end.steps
 
     unc, reasons, reach = result["uncertainty"], {}, []
     if options.reach_check and result["outcome"] is not Outcome.FAILED:
@@ -448,15 +457,6 @@ def identify(
     warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof, reasons)
     truncation = truncation_check(final, result, unc, options, stream if progress else None)
     warns += tolerance_warnings(tolerance, refits=True) + truncation_warnings(truncation)
-    if small_angle is not None:  # the same comparison at the estimate
-        finite_fit = finite_model
-        for lab, h in held.items():
-            p = next(q for q in free if q.label == lab)
-            finite_fit = p.apply(finite_fit, jnp.asarray(h["value"]))
-        theta = [float(v) for v in unc.estimate]
-        warns += small_angle_at_estimate(
-            small_angle, problem_for, fit_free, theta, finite_fit, fit_model, options
-        )
     start_theta = np.asarray(final.physical(np.asarray(z0)))
     return Identification(
         outcome=result["outcome"],

@@ -194,6 +194,23 @@ class Ending:
                 self.say(f"    the {keep} best of {len(cost)} go on to the longer windows")
         return state
 
+    def refit(self, problem, z) -> dict:
+        """The fit again from `z` on `problem` (tighter solver tolerances, the finite
+        kinematics): its end assessed (`finish`)."""
+        z = np.asarray(z)[None]
+        state = stage(
+            problem,
+            self.verbose,
+            self.batch,
+            z,
+            self.options.max_steps,
+            self.history,
+            self.progress,
+            self.stream,
+        )
+        self.steps += int(np.max(np.asarray(state.steps)))
+        return finish(problem, self.free, state, self.options, self.resolve)
+
     def say(self, text: str) -> None:
         if self.progress:
             print(text, file=self.stream, flush=True)

@@ -23,8 +23,9 @@ from .._base._validation import shorten
 from .._data._records import Record
 from .._physics._model import Hexapod
 from .._solution._discrete import choose_path
+from ._free import FreeParameter, free_parameters
 from ._least_squares import LevenbergMarquardt, profile_threshold, solve_members
-from ._problem import FreeParameter, free_parameters, make_problem
+from ._problem import make_problem
 from ._result import FitOptions, Identification
 from ._starts import prior_arrays, start_point
 

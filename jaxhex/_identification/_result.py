@@ -114,7 +114,9 @@ class Identification(eqx.Module):
     - `path` ("exact" or "adaptive"); `small_angle`: None, or when finite kinematics
       were fitted with small-angle ones on the exact path (`FitOptions.kinematic_bias`),
       the predicted largest parameter shift of that change in standard errors,
-      `{"bias_se_start", "bias_se_estimate", "tolerance"}`; `reach`: the reach tests of
+      `{"bias_se_start", "bias_se_estimate", "tolerance", "refit"}` (`refit`: the shift
+      at the estimate exceeded the tolerance, so the fit went on from there with the
+      finite kinematics on the adaptive path); `reach`: the reach tests of
       fuzzy breakpoints near the largest elongation (`FitOptions.reach_check`), one dict
       each: `parameter`, `largest_elongation` (m), `pinned_at` (m), `delta_chi2`,
       `threshold`, `bounded_above` (None: the re-fit failed); `tolerance`: None (exact
@@ -339,6 +341,7 @@ class Identification(eqx.Module):
                 "  finite kinematics fitted with small angles (exact path): predicted shift "
                 f"≤ {a['bias_se_start']:.3g} SE at the start, {a['bias_se_estimate']:.3g} SE at "
                 f"the estimate (tolerance {a['tolerance']:g} SE)"
+                + ("; refitted from there with the finite kinematics" if a.get("refit") else "")
             )
         if self.tolerance is not None and self.tolerance["refit"]:
             t = self.tolerance

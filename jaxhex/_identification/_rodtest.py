@@ -36,9 +36,9 @@ from .._physics._model import Hexapod
 from .._physics._rods._rod import stiffness_from_modulus
 from .._physics._stiffness import FuzzyStiffness, LinearStiffness
 from .._solution._rig import RigSetup
+from ._free import FreeParameter
 from ._identify import identify
 from ._outcome import Outcome
-from ._problem import FreeParameter
 from ._result import FitOptions, Identification
 
 
