@@ -75,6 +75,9 @@ if TYPE_CHECKING:
     from ._identification._ensemble import ensemble_fuzzy_numbers as ensemble_fuzzy_numbers
     from ._identification._ensemble import identify_ensemble as identify_ensemble
     from ._identification._identify import identify as identify
+    from ._identification._modal_bound import ModalBound as ModalBound
+    from ._identification._modal_bound import modal_bound as modal_bound
+    from ._identification._modal_bound import modal_residues as modal_residues
     from ._identification._modal_id import MeasuredModes as MeasuredModes
     from ._identification._modal_id import modal_identify as modal_identify
     from ._identification._outcome import Outcome as Outcome
