@@ -78,6 +78,9 @@ if TYPE_CHECKING:
     from ._identification._free import free_parameters as free_parameters
     from ._identification._free import parse_free as parse_free
     from ._identification._identify import identify as identify
+    from ._identification._modal_bound import ModalBound as ModalBound
+    from ._identification._modal_bound import modal_bound as modal_bound
+    from ._identification._modal_bound import modal_residues as modal_residues
     from ._identification._modal_id import MeasuredModes as MeasuredModes
     from ._identification._modal_id import modal_identify as modal_identify
     from ._identification._outcome import Outcome as Outcome
