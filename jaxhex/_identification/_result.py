@@ -47,7 +47,9 @@ class FitOptions:
     - `restart_kind`: where the restarts of a fit that did not converge (and the starts
       that confirm a misfit) come from: `"box"` (default) — log-uniform over a factor
       `restart_factor` each way of the start, a scrambled Sobol sequence — or
-      `"local"` — random within ±`start_spread` of the start.
+      `"local"` — random within ±`start_spread` of the start. `restart_factor` is also
+      the plausible box of the leading windows' search: the free stiffnesses stay
+      within that factor of the given and the corrected start there (`window_box`).
     - `restart_count`: how many starts a restart solves together (the start and the
       user's start among them).
     - `restart_keep`: of a restart's starts, how many go on from the first (shortest)
