@@ -65,9 +65,8 @@ from ._result import FitOptions, Identification
 from ._stages import (
     STRATEGIES,
     Setting,
-    assessed,
+    conclusion,
     corrected_start,
-    end_checks,
     first_pass,
     hold_undetermined,
     kinematics,
@@ -134,7 +133,8 @@ def identify(
     options = FitOptions() if options is None else options
     asked = (records, free, model, start, priors, insist, strategy, windows)
     fields, values = request(*asked, starts, start_spread, options)
-    setting = Setting(**fields, progress=progress, stream=sys.stderr if stream is None else stream)
+    stream = sys.stderr if stream is None else stream
+    setting = Setting(**fields, progress=progress, stream=stream, t_start=t_start)
     strategy = setting.strategy
     model, finite_model, small_angle = kinematics(setting, model, values)
     values, start_stage = corrected_start(setting, model, values, identify)
@@ -189,49 +189,5 @@ def identify(
     restarts += confirming
     if start_failed:
         setting.say("  the simulation failed at the start point")
-    result, final, fit_model, tolerance = end_checks(
-        setting, end, result, held, finite_model, fit_model, small_angle
-    )
-    unc, band, warns, reach, truncation = assessed(
-        setting, final, fit_free, fit_model, result, tolerance
-    )
-    return Identification(
-        outcome=result["outcome"],
-        message=result["message"],
-        labels=tuple(p.label for p in fit_free),
-        estimate=unc.estimate,
-        start=np.asarray(final.physical(np.asarray(z0))),
-        standard_error=unc.standard_error if final.noise_known else unc.standard_error_scaled,
-        interval=unc.interval if final.noise_known else unc.interval_scaled,
-        standard_error_scaled=unc.standard_error_scaled,
-        interval_scaled=unc.interval_scaled,
-        error_basis="nominal" if final.noise_known else "scaled",
-        correlation=unc.correlation,
-        jacobian_singular_values=unc.singular_values,
-        held=held,
-        chi2=unc.chi2,
-        dof=unc.dof,
-        misfit_band=band,
-        residual_rms=result["rms"],
-        gain=result["gain"],
-        cost=result["cost"],
-        cost_history=tuple(history),
-        n_residuals=int(unc.dof + len(fit_free)),
-        fitted=result["fitted"],
-        path=setting.path,
-        steps=end.steps,
-        starts=int(z.shape[0]),
-        starts_converged=result["n_converged"],
-        starts_at_best=result["n_at_best"],
-        restarts=restarts,
-        strategy=strategy or ("whole record",),
-        priors={k: (float(v[0]), float(v[1])) for k, v in setting.priors.items()},
-        warnings=tuple(warns),
-        wall_time=time.perf_counter() - t_start,
-        small_angle=small_angle,
-        reach=tuple(reach),
-        tolerance=tolerance,
-        truncation=truncation,
-        start_stage=start_stage,
-        combinations=tuple(result["combinations"]),
-    )
+    run = {"starts": int(z.shape[0]), "restarts": restarts, "start_stage": start_stage}
+    return conclusion(setting, end, result, held, (finite_model, fit_model), small_angle, run)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 
 import equinox as eqx
@@ -37,7 +38,7 @@ from ._multistart import Ending, agree_with, finish, lost, restart_starts, stage
 from ._outcome import Outcome, misfit_band
 from ._problem import make_problem
 from ._reach import reach_tests
-from ._result import FitOptions
+from ._result import FitOptions, Identification
 from ._starts import prior_arrays, spectrum_start, start_point, window_box
 from ._tolerance import tightened, tolerance_check, tolerance_warnings
 from ._truncation import truncation_check, truncation_warnings
@@ -50,7 +51,7 @@ class Setting:
     """What every stage reads: the checked request (records, free parameters, options,
     strategy, the windows ending on the whole record, priors, the labels insisted on,
     the given start by label), the prediction path chosen so far (`kinematics` and
-    `end_checks` may change it) and where progress goes."""
+    `end_checks` may change it), where progress goes and when the fit began."""
 
     records: tuple
     free: tuple
@@ -63,6 +64,7 @@ class Setting:
     path: str
     progress: bool
     stream: object
+    t_start: float
 
     def problem(self, fit_free, fit_values, fit_model, window=(0.0, 1.0), on=None):
         """The residual problem of `fit_free` from `fit_values` on `fit_model` over the
@@ -415,3 +417,58 @@ def resolve_for(setting: Setting) -> float:
     """The first-order test counts the directions the record determines (as the
     start's determinacy rule judges them); with a parameter insisted on, every one."""
     return math.inf if setting.insist else setting.options.determinacy
+
+
+def conclusion(setting: Setting, end: Ending, result, held, models, small_angle, run):
+    """The end of `identify`: `end_checks` and `assessed` on the best end `result`,
+    then the `Identification` (`models`: the finite-kinematics model and the fitted
+    one; `run`: the number of starts and restarts, the start stage)."""
+    finite_model, fit_model = models
+    result, final, fit_model, tolerance = end_checks(
+        setting, end, result, held, finite_model, fit_model, small_angle
+    )
+    fit_free = end.free
+    unc, band, warns, reach, truncation = assessed(
+        setting, final, fit_free, fit_model, result, tolerance
+    )
+    _, z0 = start_point(fit_free, end.values)
+    return Identification(
+        outcome=result["outcome"],
+        message=result["message"],
+        labels=tuple(p.label for p in fit_free),
+        estimate=unc.estimate,
+        start=np.asarray(final.physical(np.asarray(z0))),
+        standard_error=unc.standard_error if final.noise_known else unc.standard_error_scaled,
+        interval=unc.interval if final.noise_known else unc.interval_scaled,
+        standard_error_scaled=unc.standard_error_scaled,
+        interval_scaled=unc.interval_scaled,
+        error_basis="nominal" if final.noise_known else "scaled",
+        correlation=unc.correlation,
+        jacobian_singular_values=unc.singular_values,
+        held=held,
+        chi2=unc.chi2,
+        dof=unc.dof,
+        misfit_band=band,
+        residual_rms=result["rms"],
+        gain=result["gain"],
+        cost=result["cost"],
+        cost_history=tuple(end.history),
+        n_residuals=int(unc.dof + len(fit_free)),
+        fitted=result["fitted"],
+        path=setting.path,
+        steps=end.steps,
+        starts=run["starts"],
+        starts_converged=result["n_converged"],
+        starts_at_best=result["n_at_best"],
+        restarts=run["restarts"],
+        strategy=setting.strategy or ("whole record",),
+        priors={k: (float(v[0]), float(v[1])) for k, v in setting.priors.items()},
+        warnings=tuple(warns),
+        wall_time=time.perf_counter() - setting.t_start,
+        small_angle=small_angle,
+        reach=tuple(reach),
+        tolerance=tolerance,
+        truncation=truncation,
+        start_stage=run["start_stage"],
+        combinations=tuple(result["combinations"]),
+    )
