@@ -4,7 +4,7 @@ Weighted least squares `½ Σ ((prediction − measurement)/σ)²` over one or s
 records (parameters shared), solved by the Levenberg–Marquardt core of
 `_least_squares.py` on the residual problem of `_problem.py`. The prediction runs on the
 exact sample-rate discretisation when the model is linear (`path="exact"`), else on the
-adaptive solver.
+adaptive solver. `identify` runs the stages of `_stages.py` in turn.
 
 Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
 the model out of phase). The strategy is, in order (the default: all but `"modal"`
