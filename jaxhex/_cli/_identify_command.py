@@ -18,7 +18,6 @@ from ._commands import (
     start_computing,
 )
 from ._specs import (
-    parse_free_spec,
     parse_priors,
     parse_start,
     parse_strategy,
@@ -40,7 +39,9 @@ def _check_identify_args(args) -> Flags:
     (returned parsed), and that no output is one of the inputs (records, their sidecars,
     configurations) and every output can be written."""
 
-    free = parse_free_spec(args.free)
+    from .._identification._free import parse_free  # JAX only for commands that compute
+
+    free = parse_free(args.free, where="--free")
     _check_profiles(args.profile, free, args.free)
     flags = Flags(
         free, parse_start(args.start), parse_strategy(args.strategy), parse_priors(args.prior)

@@ -19,7 +19,7 @@ from ._commands import (
     _record_path,
     start_computing,
 )
-from ._specs import parse_bounds, parse_free_spec, parse_rod_channel, parse_start
+from ._specs import parse_bounds, parse_rod_channel, parse_start
 
 
 def rodtest_command(args) -> int:
@@ -147,8 +147,9 @@ def design_command(args) -> int:
 
     from .._identification._design import DesignSpace, ExperimentDesign
     from .._identification._design_check import design_experiment
+    from .._identification._free import parse_free  # JAX only for commands that compute
 
-    free = parse_free_spec(args.free)
+    free = parse_free(args.free, where="--free")
     rods, space_args, tables = _design_flags(args)
     inputs = [_config_path(args.config) if args.config else jaxhex.prototype_path()]
     if args.baseline:

@@ -161,14 +161,6 @@ def parse_start(spec: str | None) -> dict[str, float]:
     return start
 
 
-def parse_free_spec(spec: str):
-    """`--free` → `FreeParameter`s: the one grammar of `jaxhex.parse_free`, its errors
-    naming the flag and the piece."""
-    from .._identification._free import parse_free
-
-    return parse_free(spec, where="--free")
-
-
 def parse_strategy(spec: str) -> tuple[str, ...]:
     """`--strategy`: 'none' or a comma-separated subset of the identification's
     strategies (`spectrum`, `window`, `smooth`, `restart`), each at most once."""

@@ -64,7 +64,6 @@ from ._outcome import Outcome
 from ._result import FitOptions, Identification
 from ._stages import (
     STRATEGIES,
-    Setting,
     conclusion,
     corrected_start,
     first_pass,
@@ -132,9 +131,8 @@ def identify(
     t_start = time.perf_counter()
     options = FitOptions() if options is None else options
     asked = (records, free, model, start, priors, insist, strategy, windows)
-    fields, values = request(*asked, starts, start_spread, options)
     stream = sys.stderr if stream is None else stream
-    setting = Setting(**fields, progress=progress, stream=stream, t_start=t_start)
+    setting, values = request(asked, starts, start_spread, options, progress, stream, t_start)
     strategy = setting.strategy
     model, finite_model, small_angle = kinematics(setting, model, values)
     values, start_stage = corrected_start(setting, model, values, identify)
@@ -155,10 +153,10 @@ def identify(
         LevenbergMarquardt(options.gain_tol, options.patience, resolve=resolve),
     )
     restarting = "restart" in strategy and starts == 1
-    state, z, z_lost, steps, history = first_pass(
-        setting, fit_free, fit_values, fit_model, z, solvers, restarting
-    )
     final = setting.problem(fit_free, fit_values, fit_model)
+    state, z, z_lost, steps, history = first_pass(
+        setting, final, fit_values, fit_model, z, solvers, restarting
+    )
     end = Ending(
         final,
         fit_free,

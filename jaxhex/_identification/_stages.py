@@ -71,7 +71,9 @@ class Setting:
         leading `window` of the records (its stiffnesses walled in the plausible box
         when shorter than the whole), on the path `on` (default: the chosen one)."""
         refs, _ = start_point(fit_free, fit_values)
-        box = window_box(fit_free, refs, self.given, self.options.restart_factor)
+        box = None  # the whole record searches freely
+        if window[1] < 1.0:
+            box = window_box(fit_free, refs, self.given, self.options.restart_factor)
         return make_problem(
             fit_model,
             fit_free,
@@ -79,7 +81,7 @@ class Setting:
             self.records,
             window=window,
             priors=prior_arrays(fit_free, refs, self.priors),
-            box=box if window[1] < 1.0 else None,  # the whole record searches freely
+            box=box,
             path=self.path if on is None else on,
             rtol=self.options.rtol,
             atol=self.options.atol,
@@ -96,13 +98,11 @@ class Setting:
             print(text, file=self.stream, flush=True)
 
 
-def request(
-    records, free, model, start, priors, insist, strategy, windows, starts, spread, options
-):
-    """`identify`'s arguments checked (`ValueError` for a bad request): `(fields,
-    values)` — the `Setting`'s fields but progress and stream (the records, the free
-    parameters, the windows ending on the whole record, the given start, the path), and
-    the start values (the model's where none is given)."""
+def request(asked, starts, spread, options, progress, stream, t_start):
+    """`identify`'s arguments `asked` (records, free, model, start, priors, insist,
+    strategy, windows) checked (`ValueError` for a bad request): `(setting, values)`,
+    the `Setting` and the start values (the model's where none is given)."""
+    records, free, model, start, priors, insist, strategy, windows = asked
     records, (free, named), windows, start, strategy = identify_arguments(
         records, free, windows, starts, spread, start, strategy
     )
@@ -139,9 +139,22 @@ def request(
     if not windows or windows[-1] != 1.0:
         windows = (*windows, 1.0)  # the last stage is always the whole record
     given = {p.label: v for p, v in zip(free, values)}
-    fields = dict(records=records, free=free, options=options, strategy=strategy)
-    fields |= dict(windows=windows, priors=priors, insist=insist, given=given)
-    return fields | {"path": choose_path(options.path, model)}, values
+    path = choose_path(options.path, model)
+    setting = Setting(
+        records,
+        free,
+        options,
+        strategy,
+        windows,
+        priors,
+        insist,
+        given,
+        path,
+        progress,
+        stream,
+        t_start,
+    )
+    return setting, values
 
 
 def kinematics(setting: Setting, model, values):
@@ -214,6 +227,15 @@ def corrected_start(setting: Setting, model, values, identify: Callable):
     return values, start_stage
 
 
+def with_held(model, free, held):
+    """`model` with the parameters of `free` that `held` names set to their held
+    values."""
+    for p in free:
+        if p.label in held:
+            model = p.apply(model, jnp.asarray(held[p.label]["value"]))
+    return model
+
+
 def hold_undetermined(setting: Setting, model, values):
     """From the Fisher information at the start, the parameters the record does not
     determine, held at their start (`_assessment.undetermined`):
@@ -239,11 +261,10 @@ def hold_undetermined(setting: Setting, model, values):
             setting.insist,
             setting.priors,
         )
-    fit_model = model
-    for j, p in enumerate(free):
+    for p, v in zip(free, values):
         if p.label in held:
-            held[p.label]["value"] = float(values[j])
-            fit_model = p.apply(fit_model, jnp.asarray(values[j]))
+            held[p.label]["value"] = float(v)
+    fit_model = with_held(model, free, held)
     fit_free = tuple(p for p in free if p.label not in held)
     fit_values = [v for p, v in zip(free, values) if p.label not in held]
     if not fit_free:
@@ -257,11 +278,13 @@ def hold_undetermined(setting: Setting, model, values):
     return held, fit_free, fit_values, fit_model, start_failed
 
 
-def first_pass(setting: Setting, fit_free, fit_values, fit_model, z, solvers, restarting):
+def first_pass(setting: Setting, final, fit_values, fit_model, z, solvers, restarting):
     """Every row of `z` over the growing windows (with `"smooth"` the smooth ramp
-    first): `(state, z, z_lost, steps, history)`. `z_lost`: a single start that ended
-    a leading window far from the noise (`_multistart.lost`), where the restarts take
-    over; the state is then one step on the whole record, to compare them with."""
+    first), ending on `final`, the whole record's problem: `(state, z, z_lost, steps,
+    history)`. `z_lost`: a single start that ended a leading window far from the noise
+    (`_multistart.lost`), where the restarts take over; the state is then one step on
+    the whole record, to compare them with."""
+    fit_free = final.free
     strategy, options = setting.strategy, setting.options
     verbose, batch = solvers
     smooth_first = (
@@ -312,7 +335,6 @@ def first_pass(setting: Setting, fit_free, fit_values, fit_model, z, solvers, re
                 break
     if z_lost is not None:  # one step on the whole record, to compare the restarts with
         setting.say(f"  far from the noise on {frac:.0%} of the record: restarting")
-        final = setting.problem(fit_free, fit_values, fit_model)
         state = stage(final, verbose, batch, z, 1, history, setting.progress, setting.stream)
     return state, z, z_lost, steps, history
 
@@ -364,9 +386,7 @@ def end_checks(setting: Setting, end: Ending, result, held, finite_model, fit_mo
     options, final = setting.options, end.final
     fit_free, fit_values = end.free, end.values
     if small is not None and result["outcome"] is not Outcome.FAILED:
-        for lab, h in held.items():
-            p = next(q for q in setting.free if q.label == lab)
-            finite_model = p.apply(finite_model, jnp.asarray(h["value"]))
+        finite_model = with_held(finite_model, setting.free, held)
         theta = [float(v) for v in final.physical(np.asarray(result["z"]))]
         at_end = small_angle_bias(
             setting.problem, fit_free, theta, finite_model, fit_model, options
