@@ -337,7 +337,7 @@ def test_help_and_version_do_not_import_jax():
 @pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.3, 1.0, 2.5, 5.0])
 def test_ctrl_c_at_startup(tmp_path, delay):
-    """SIGINT while the command's modules and JAX load (the issue: at ≈ 1 s "Exception
+    """SIGINT while the command's modules and JAX load (before the handler: at ≈ 1 s "Exception
     ignored in _xla_gc_callback", exit 0 and the CSV written; at 2.5 s a traceback):
     exit 130, one line on stderr, no output file."""
     # A solve long enough to be still running at the last delay on a quick machine (a
