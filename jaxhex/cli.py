@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import os
 import sys
 import traceback
 from typing import TYPE_CHECKING
@@ -447,15 +446,7 @@ def main(argv: list[str] | None = None) -> int:
         status = _main(argv, stop)
     finally:
         stop.restore()
-    if status == 130 and stop.exit_now:
-        # The outputs are already removed. An interrupt can leave XLA's compiler and
-        # runtime threads mid-task, and the interpreter's teardown then may crash
-        # (SIGSEGV after the message); end the process here instead.
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(OSError, ValueError):
-                stream.flush()
-        os._exit(130)
-    return status
+    return stop.end(status)
 
 
 def _main(argv, stop) -> int:

@@ -4,6 +4,7 @@ standard library: it is in place before a command's modules and JAX load."""
 from __future__ import annotations
 
 import _thread
+import contextlib
 import os
 import signal
 import sys
@@ -50,6 +51,18 @@ class Interrupt:
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
             sys.unraisablehook = self._hook
+
+    def end(self, status: int) -> int:
+        """`status`, or, for an interrupted program, the process ended with it: an
+        interrupt can leave XLA's compiler and runtime threads mid-task, and the
+        interpreter's teardown then may crash (SIGSEGV after the message). The outputs
+        are already removed; only the standard streams are flushed."""
+        if status == 130 and self.exit_now:
+            for stream in (sys.stdout, sys.stderr):
+                with contextlib.suppress(OSError, ValueError):
+                    stream.flush()
+            os._exit(130)
+        return status
 
     def _on_sigint(self, signum, frame) -> None:
         self.seen = True
