@@ -1,7 +1,7 @@
 """The robustness benchmark of identification: records jaxhex's model did not make.
 
 Usage: python -m experiments.robustness [--only r01,r13] [--sets default,held_xi]
-       [--patterns pm50,x2] [--reduced] [--out out/robustness.json]
+       [--patterns pm50,x2] [--start x2:C+,c_h+] [--reduced] [--out out/robustness.json]
        [--markdown out/robustness.md]
 
 Every record of `data/records/robustness/` (finite-element reference, each on a robot of
@@ -288,6 +288,12 @@ def main(argv=None) -> int:
         action="store_true",
         help="CI: linear records' two-parameter sets, opposite-direction patterns only",
     )
+    ap.add_argument(
+        "--start",
+        action="append",
+        default=[],
+        help="with --patterns, only the pattern starts of this name (repeatable), e.g. x2:C+,c_h+",
+    )
     ap.add_argument("--out", default="out/robustness.json")
     ap.add_argument("--markdown", help="also write the table as Markdown")
     args = ap.parse_args(argv)
@@ -310,7 +316,11 @@ def main(argv=None) -> int:
             if args.reduced and len(free_set["parameters"]) != 2:
                 continue
             starts = [] if (kinds and args.no_manifest_start) else [("manifest", None)]
-            starts += pattern_starts(free_set, kinds, reduced=args.reduced)
+            starts += [
+                (name, start)
+                for name, start in pattern_starts(free_set, kinds, reduced=args.reduced)
+                if not args.start or name in args.start
+            ]
             for name, start in starts:
                 print(f"{entry['name']} [{free_set['set']}] {name} …", file=sys.stderr, flush=True)
                 row = run_one(entry, free_set, manifest["tolerance"], start=start, start_name=name)

@@ -40,6 +40,21 @@ def test_kinematic_bias_is_the_gauss_newton_shift_in_standard_errors():
     assert kinematic_bias(jac, r_small * np.nan, r_small) == float("inf")
 
 
+def test_the_start_threshold_of_the_small_angle_test_is_never_below_the_estimates():
+    """The start's test may be laxer than the estimate's, never stricter: a stricter
+    one would refuse the exact path where the estimate's would accept it."""
+    import pytest
+
+    import jaxhex
+
+    assert jaxhex.FitOptions().kinematic_bias_start >= jaxhex.FitOptions().kinematic_bias
+    jaxhex.FitOptions(kinematic_bias=0.0, kinematic_bias_start=0.0)
+    with pytest.raises(ValueError, match="kinematic_bias_start must be >= kinematic_bias"):
+        jaxhex.FitOptions(kinematic_bias=0.5, kinematic_bias_start=0.2)
+    with pytest.raises(ValueError, match="kinematic_bias must be >= 0"):
+        jaxhex.FitOptions(kinematic_bias=-1.0)
+
+
 def test_a_null_direction_is_named_with_its_partners():
     """Parameters with an infinite error (a direction of the Jacobian the record does not
     determine) are named in the warnings together with their partners."""

@@ -6,7 +6,7 @@ finite-element record on a robot jaxhex's generator did not make, with
 rate, so ξ cannot be determined), a six-pulse packet whose spectrum start leads into a
 basin where `C → 0` (only a restart from the given start leaves it), and a robot TOML
 with finite kinematics whose small-angle twin is predicted to shift the estimates by
-< 0.1 SE (so the fit runs on the exact path).
+< 0.1 SE at the estimate (so the fit runs on the exact path).
 
 `r06` is the one linear record that determines ξ, `r07` a harmonic record whose
 uncapped first step left for a basin without response, `r13` a fuzzy decay through all
@@ -67,6 +67,24 @@ def test_far_starts_in_opposite_directions_reach_the_truth(tmp_path):
     for row in rows:
         assert row["outcome"] == "converged", (row["start_name"], row["message"])
         assert row["success"] and not row["dishonest"], row["parameters"]
+
+
+@pytest.mark.slow
+def test_a_far_start_with_a_rough_small_angle_shift_fits_on_the_exact_path(tmp_path):
+    """`r02`'s three-parameter set from C, c_h and ξ all ×2. At that start the
+    small-angle model is predicted to shift the estimates by 0.108 SE, just above the
+    0.1 SE the estimate must meet: kept on the adaptive path with the finite
+    kinematics, the fit and its batched restarts took 842 s on 2 cores. The start's
+    test now allows 1 SE (`FitOptions.kinematic_bias_start`) and the estimate's
+    (0.017 SE) confirms the exact path."""
+    args = ("--patterns", "x2", "--no-manifest-start", "--start", "x2:C+,c_h+,xi+")
+    (row,) = _benchmark_rows(tmp_path, "r02", "default", *args)
+    assert row["outcome"] == "converged", row["message"]
+    assert row["path"] == "exact"
+    angle = row["small_angle"]
+    assert angle["tolerance"] < angle["bias_se_start"] < angle["tolerance_start"], angle
+    assert angle["bias_se_estimate"] < angle["tolerance"] and not angle["refit"], angle
+    assert row["success"] and not row["dishonest"], row["parameters"]
 
 
 @pytest.mark.slow

@@ -27,7 +27,14 @@ class FitOptions:
     - `kinematic_bias`: with `path="auto"`, a model that is linear but for its finite
       kinematics is fitted with small-angle kinematics on the exact path when that
       change is predicted to move every free parameter by less than this many standard
-      errors (`0` keeps the finite kinematics on the adaptive path).
+      errors (`0` keeps the finite kinematics on the adaptive path). Checked at the
+      estimate; where the shift there is larger, the fit goes on from the estimate with
+      the finite kinematics.
+    - `kinematic_bias_start`: the same test at the start, with this larger threshold:
+      a start far from the optimum predicts the shift roughly, and the check at the
+      estimate decides; an exact-path fit that ends a few standard errors off the
+      finite-kinematics optimum is a near start for that refit, and its restarts cost a
+      fraction of adaptive ones.
     - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
       largest elongation its rods reach from above (one re-fit per such breakpoint with
       it pinned beyond that elongation; `Identification.reach`).
@@ -67,6 +74,7 @@ class FitOptions:
     determinacy: float = 0.5
     path: str = "auto"
     kinematic_bias: float = 0.1
+    kinematic_bias_start: float = 1.0
     rtol: float = 1e-8
     atol: float = 1e-10
     sim_max_steps: int = 100_000
@@ -93,6 +101,11 @@ class FitOptions:
             raise ValueError("max_steps and patience must be >= 1")
         if not (self.kinematic_bias >= 0):
             raise ValueError(f"kinematic_bias must be >= 0, got {self.kinematic_bias!r}")
+        if not (self.kinematic_bias_start >= self.kinematic_bias):
+            raise ValueError(
+                f"kinematic_bias_start must be >= kinematic_bias ({self.kinematic_bias!r}), "
+                f"got {self.kinematic_bias_start!r}"
+            )
         if not (0 < self.gain_tol < 1 and self.determinacy > 0):
             raise ValueError("need 0 < gain_tol < 1 and determinacy > 0")
 
@@ -116,7 +129,8 @@ class Identification(eqx.Module):
     - `path` ("exact" or "adaptive"); `small_angle`: None, or when finite kinematics
       were fitted with small-angle ones on the exact path (`FitOptions.kinematic_bias`),
       the predicted largest parameter shift of that change in standard errors,
-      `{"bias_se_start", "bias_se_estimate", "tolerance", "refit"}` (`refit`: the shift
+      `{"bias_se_start", "bias_se_estimate", "tolerance_start", "tolerance", "refit"}`
+      (`refit`: the shift
       at the estimate exceeded the tolerance, so the fit went on from there with the
       finite kinematics on the adaptive path); `reach`: the reach tests of
       fuzzy breakpoints near the largest elongation (`FitOptions.reach_check`), one dict
@@ -341,8 +355,9 @@ class Identification(eqx.Module):
             a = self.small_angle
             rows.append(
                 "  finite kinematics fitted with small angles (exact path): predicted shift "
-                f"≤ {a['bias_se_start']:.3g} SE at the start, {a['bias_se_estimate']:.3g} SE at "
-                f"the estimate (tolerance {a['tolerance']:g} SE)"
+                f"≤ {a['bias_se_start']:.3g} SE at the start (threshold "
+                f"{a['tolerance_start']:g} SE), {a['bias_se_estimate']:.3g} SE at the estimate "
+                f"(tolerance {a['tolerance']:g} SE)"
                 + ("; refitted from there with the finite kinematics" if a.get("refit") else "")
             )
         if self.tolerance is not None and self.tolerance["refit"]:

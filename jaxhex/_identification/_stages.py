@@ -4,7 +4,7 @@ data it takes and gives explicit:
 1. `request` — the arguments checked, the start values, the prediction path: a
    `Setting` that every later stage reads;
 2. `kinematics` — finite kinematics fitted with small angles where that shifts the
-   estimates by less than `FitOptions.kinematic_bias`;
+   estimates by less than `FitOptions.kinematic_bias_start`;
 3. `corrected_start` — the modal or spectrum start, peaks first, the breakpoint grid;
 4. `hold_undetermined` — what the record does not determine at the start, held;
 5. `first_pass` — the starts over the growing windows (and the smooth ramp first);
@@ -160,7 +160,7 @@ def request(asked, starts, spread, options, progress, stream, t_start):
 def kinematics(setting: Setting, model, values):
     """Finite kinematics fitted with small angles (the exact path) where the
     small-angle model is predicted to shift the estimates by less than
-    `FitOptions.kinematic_bias` at the start: `(model, finite_model, small_angle)`
+    `FitOptions.kinematic_bias_start` at the start: `(model, finite_model, small_angle)`
     (`finite_model` and `small_angle` None where the model is kept); sets the path."""
     options, finite_model, small_angle = setting.options, None, None
     auto = setting.path == "adaptive" and options.path == "auto"
@@ -168,14 +168,24 @@ def kinematics(setting: Setting, model, values):
     if twin is not None and options.kinematic_bias > 0:
         setting.say("  finite kinematics: comparing the small-angle model at the start…")
         bias = small_angle_bias(setting.problem, setting.free, values, model, twin, options)
-        verdict = "fitted with small angles" if bias < options.kinematic_bias else "kept"
-        setting.say(
-            f"  predicted shift of the small-angle model ≤ {bias:.3g} SE "
-            f"(tolerance {options.kinematic_bias:g}): finite kinematics {verdict}"
+        limit = options.kinematic_bias_start
+        verdict = (
+            f"fitted with small angles, checked at the estimate against "
+            f"{options.kinematic_bias:g} SE"
+            if bias < limit
+            else "kept"
         )
-        if bias < options.kinematic_bias:
+        setting.say(
+            f"  predicted shift of the small-angle model ≤ {bias:.3g} SE at the start "
+            f"(threshold {limit:g}): finite kinematics {verdict}"
+        )
+        if bias < limit:
             finite_model, model, setting.path = model, twin, "exact"
-            small_angle = {"bias_se_start": bias, "tolerance": options.kinematic_bias}
+            small_angle = {
+                "bias_se_start": bias,
+                "tolerance_start": limit,
+                "tolerance": options.kinematic_bias,
+            }
     setting.say(f"  path: {setting.path}; compiling the residuals and their Jacobian…")
     return model, finite_model, small_angle
 
