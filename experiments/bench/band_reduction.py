@@ -13,8 +13,10 @@ modal model: forward cost on fuzzy rods and the bias of a fuzzy fit.
    max|ΔX|/max|X| over the pose channels.
 2. **Fit** (`stiff_fuzzy`): a 0.25 s record of the full model (rtol 1e-9, atol 1e-13) under that
    impulse, the six lasers of the shipped records with 0.2 µm noise; the four-parameter
-   fuzzy fit (`C_m, C_a, A_1, A_2`, all rods together) with the reduced model from a
-   start 25 % off; its wall time, outcome and estimates; then the truncation bias at
+   fuzzy fit (`C_m, C_a, A_1, A_2`, all rods together) from a start 25 % off, by
+   `identify` with its defaults (it reduces the rods itself, `FitOptions.reduction`, and
+   checks the reduction at the estimate); its wall time, outcome, estimates and that
+   check; then, independently of the fit's own check, the truncation bias at
    the estimate: the full model's prediction there, and the shift of the estimate it
    calls for to first order, `δθ = J⁺ (r_full − r_reduced)`, in the fit's standard
    errors (J by central differences of the reduced model's prediction), for one and
@@ -166,11 +168,13 @@ def fit(duration: float) -> dict:
     import equinox as eqx
 
     start_model = eqx.tree_at(lambda m: m.rods.stiffness, full, start_law)
-    reduced, choice = jaxhex.BandReduction().apply(start_model, record.ts)
     free = jaxhex.parse_free(FREE)
     t0 = time.perf_counter()
-    result = jaxhex.identify([record], free, model=reduced, progress=False)
+    # identify chooses the reduction itself (FitOptions.reduction, BandReduction()) and
+    # checks it at the estimate against every mode
+    result = jaxhex.identify([record], free, model=start_model, progress=False)
     wall = time.perf_counter() - t0
+    choice = result.reduction
     est = np.asarray(result.estimate, dtype=float)
     se = np.asarray(result.standard_error, dtype=float)
     full_model = eqx.tree_at(lambda m: m.rods.stiffness, full, law)
@@ -181,7 +185,8 @@ def fit(duration: float) -> dict:
         bias[f"{n_dynamic} kept"] = _bias(record, free, est, se, red, full_model)
     truth = np.array([TRUTH[k] for k in result.labels])
     return {
-        "choice": choice.reason,
+        "choice": choice["reason"],
+        "reduction_check": {k: choice.get(k) for k in ("shift_se", "per_parameter", "refit")},
         "wall_s": wall,
         "outcome": str(result.outcome),
         "message": result.message,

@@ -59,6 +59,7 @@ from .._data._records import Record
 from .._physics._model import Hexapod
 from ._free import FreeParameter
 from ._least_squares import LevenbergMarquardt
+from ._model_choice import kinematics, reduced_rods
 from ._multistart import Ending, box_starts, confirm, finish, tried
 from ._outcome import Outcome
 from ._result import FitOptions, Identification
@@ -68,7 +69,6 @@ from ._stages import (
     corrected_start,
     first_pass,
     hold_undetermined,
-    kinematics,
     request,
     resolve_for,
     restart,
@@ -135,6 +135,7 @@ def identify(
     setting, values = request(asked, starts, start_spread, options, progress, stream, t_start)
     strategy = setting.strategy
     model, finite_model, small_angle = kinematics(setting, model, values)
+    model, full_model, reduction = reduced_rods(setting, model)
     values, start_stage = corrected_start(setting, model, values, identify)
     held, fit_free, fit_values, fit_model, start_failed = hold_undetermined(setting, model, values)
 
@@ -188,4 +189,5 @@ def identify(
     if start_failed:
         setting.say("  the simulation failed at the start point")
     run = {"starts": int(z.shape[0]), "restarts": restarts, "start_stage": start_stage}
-    return conclusion(setting, end, result, held, (finite_model, fit_model), small_angle, run)
+    models, choices = (finite_model, full_model, fit_model), (small_angle, reduction)
+    return conclusion(setting, end, result, held, models, choices, run)

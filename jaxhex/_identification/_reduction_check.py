@@ -42,13 +42,20 @@ def reduction_shift(fit, records, free, *, reduced, full, max_steps: int = 100_0
     state = probe(jnp.asarray(z), problem, max_steps)
     r, jac = np.asarray(state.residuals), np.asarray(state.jacobian)
     full_problem = make_problem(full, free, est, records, path=fit.path, max_steps=max_steps)
-    r_full = residuals_at(z, full_problem, max_steps)
     scaled = fit.error_basis == "scaled"
     se = fit.standard_error_scaled if scaled else fit.standard_error
-    slopes = problem.physical_slopes(z)
-    shifts = predicted_shift(jac, r, r_full, slopes, se)
+    return shift_to(problem, full_problem, z, r, jac, se, max_steps)
+
+
+def shift_to(problem, full_problem, z, r, jac, se, max_steps: int = 100_000) -> dict:
+    """The predicted shift of the estimate at `z` (residuals `r`, Jacobian `jac` of the
+    reduced `problem`) when the residuals come from `full_problem` (the same free
+    parameters, references and records, every rod mode), in the standard errors `se`:
+    `{"shift_se", "per_parameter", "refit"}` as `reduction_shift`'s."""
+    r_full = residuals_at(np.asarray(z), full_problem, max_steps)
+    shifts = predicted_shift(jac, r, r_full, problem.physical_slopes(np.asarray(z)), se)
     if shifts is None:
         return {"shift_se": float("inf"), "per_parameter": {}, "refit": True}
-    per = {p.label: float(s) for p, s in zip(free, shifts) if not np.isnan(s)}
+    per = {p.label: float(s) for p, s in zip(problem.free, shifts) if not np.isnan(s)}
     shift = largest_shift(shifts)
-    return {"shift_se": shift, "per_parameter": per, "refit": shift > SHIFT_LIMIT}
+    return {"shift_se": shift, "per_parameter": per, "refit": not shift <= SHIFT_LIMIT}

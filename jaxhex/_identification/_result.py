@@ -9,6 +9,7 @@ import numpy as np
 
 from .._data._io import write_json
 from .._physics._parameters import parameter_unit, truth_value
+from .._solution._reduction import AbstractModalReduction, BandReduction
 from ._combinations import combination_lines
 from ._outcome import Outcome
 
@@ -35,6 +36,12 @@ class FitOptions:
       estimate decides; an exact-path fit that ends a few standard errors off the
       finite-kinematics optimum is a near start for that refit, and its restarts cost a
       fraction of adaptive ones.
+    - `reduction`: on the adaptive path, which rod modes are simulated
+      (`AbstractModalReduction`): `BandReduction()` (default) condenses the modes far
+      above the records' band — their quasi-static share kept — and at the estimate
+      predicts the shift that causes from the full model's residuals; above 0.1
+      standard errors the fit goes on from there with every mode
+      (`Identification.reduction`). `FullModel()` keeps every mode throughout.
     - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
       largest elongation its rods reach from above (one re-fit per such breakpoint with
       it pinned beyond that elongation; `Identification.reach`).
@@ -82,6 +89,7 @@ class FitOptions:
     reach_check: bool = True
     tolerance_check: bool = True
     truncation_check: bool = True
+    reduction: AbstractModalReduction = dataclasses.field(default_factory=BandReduction)
     restart_kind: str = "box"
     restart_count: int = 16
     restart_factor: float = 3.0
@@ -105,6 +113,11 @@ class FitOptions:
             raise ValueError(
                 f"kinematic_bias_start must be >= kinematic_bias ({self.kinematic_bias!r}), "
                 f"got {self.kinematic_bias_start!r}"
+            )
+        if not isinstance(self.reduction, AbstractModalReduction):
+            raise ValueError(
+                "reduction must be a rod-mode reduction such as jaxhex.BandReduction() or "
+                f"jaxhex.FullModel(), got {self.reduction!r}"
             )
         if not (0 < self.gain_tol < 1 and self.determinacy > 0):
             raise ValueError("need 0 < gain_tol < 1 and determinacy > 0")
@@ -140,6 +153,12 @@ class Identification(eqx.Module):
       `rtol`, `atol` of the fit, `rtol_check`, `atol_check`, `shift_se` (the predicted
       largest shift at the check's tolerances, standard errors), `refit` (the last stage
       was fitted again at the check's tolerances, which the estimate then belongs to);
+      `reduction`: None (not on the adaptive path, or a model reduced already), else
+      the rod modes `FitOptions.reduction` chose — `n_dynamic` of `n_modes` kept,
+      `band_hz`, `cutoff_hz`, `stiffness_error`, `reason` — and, where it condensed
+      some, the check at the estimate: `shift_se` (the predicted largest shift to the
+      full model, standard errors), `per_parameter`, `refit` (above 0.1 SE: the fit went
+      on from the estimate with every mode, which the estimate then belongs to);
       `truncation`: None (the check is off, or the fit failed), else the truncation
       check (`FitOptions.truncation_check`): `n_modes` (N), `n_modes_check` (2N),
       `shift_se` (the predicted largest shift from N to 2N modes per rod, standard
@@ -194,6 +213,7 @@ class Identification(eqx.Module):
     warnings: tuple[str, ...]
     wall_time: float
     small_angle: dict | None = None
+    reduction: dict | None = None
     reach: tuple[dict, ...] = ()
     tolerance: dict | None = None
     truncation: dict | None = None
@@ -304,6 +324,7 @@ class Identification(eqx.Module):
             "n_residuals": self.n_residuals,
             "path": self.path,
             "small_angle_kinematics": self.small_angle,
+            "rod_reduction": self.reduction,
             "reach_tests": list(self.reach),
             "tolerance_check": self.tolerance,
             "truncation_check": self.truncation,
@@ -359,6 +380,14 @@ class Identification(eqx.Module):
                 f"{a['tolerance_start']:g} SE), {a['bias_se_estimate']:.3g} SE at the estimate "
                 f"(tolerance {a['tolerance']:g} SE)"
                 + ("; refitted from there with the finite kinematics" if a.get("refit") else "")
+            )
+        if self.reduction is not None and "shift_se" in self.reduction:
+            a = self.reduction
+            rows.append(
+                f"  rod modes: {a['n_dynamic']} of {a['n_modes']} per rod simulated, the rest "
+                f"condensed (above {a['cutoff_hz']:.0f} Hz): predicted shift ≤ "
+                f"{a['shift_se']:.3g} SE against every mode"
+                + ("; refitted from there with every mode" if a.get("refit") else "")
             )
         if self.tolerance is not None and self.tolerance["refit"]:
             t = self.tolerance

@@ -29,11 +29,12 @@ from .._physics._parameters import PARAMETERS
 from .._physics._stiffness import FuzzyStiffness
 from .._solution._discrete import choose_path
 from ._arguments import identify_arguments
-from ._assessment import small_angle_bias, small_angle_twin, undetermined, warnings_for
+from ._assessment import undetermined, warnings_for
 from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
 from ._combinations import signal_check
 from ._least_squares import probe, residuals_at
 from ._modal_start import first_stage
+from ._model_choice import reduction_at_estimate, small_angles_at_estimate, with_held
 from ._multistart import Ending, agree_with, finish, lost, restart_starts, stage
 from ._outcome import Outcome, misfit_band
 from ._problem import make_problem
@@ -157,39 +158,6 @@ def request(asked, starts, spread, options, progress, stream, t_start):
     return setting, values
 
 
-def kinematics(setting: Setting, model, values):
-    """Finite kinematics fitted with small angles (the exact path) where the
-    small-angle model is predicted to shift the estimates by less than
-    `FitOptions.kinematic_bias_start` at the start: `(model, finite_model, small_angle)`
-    (`finite_model` and `small_angle` None where the model is kept); sets the path."""
-    options, finite_model, small_angle = setting.options, None, None
-    auto = setting.path == "adaptive" and options.path == "auto"
-    twin = small_angle_twin(model) if auto else None
-    if twin is not None and options.kinematic_bias > 0:
-        setting.say("  finite kinematics: comparing the small-angle model at the start…")
-        bias = small_angle_bias(setting.problem, setting.free, values, model, twin, options)
-        limit = options.kinematic_bias_start
-        verdict = (
-            f"fitted with small angles, checked at the estimate against "
-            f"{options.kinematic_bias:g} SE"
-            if bias < limit
-            else "kept"
-        )
-        setting.say(
-            f"  predicted shift of the small-angle model ≤ {bias:.3g} SE at the start "
-            f"(threshold {limit:g}): finite kinematics {verdict}"
-        )
-        if bias < limit:
-            finite_model, model, setting.path = model, twin, "exact"
-            small_angle = {
-                "bias_se_start": bias,
-                "tolerance_start": limit,
-                "tolerance": options.kinematic_bias,
-            }
-    setting.say(f"  path: {setting.path}; compiling the residuals and their Jacobian…")
-    return model, finite_model, small_angle
-
-
 def corrected_start(setting: Setting, model, values, identify: Callable):
     """The start corrected from the record: the modal start (or the spectrum start),
     then for free breakpoints the other parameters fitted first (`peaks`, an inner
@@ -235,15 +203,6 @@ def corrected_start(setting: Setting, model, values, identify: Callable):
             )
             setting.say(f"  breakpoint start (grid over the rods' amplitudes): {got}")
     return values, start_stage
-
-
-def with_held(model, free, held):
-    """`model` with the parameters of `free` that `held` names set to their held
-    values."""
-    for p in free:
-        if p.label in held:
-            model = p.apply(model, jnp.asarray(held[p.label]["value"]))
-    return model
 
 
 def hold_undetermined(setting: Setting, model, values):
@@ -388,27 +347,21 @@ def restart(setting: Setting, end: Ending, result, state, kept, seed, spread):
     return result, state, restarts
 
 
-def end_checks(setting: Setting, end: Ending, result, held, finite_model, fit_model, small):
-    """The small-angle choice again at the estimate (a far start can pass it where the
-    optimum does not: the fit then goes on from there with the finite kinematics) and
-    the solver tolerances (refit at tighter ones where they matter):
-    `(result, final, fit_model, tolerance)`."""
-    options, final = setting.options, end.final
-    fit_free, fit_values = end.free, end.values
-    if small is not None and result["outcome"] is not Outcome.FAILED:
-        finite_model = with_held(finite_model, setting.free, held)
-        theta = [float(v) for v in final.physical(np.asarray(result["z"]))]
-        at_end = small_angle_bias(
-            setting.problem, fit_free, theta, finite_model, fit_model, options
-        )
-        small["bias_se_estimate"] = at_end
-        small["refit"] = not at_end < options.kinematic_bias
-        if small["refit"]:
-            end.say(f"  small-angle shift at the estimate {at_end:.3g} SE: refit, finite angles")
-            fit_model, setting.path = finite_model, "adaptive"
-            final = setting.problem(fit_free, fit_values, fit_model)
-            result = end.refit(final, result["z"])
-    tolerance = None
+def end_checks(setting: Setting, end: Ending, result, held, models, choices):
+    """At the estimate: the small-angle choice again and the band reduction's bias (each
+    refit from there with the model given where it matters, `_model_choice`), then the
+    solver tolerances (refit at tighter ones where they matter). `models`: the
+    finite-kinematics, the full and the fitted model; `choices`: the small-angle and the
+    reduction dicts. `(result, final, fit_model, tolerance)`."""
+    finite_model, full_model, fit_model = models
+    small, reduction = choices
+    result, final, fit_model = small_angles_at_estimate(
+        setting, end, result, held, (finite_model, fit_model), small
+    )
+    result, final, fit_model = reduction_at_estimate(
+        setting, end, (result, final), held, (full_model, fit_model), reduction
+    )
+    options, tolerance = setting.options, None
     adaptive = setting.path == "adaptive" and result["outcome"] is not Outcome.FAILED
     if adaptive and options.tolerance_check:
         tolerance = tolerance_check(final, result, options.max_steps, setting.out)
@@ -449,14 +402,13 @@ def resolve_for(setting: Setting) -> float:
     return math.inf if setting.insist else setting.options.determinacy
 
 
-def conclusion(setting: Setting, end: Ending, result, held, models, small_angle, run):
+def conclusion(setting: Setting, end: Ending, result, held, models, choices, run):
     """The end of `identify`: `end_checks` and `assessed` on the best end `result`,
-    then the `Identification` (`models`: the finite-kinematics model and the fitted
-    one; `run`: the number of starts and restarts, the start stage)."""
-    finite_model, fit_model = models
-    result, final, fit_model, tolerance = end_checks(
-        setting, end, result, held, finite_model, fit_model, small_angle
-    )
+    then the `Identification` (`models`: the finite-kinematics, the full and the fitted
+    model; `choices`: the small-angle and the reduction dicts; `run`: the number of
+    starts and restarts, the start stage)."""
+    result, final, fit_model, tolerance = end_checks(setting, end, result, held, models, choices)
+    small_angle, reduction = choices
     fit_free = end.free
     unc, band, warns, reach, truncation = assessed(
         setting, final, fit_free, fit_model, result, tolerance
@@ -496,6 +448,7 @@ def conclusion(setting: Setting, end: Ending, result, held, models, small_angle,
         warnings=tuple(warns),
         wall_time=time.perf_counter() - setting.t_start,
         small_angle=small_angle,
+        reduction=reduction,
         reach=tuple(reach),
         tolerance=tolerance,
         truncation=truncation,
