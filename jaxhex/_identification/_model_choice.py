@@ -25,6 +25,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from .._physics._model import Hexapod
 from .._physics._rods._band_reduced import BandReducedRodModel
 from ._assessment import small_angle_bias, small_angle_twin
 from ._outcome import Outcome
@@ -77,9 +78,11 @@ def reduced_rods(setting, model):
     as `FitOptions.reduction` chooses (the finest record's output times set the band):
     `(model, full_model, reduction)` — `full_model` the model given where modes were
     condensed (else None), `reduction` the choice as a dict (None off the adaptive path,
-    or for a model reduced already)."""
-    variant = getattr(model, "variant", None)
-    if setting.path != "adaptive" or isinstance(variant, BandReducedRodModel):
+    for a model reduced already, or for a model that is not a plain `Hexapod`)."""
+    # Only a plain Hexapod is reduced: a robot with dampers wraps one, a rod rig is not one.
+    if setting.path != "adaptive" or type(model) is not Hexapod:
+        return model, None, None
+    if isinstance(model.variant, BandReducedRodModel):
         return model, None, None
     finest = min(setting.records, key=lambda r: float(np.min(np.diff(np.asarray(r.ts)))))
     reduced, choice = setting.options.reduction.choose(model, np.asarray(finest.ts))
