@@ -205,6 +205,123 @@ def _at_bound(free, theta) -> list[str]:
     return out
 
 
+def _end_uncertainty(problem: Problem, r, jac, z, n_data: int, options, check, resolve):
+    """The uncertainty at a finite end point `z` and the first-order test's predicted
+    gain and scale there: `(unc, gain, s2)` (see `assess` for `check` and `resolve`)."""
+    g, s, _ = gain_and_scale(r, jac, n_data, problem.noise_known, np, resolve=resolve)
+    gain, s2 = float(g), float(s)
+
+    def chi2_at(z_try):
+        r_try = residuals_at(z_try, problem, options.max_steps)
+        chi2 = float(r_try @ r_try)
+        return chi2 if math.isfinite(chi2) else math.inf
+
+    # The quadratic model is checked where the first-order test holds (an optimum).
+    at_optimum = check and gain <= options.gain_tol * s2
+    unc = uncertainty(
+        jac,
+        r,
+        z,
+        problem.physical,
+        n_data,
+        chi2_at=chi2_at if at_optimum else None,
+        slopes=problem.physical_slopes,
+    )
+    return unc, gain, s2
+
+
+def _failed_uncertainty(problem: Problem, p: int, z, n_data: int) -> Uncertainty:
+    """The uncertainty of an end point without finite residuals or Jacobian: the
+    estimate at `z`, every error, interval, correlation and singular value NaN."""
+    return Uncertainty(
+        estimate=np.asarray(problem.physical(np.asarray(z))),
+        standard_error=np.full(p, np.nan),
+        interval=np.full((p, 2), np.nan),
+        standard_error_scaled=np.full(p, np.nan),
+        interval_scaled=np.full((p, 2), np.nan),
+        correlation=np.full((p, p), np.nan),
+        singular_values=np.full(p, np.nan),
+        chi2=math.inf,
+        dof=max(n_data - p, 1),
+    )
+
+
+def _record_fits(problem: Problem, r):
+    """Per record of `problem`: the RMS of its whitened residuals in `r`, its fitted
+    channels (the data's units) and, where the noise is known, whether its RMS lies
+    above the misfit band: `(rms, fitted, misfit_records)`, the last as indices."""
+    rms, offset, misfit_records, fitted = [], 0, [], []
+    for d in problem.data:
+        k = d.values.size
+        block = r[offset : offset + k]
+        offset += k
+        with np.errstate(over="ignore"):
+            rms.append(float(np.sqrt(np.mean(block**2))))
+        sigma = np.asarray(d.observation.sigma)
+        fitted.append(np.asarray(d.values) + block.reshape(d.values.shape) * sigma)
+        if problem.noise_known and rms[-1] ** 2 > misfit_band(k)[1]:
+            misfit_records.append(len(rms) - 1)
+    return rms, fitted, misfit_records
+
+
+def _determined(problem: Problem, free, r, jac, z, unc, n_data, options, chi2_dof, s2, misfit):
+    """At a finite end point: `unc` with what the record does not determine marked
+    (`_mark_undetermined`), whether it determines any direction, and the combinations it
+    does determine: `(unc, informative, combos)`."""
+    s2_noise = 1.0 if problem.noise_known else chi2_dof
+    g_all = gain_and_scale(r, jac, n_data, problem.noise_known, np)[0]
+    unc, informative = _mark_undetermined(
+        problem,
+        free,
+        z,
+        unc,
+        jac,
+        options.determinacy,
+        s2_noise,
+        # a misfit's end is reported as it is (its errors nominal and scaled); a
+        # converged one never covers a direction it did not converge in
+        converged_all=bool(g_all <= options.gain_tol * s2) or misfit,
+    )
+    combos = determined_combinations(
+        [p.label for p in free],
+        unc.estimate,
+        jac,
+        [p.transform == "log" and not p.is_nuisance for p in free],
+        determinacy=options.determinacy,
+        s2=s2_noise,
+        correlation=unc.correlation,
+    )
+    return unc, informative, combos
+
+
+def _outcome_detail(
+    outcome, *, ok, r, gain, s2, options, band, chi2_dof, rms, lost, at_bound, rejected
+) -> str:
+    """The words in brackets after the outcome's description: the numbers that decided
+    it (χ²/dof and its band, the first-order test, the bounds reached, …)."""
+    test = f"predicted gain {gain / s2:.3g} SE², test ≤ {options.gain_tol:g}" if ok else ""
+    side = f"< {band[0]:.3f}" if chi2_dof < band[0] else f"> {band[1]:.3f}"
+    return {
+        Outcome.CONVERGED: f"χ²/dof {chi2_dof:.4f} within {band[0]:.3f}…{band[1]:.3f}"
+        + (f"; not determined: {', '.join(lost)}" if lost else ""),
+        Outcome.MISFIT: (
+            f"χ²/dof {chi2_dof:.4f} {side}; RMS/σ per record {np.round(rms, 3).tolist()}"
+        ),
+        Outcome.AT_BOUND: ", ".join(at_bound),
+        Outcome.STALLED: f"{test}, after {rejected} rejected trials in a row",
+        Outcome.MAX_STEPS: f"{test}, at {options.max_steps} steps",
+        Outcome.NOT_REACHED: "",
+        Outcome.UNDETERMINED: (
+            f"no parameter determined to {100 * options.determinacy:.0f} % or better"
+        ),
+        Outcome.FAILED: (
+            "no finite prediction at the end point"
+            if not np.all(np.isfinite(r))
+            else "χ² is not finite at the end point"
+        ),
+    }[outcome]
+
+
 def assess(
     problem: Problem,
     free,
@@ -231,49 +348,10 @@ def assess(
         ok = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(jac)) and np.isfinite(np.sum(r**2)))
     gain, s2 = math.inf, math.nan
     if ok:
-        g, s, _ = gain_and_scale(r, jac, n_data, problem.noise_known, np, resolve=resolve)
-        gain, s2 = float(g), float(s)
-
-        def chi2_at(z_try):
-            r_try = residuals_at(z_try, problem, options.max_steps)
-            chi2 = float(r_try @ r_try)
-            return chi2 if math.isfinite(chi2) else math.inf
-
-        # The quadratic model is checked where the first-order test holds (an optimum).
-        at_optimum = check and gain <= options.gain_tol * s2
-        unc = uncertainty(
-            jac,
-            r,
-            z,
-            problem.physical,
-            n_data,
-            chi2_at=chi2_at if at_optimum else None,
-            slopes=problem.physical_slopes,
-        )
+        unc, gain, s2 = _end_uncertainty(problem, r, jac, z, n_data, options, check, resolve)
     else:
-        p = len(free)
-        unc = Uncertainty(
-            estimate=np.asarray(problem.physical(np.asarray(z))),
-            standard_error=np.full(p, np.nan),
-            interval=np.full((p, 2), np.nan),
-            standard_error_scaled=np.full(p, np.nan),
-            interval_scaled=np.full((p, 2), np.nan),
-            correlation=np.full((p, p), np.nan),
-            singular_values=np.full(p, np.nan),
-            chi2=math.inf,
-            dof=max(n_data - p, 1),
-        )
-    rms, offset, misfit_records, fitted = [], 0, [], []
-    for d in problem.data:
-        k = d.values.size
-        block = r[offset : offset + k]
-        offset += k
-        with np.errstate(over="ignore"):
-            rms.append(float(np.sqrt(np.mean(block**2))))
-        sigma = np.asarray(d.observation.sigma)
-        fitted.append(np.asarray(d.values) + block.reshape(d.values.shape) * sigma)
-        if problem.noise_known and rms[-1] ** 2 > misfit_band(k)[1]:
-            misfit_records.append(len(rms) - 1)
+        unc = _failed_uncertainty(problem, len(free), z, n_data)
+    rms, fitted, misfit_records = _record_fits(problem, r)
     band = misfit_band(unc.dof)
     chi2_dof = unc.chi2 / unc.dof
     outside = not band[0] <= chi2_dof <= band[1]  # the band holds on both sides of 1
@@ -282,28 +360,8 @@ def assess(
     at_bound = _at_bound(free, unc.estimate) if ok else []
     combos, informative = [], True
     if ok:
-        s2_noise = 1.0 if problem.noise_known else chi2_dof
-        g_all = gain_and_scale(r, jac, n_data, problem.noise_known, np)[0]
-        unc, informative = _mark_undetermined(
-            problem,
-            free,
-            z,
-            unc,
-            jac,
-            options.determinacy,
-            s2_noise,
-            # a misfit's end is reported as it is (its errors nominal and scaled); a
-            # converged one never covers a direction it did not converge in
-            converged_all=bool(g_all <= options.gain_tol * s2) or misfit,
-        )
-        combos = determined_combinations(
-            [p.label for p in free],
-            unc.estimate,
-            jac,
-            [p.transform == "log" and not p.is_nuisance for p in free],
-            determinacy=options.determinacy,
-            s2=s2_noise,
-            correlation=unc.correlation,
+        unc, informative, combos = _determined(
+            problem, free, r, jac, z, unc, n_data, options, chi2_dof, s2, misfit
         )
     outcome = classify(
         finite=ok,
@@ -313,28 +371,21 @@ def assess(
         misfit=misfit,
         informative=informative,
     )
-    test = f"predicted gain {gain / s2:.3g} SE², test ≤ {options.gain_tol:g}" if ok else ""
-    side = f"< {band[0]:.3f}" if chi2_dof < band[0] else f"> {band[1]:.3f}"
     lost = [lab for lab, se in zip((p.label for p in free), unc.standard_error) if np.isinf(se)]
-    detail = {
-        Outcome.CONVERGED: f"χ²/dof {chi2_dof:.4f} within {band[0]:.3f}…{band[1]:.3f}"
-        + (f"; not determined: {', '.join(lost)}" if lost else ""),
-        Outcome.MISFIT: (
-            f"χ²/dof {chi2_dof:.4f} {side}; RMS/σ per record {np.round(rms, 3).tolist()}"
-        ),
-        Outcome.AT_BOUND: ", ".join(at_bound),
-        Outcome.STALLED: f"{test}, after {rejected} rejected trials in a row",
-        Outcome.MAX_STEPS: f"{test}, at {options.max_steps} steps",
-        Outcome.NOT_REACHED: "",
-        Outcome.UNDETERMINED: (
-            f"no parameter determined to {100 * options.determinacy:.0f} % or better"
-        ),
-        Outcome.FAILED: (
-            "no finite prediction at the end point"
-            if not np.all(np.isfinite(r))
-            else "χ² is not finite at the end point"
-        ),
-    }[outcome]
+    detail = _outcome_detail(
+        outcome,
+        ok=ok,
+        r=r,
+        gain=gain,
+        s2=s2,
+        options=options,
+        band=band,
+        chi2_dof=chi2_dof,
+        rms=rms,
+        lost=lost,
+        at_bound=at_bound,
+        rejected=rejected,
+    )
     return {
         "outcome": outcome,
         "message": f"{outcome.description} ({detail})",
