@@ -165,42 +165,9 @@ def _split(problems: Sequence[Problem], names: Sequence[str]):
     return stacked, static
 
 
-def identify_ensemble(
-    records: Sequence[Record],
-    free: Sequence[FreeParameter],
-    *,
-    model: Hexapod | Sequence[Hexapod],
-    start: dict[str, float] | None = None,
-    windows: Sequence[float] = (0.25, 0.5, 1.0),
-    options: FitOptions | None = None,
-    progress: bool = False,
-    stream=None,
-) -> EnsembleIdentification:
-    """Identify `free` on each record of `records` separately, all records at once.
-
-    **Arguments:**
-
-    - `records`: loaded `Record`s with the same channels, number of samples, sensors
-      and kind of excitation (their values, amplitudes and timing may differ).
-    - `free`: `FreeParameter`s (see `parse_free`); offsets and delays refer to each
-      record's own channels.
-    - `model`: the starting model of every record, or one model per record (e.g.
-      `[jaxhex.record_model(r) for r in records]`).
-    - `start`: starting values by label (default: the model's values), the same for
-      every record.
-    - `windows`: window continuation — fractions of the record fitted in turn, each
-      stage starting from the last (`(1.0,)` fits the whole record at once).
-    - `options`: `FitOptions` (solver and simulation settings, the path).
-    - `progress`: print one line per stage to `stream` (default stderr); off by default.
-
-    **Returns:** an `EnsembleIdentification` with each record's outcome. Raises
-    `ValueError` for an empty ensemble, records of different structure, a record without
-    a model, or a parameter that refers to a record index other than 0.
-    """
-    stream = sys.stderr if stream is None else stream
-    t_start = time.perf_counter()
-    options = FitOptions() if options is None else options
-    records, free = list(records), tuple(free)
+def _checked_members(records, free, model):
+    """The records' names (file stems), one model per record and the free parameters'
+    labels, after the checks `identify_ensemble` documents (`ValueError`)."""
     if not records:
         raise ValueError("identify_ensemble: no records")
     names = tuple(r.path.stem for r in records)
@@ -224,11 +191,19 @@ def identify_ensemble(
     labels = [p.label for p in free]
     if len(set(labels)) != len(labels):
         raise ValueError(f"identify_ensemble: duplicate free parameters {tuple(labels)}")
-    start = dict(start or {})
-    path = choose_path(options.path, models[0])
-    points = [
-        start_point(free, [float(start.get(p.label, p.value_in(m))) for p in free]) for m in models
-    ]
+    return names, models, labels
+
+
+def _member(dyn, static, k: int) -> Problem:
+    """Member `k`'s problem from the stacked array leaves `dyn` and the shared rest."""
+    return eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
+
+
+def _solve_windows(records, free, models, points, names, windows, path, options, progress, stream):
+    """The members' solves over the windows, all records at once, from the starts
+    `points` (`start_point` per record): `(state, dyn, static, steps, z)`, the last
+    stage's solver state (the whole record), its stacked problems, each record's total
+    steps and the end points."""
 
     def problem(k, frac):
         return make_problem(
@@ -265,14 +240,99 @@ def identify_ensemble(
                 file=stream,
                 flush=True,
             )
+    return state, dyn, static, steps, z
+
+
+def _reach_members(rows, dyn, static, free, z, res, jac, unc, models, options, stream):
+    """Each member's reach tests (`reach_tests`; failed fits skipped): `(unc, reach,
+    warns)`, the uncertainties with what a record does not bound made infinite, and
+    per record the tests and their reasons."""
+    unc = list(unc)
+    reach, warns = [()] * len(rows), [()] * len(rows)
+    for k, row in enumerate(rows):
+        if row["outcome"] is Outcome.FAILED:
+            continue
+        unc[k], reasons, tests = reach_tests(
+            _member(dyn, static, k),
+            free,
+            z[k],
+            res[k],
+            jac[k],
+            unc[k],
+            models[k],
+            options,
+            stream,
+        )
+        reach[k], warns[k] = tuple(tests), tuple(reasons.values())
+    return unc, reach, warns
+
+
+def _tolerance_members(rows, dyn, static, z, res, jac, unc, warns, options):
+    """Each member's tolerance check (failed fits skipped, none refitted): `(tolerance,
+    warns)`, per record the check (None where skipped) and the warnings with its own."""
+    tolerance, warns = [None] * len(rows), list(warns)
+    for k, row in enumerate(rows):
+        if row["outcome"] is Outcome.FAILED:
+            continue
+        member = _member(dyn, static, k)
+        check = tolerance_shift(member, z[k], res[k], jac[k], unc[k], int(options.max_steps))
+        tolerance[k] = check | {"refit": False}
+        warns[k] = (*warns[k], *tolerance_warnings(check, refits=False))
+    return tolerance, warns
+
+
+def identify_ensemble(
+    records: Sequence[Record],
+    free: Sequence[FreeParameter],
+    *,
+    model: Hexapod | Sequence[Hexapod],
+    start: dict[str, float] | None = None,
+    windows: Sequence[float] = (0.25, 0.5, 1.0),
+    options: FitOptions | None = None,
+    progress: bool = False,
+    stream=None,
+) -> EnsembleIdentification:
+    """Identify `free` on each record of `records` separately, all records at once.
+
+    **Arguments:**
+
+    - `records`: loaded `Record`s with the same channels, number of samples, sensors
+      and kind of excitation (their values, amplitudes and timing may differ).
+    - `free`: `FreeParameter`s (see `parse_free`); offsets and delays refer to each
+      record's own channels.
+    - `model`: the starting model of every record, or one model per record (e.g.
+      `[jaxhex.record_model(r) for r in records]`).
+    - `start`: starting values by label (default: the model's values), the same for
+      every record.
+    - `windows`: window continuation — fractions of the record fitted in turn, each
+      stage starting from the last (`(1.0,)` fits the whole record at once).
+    - `options`: `FitOptions` (solver and simulation settings, the path).
+    - `progress`: print one line per stage to `stream` (default stderr); off by default.
+
+    **Returns:** an `EnsembleIdentification` with each record's outcome. Raises
+    `ValueError` for an empty ensemble, records of different structure, a record without
+    a model, or a parameter that refers to a record index other than 0.
+    """
+    stream = sys.stderr if stream is None else stream
+    t_start = time.perf_counter()
+    options = FitOptions() if options is None else options
+    records, free = list(records), tuple(free)
+    names, models, labels = _checked_members(records, free, model)
+    start = dict(start or {})
+    path = choose_path(options.path, models[0])
+    points = [
+        start_point(free, [float(start.get(p.label, p.value_in(m))) for p in free]) for m in models
+    ]
+    state, dyn, static, steps, z = _solve_windows(
+        records, free, models, points, names, windows, path, options, progress, stream
+    )
     # The last stage is the whole record: its end state carries residuals and Jacobians.
     jac, res, z = np.asarray(state.jacobian), np.asarray(state.residuals), np.asarray(z)
     rows = []
     for k in range(len(records)):
-        member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
         rows.append(
             assess(
-                member,
+                _member(dyn, static, k),
                 free,
                 res[k],
                 jac[k],
@@ -286,31 +346,12 @@ def identify_ensemble(
     unc = [row["uncertainty"] for row in rows]
     reach, warns = [()] * len(records), [()] * len(records)
     if options.reach_check:  # a no-op without free breakpoints
-        for k, row in enumerate(rows):
-            if row["outcome"] is Outcome.FAILED:
-                continue
-            member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
-            unc[k], reasons, tests = reach_tests(
-                member,
-                free,
-                z[k],
-                res[k],
-                jac[k],
-                unc[k],
-                models[k],
-                options,
-                stream if progress else None,
-            )
-            reach[k], warns[k] = tuple(tests), tuple(reasons.values())
+        unc, reach, warns = _reach_members(
+            rows, dyn, static, free, z, res, jac, unc, models, options, stream if progress else None
+        )
     tolerance = [None] * len(records)
     if path == "adaptive" and options.tolerance_check:
-        for k, row in enumerate(rows):
-            if row["outcome"] is Outcome.FAILED:
-                continue
-            member = eqx.combine(jax.tree.map(lambda x: x[k], dyn), static)
-            check = tolerance_shift(member, z[k], res[k], jac[k], unc[k], int(options.max_steps))
-            tolerance[k] = check | {"refit": False}
-            warns[k] = (*warns[k], *tolerance_warnings(check, refits=False))
+        tolerance, warns = _tolerance_members(rows, dyn, static, z, res, jac, unc, warns, options)
     return EnsembleIdentification(
         labels=tuple(labels),
         names=names,
