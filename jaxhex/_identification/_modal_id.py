@@ -308,6 +308,55 @@ def _markov_parameters(record, y, start, method, max_order):
     return observer_markov(u, out, p, count), 0, scale, "OKID"
 
 
+def _channel_values(record, channels) -> tuple[tuple[str, ...], np.ndarray]:
+    """The names of the channels used (default all) and their values, `(names, y)`,
+    `y` of shape `(n, k)` in the record's units; `InputError` for an unknown one."""
+    names = tuple(record.channels) if channels is None else tuple(channels)
+    unknown = [c for c in names if c not in record.channels]
+    if unknown or not names:
+        raise InputError(
+            f"modal_identify: unknown channel(s) {unknown}; record has {record.channels}"
+        )
+    return names, np.asarray(record.values)[:, [record.channels.index(c) for c in names]]
+
+
+def _hankel_size(n: int, m: int, r: int, block_rows, orders) -> tuple[int, np.ndarray]:
+    """The Hankel matrix's block rows and the model orders it can realise, `(rows,
+    orders)`, for `n` Markov parameters of `m` outputs and `r` inputs; `InputError`
+    when `block_rows` or every order is out of range."""
+    # A square Hankel matrix (the damping estimates gain from the rows), at most 720 rows
+    # so that a long record's SVD stays small.
+    wide = max(min(n * r // (m + r), 720 // m), 2)
+    rows = int(block_rows) if block_rows is not None else wide
+    if not 2 <= rows <= n // 2:
+        raise InputError(f"modal_identify: block_rows {rows} must be in 2…{n // 2}")
+    limit = min(rows * m, (n - rows) * r) - 1
+    orders = np.unique(orders[(orders >= 2) & (orders <= limit)])
+    if not len(orders):
+        raise InputError(f"modal_identify: no order in range 2…{limit}")
+    return rows, orders
+
+
+def _mode_table(groups, scale):
+    """Per cluster of stable poles `(f, ζ, shape, share)`: the median frequency (Hz)
+    and damping ratio, their scatter (standard deviations), the shape of the pole
+    nearest the median frequency (rescaled by `scale`), the count and the median
+    share: `(freq, zeta, fsd, zsd, shapes, counts, shares)`, lists."""
+    freq, zeta, fsd, zsd, shapes, counts, shares = [], [], [], [], [], [], []
+    for g in groups:
+        f = np.array([p[0] for p in g])
+        z = np.array([p[1] for p in g])
+        pick = int(np.argmin(np.abs(f - np.median(f))))
+        freq.append(float(np.median(f)))
+        zeta.append(float(np.median(z)))
+        fsd.append(float(np.std(f, ddof=1)))
+        zsd.append(float(np.std(z, ddof=1)))
+        shapes.append(g[pick][2] * scale)
+        counts.append(len(g))
+        shares.append(float(np.median([p[3] for p in g])))
+    return freq, zeta, fsd, zsd, shapes, counts, shares
+
+
 def modal_identify(
     record,
     *,
@@ -359,26 +408,11 @@ def modal_identify(
     at the samples, or a channel is unknown or constant. Runs on the host with NumPy.
     """
     ts = np.asarray(record.ts)
-    names = tuple(record.channels) if channels is None else tuple(channels)
-    unknown = [c for c in names if c not in record.channels]
-    if unknown or not names:
-        raise InputError(
-            f"modal_identify: unknown channel(s) {unknown}; record has {record.channels}"
-        )
-    y = np.asarray(record.values)[:, [record.channels.index(c) for c in names]]
+    names, y = _channel_values(record, channels)
     orders = np.arange(2, 81, 2) if orders is None else np.asarray(orders, dtype=int)
     markov, first, scale, method = _markov_parameters(record, y, start, method, max(orders))
     n, m, r = markov.shape
-    # A square Hankel matrix (the damping estimates gain from the rows), at most 720 rows
-    # so that a long record's SVD stays small.
-    wide = max(min(n * r // (m + r), 720 // m), 2)
-    rows = int(block_rows) if block_rows is not None else wide
-    if not 2 <= rows <= n // 2:
-        raise InputError(f"modal_identify: block_rows {rows} must be in 2…{n // 2}")
-    limit = min(rows * m, (n - rows) * r) - 1
-    orders = np.unique(orders[(orders >= 2) & (orders <= limit)])
-    if not len(orders):
-        raise InputError(f"modal_identify: no order in range 2…{limit}")
+    rows, orders = _hankel_size(n, m, r, block_rows, orders)
     dt = float(record.dt)
     nyquist = 0.5 / dt
     found, sv = _poles_by_order(markov, rows, list(orders), dt, max_damping, nyquist)
@@ -387,18 +421,7 @@ def modal_identify(
     groups = _clusters(found, flags, frequency_tol, mac_tol, count)
     groups = [g for g in groups if np.median([p[3] for p in g]) >= min_share]
     groups.sort(key=lambda g: np.median([p[0] for p in g]))
-    freq, zeta, fsd, zsd, shapes, counts, shares = [], [], [], [], [], [], []
-    for g in groups:
-        f = np.array([p[0] for p in g])
-        z = np.array([p[1] for p in g])
-        pick = int(np.argmin(np.abs(f - np.median(f))))
-        freq.append(float(np.median(f)))
-        zeta.append(float(np.median(z)))
-        fsd.append(float(np.std(f, ddof=1)))
-        zsd.append(float(np.std(z, ddof=1)))
-        shapes.append(g[pick][2] * scale)
-        counts.append(len(g))
-        shares.append(float(np.median([p[3] for p in g])))
+    freq, zeta, fsd, zsd, shapes, counts, shares = _mode_table(groups, scale)
     shape = _normalised(np.array(shapes).T) if shapes else np.zeros((m, 0), complex)
     return MeasuredModes(
         frequency=np.array(freq),
