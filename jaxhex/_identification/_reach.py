@@ -85,6 +85,80 @@ def _pinned_refit(problem, z_pin, pinned, jac, options):
     return 0.5 * total if math.isfinite(total) else None
 
 
+def _pin(free, j: int, z, theta_j: float, refs, target: float, ramp):
+    """The pinned re-fit's start for breakpoint `j` at `target` (m): `(z_pin, pinned,
+    partners)`, the start in unconstrained coordinates, the coordinates held there and
+    the partners that lose a side of their interval as `(index, side)`; None where no
+    test applies (a pin outside a partner's domain, an `A_1` that cannot pass a held
+    `A_2`). `ramp`: the fitted law's `(C_m, C_a, A_1, A_2)` on the breakpoint's rods."""
+    p, (c_m, c_a, a_1, a_2) = free[j], ramp
+    z_pin, pinned = np.array(z, dtype=float), [j]
+    j_ca = _find(free, "C_a", p.rods)
+    j_a2 = _find(free, "A_2", p.rods)
+    try:  # a pin outside a partner's domain (a user's bounds): no test
+        if p.name == "A_2":
+            # the ramp kept: C_a moves with A_2 so the law is unchanged below A_2
+            new_ca = c_m + (c_a - c_m) * (target - a_1) / (a_2 - a_1)
+            if j_ca is not None:
+                z_pin[j_ca] = free[j_ca].to_unconstrained(new_ca, refs[j_ca])
+            partners = [(j_ca, "up" if new_ca > c_a else "down")] if j_ca is not None else []
+        else:
+            new_a2 = max(a_2, target * a_2 / a_1)
+            if new_a2 != a_2:
+                if j_a2 is None:
+                    return None  # A_1 cannot pass a held A_2
+                pinned.append(j_a2)
+                z_pin[j_a2] = free[j_a2].to_unconstrained(new_a2, refs[j_a2])
+            partners = [(k, "both") for k in (j_ca, j_a2) if k is not None]
+        z_pin[j] = p.to_unconstrained(max(target, theta_j), refs[j])
+    except ValueError:
+        return None
+    return z_pin, pinned, partners
+
+
+def _print_test(stream, label, value, reach, target, delta, threshold, bounded) -> None:
+    """One progress line on `stream` for a reach test: the breakpoint's `value`, the
+    `reach` and the `target` (m, printed in µm), `Δχ²` against its 95 % `threshold`."""
+    verdict = {None: "refit failed: not decided", True: "bounded", False: "not bounded"}
+    shown = "—" if delta is None else f"{delta:.3g}"
+    print(
+        f"  reach test: {label} = {value * 1e6:.3g} µm, the rods reach "
+        f"{reach * 1e6:.3g} µm; pinned at {target * 1e6:.3g} µm Δχ² {shown} "
+        f"(95 % level {threshold:.3g}): {verdict[bounded]} from above",
+        file=stream,
+        flush=True,
+    )
+
+
+def _unbounded_reason(label, value, reach, target, delta, threshold) -> str:
+    """The warning of a breakpoint the record bounds at most from below (lengths in m)."""
+    if value >= target:
+        why = f"it lies beyond the largest elongation its rods reach ({reach * 1e6:.3g} µm)"
+    else:
+        why = (
+            f"its rods reach {reach * 1e6:.3g} µm, and with {label} pinned at "
+            f"{target * 1e6:.3g} µm the re-fitted χ² changes by {delta:+.3g} (95 % level "
+            f"{threshold:.3g})"
+        )
+    return (
+        f"{label}: bounded at most from below by this record: {why}; its standard "
+        "error is infinite and its interval runs to the end of its domain"
+    )
+
+
+def _partner_reason(label, breakpoint_label, breakpoint_name) -> str:
+    """The warning of a parameter that loses its bound with the breakpoint's."""
+    what = (
+        "only the ramp (C_a − C_m)/(A_2 − A_1) acts below the largest elongation"
+        if breakpoint_name == "A_2"
+        else "the record may not reach the amplitudes where it acts"
+    )
+    return (
+        f"{label}: not determined by this record ({what}; {breakpoint_label} is bounded "
+        "at most from below): its standard error is infinite"
+    )
+
+
 def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stream):
     """The reach test of every free breakpoint (module docstring) at the estimate `z`
     (residuals `r`, Jacobian `jac` of `problem`).
@@ -127,34 +201,16 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stre
         if not (math.isfinite(reach) and reach > 0 and theta[j] >= EDGE * reach):
             continue
         i0 = idx[0]
-        c_m, c_a = float(law.C_m[i0]), float(law.C_a[i0])
-        a_1, a_2 = float(law.A_1[i0]), float(law.A_2[i0])
-        z_pin, pinned = np.array(z, dtype=float), [j]
+        ramp = (float(law.C_m[i0]), float(law.C_a[i0]), float(law.A_1[i0]), float(law.A_2[i0]))
         # Beyond the reach, inside the domain (a user's upper bound may come first).
         upper = _domain(p, refs[j])[1]
         target = min(REACH * reach, 0.5 * (reach + upper))
         if not target > 1.05 * reach:
             continue
-        j_ca = _find(free, "C_a", p.rods)
-        j_a2 = _find(free, "A_2", p.rods)
-        try:  # a pin outside a partner's domain (a user's bounds): no test
-            if name == "A_2":
-                # the ramp kept: C_a moves with A_2 so the law is unchanged below A_2
-                new_ca = c_m + (c_a - c_m) * (target - a_1) / (a_2 - a_1)
-                if j_ca is not None:
-                    z_pin[j_ca] = free[j_ca].to_unconstrained(new_ca, refs[j_ca])
-                partners = [(j_ca, "up" if new_ca > c_a else "down")] if j_ca is not None else []
-            else:
-                new_a2 = max(a_2, target * a_2 / a_1)
-                if new_a2 != a_2:
-                    if j_a2 is None:
-                        continue  # A_1 cannot pass a held A_2
-                    pinned.append(j_a2)
-                    z_pin[j_a2] = free[j_a2].to_unconstrained(new_a2, refs[j_a2])
-                partners = [(k, "both") for k in (j_ca, j_a2) if k is not None]
-            z_pin[j] = p.to_unconstrained(max(target, theta[j]), refs[j])
-        except ValueError:
+        pin = _pin(free, j, z, theta[j], refs, target, ramp)
+        if pin is None:
             continue
+        z_pin, pinned, partners = pin
         if theta[j] >= target:
             delta = 0.0  # already beyond every reached amplitude: the law there is the same
         else:
@@ -172,43 +228,16 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stre
             }
         )
         if stream is not None:
-            verdict = {None: "refit failed: not decided", True: "bounded", False: "not bounded"}
-            shown = "—" if delta is None else f"{delta:.3g}"
-            print(
-                f"  reach test: {p.label} = {theta[j] * 1e6:.3g} µm, the rods reach "
-                f"{reach * 1e6:.3g} µm; pinned at {target * 1e6:.3g} µm Δχ² {shown} "
-                f"(95 % level {threshold:.3g}): {verdict[bounded]} from above",
-                file=stream,
-                flush=True,
-            )
+            _print_test(stream, p.label, theta[j], reach, target, delta, threshold, bounded)
         if bounded is not False:
             continue
         lose(j, "up")
         unbounded.add(p.label)
-        if theta[j] >= target:
-            why = f"it lies beyond the largest elongation its rods reach ({reach * 1e6:.3g} µm)"
-        else:
-            why = (
-                f"its rods reach {reach * 1e6:.3g} µm, and with {p.label} pinned at "
-                f"{target * 1e6:.3g} µm the re-fitted χ² changes by {delta:+.3g} (95 % level "
-                f"{threshold:.3g})"
-            )
-        reasons[p.label] = (
-            f"{p.label}: bounded at most from below by this record: {why}; its standard "
-            "error is infinite and its interval runs to the end of its domain"
-        )
+        reasons[p.label] = _unbounded_reason(p.label, theta[j], reach, target, delta, threshold)
         for k, side in partners:
             lose(k, side)
             unbounded.add(free[k].label)
-            what = (
-                "only the ramp (C_a − C_m)/(A_2 − A_1) acts below the largest elongation"
-                if name == "A_2"
-                else "the record may not reach the amplitudes where it acts"
-            )
-            reasons[free[k].label] = (
-                f"{free[k].label}: not determined by this record ({what}; {p.label} is bounded "
-                "at most from below): its standard error is infinite"
-            )
+            reasons[free[k].label] = _partner_reason(free[k].label, p.label, name)
     if not reasons:
         return unc, {}, tests
     unc = dataclasses.replace(
