@@ -308,33 +308,13 @@ def simulate(
 
     **Returns:** a `Trajectory`.
     """
-    unknown = set(outputs) - set(OUTPUTS)
-    if unknown:
-        raise ValueError(f"simulate: unknown outputs {sorted(unknown)}; choose from {OUTPUTS}")
-    # The command line's rules for the same arguments (concrete values only).
-    check.array(rtol, "simulate: rtol", "open_unit", "a relative tolerance such as 1e-8")
-    check.array(atol, "simulate: atol", "positive", "an absolute tolerance such as 1e-12")
-    check.step_limit(max_steps, "simulate: max_steps")
-    if not isinstance(ts, jax.core.Tracer):
-        ts_np = np.asarray(ts, dtype=float)
-        if ts_np.ndim != 1 or ts_np.shape[0] < 2:
-            raise ValueError(
-                f"simulate: ts must be 1-D with at least 2 times, got shape {ts_np.shape}"
-            )
-        if not np.all(np.isfinite(ts_np)) or not np.all(np.diff(ts_np) > 0):
-            raise ValueError("simulate: ts must be finite and strictly increasing")
+    _check_arguments(outputs, rtol, atol, max_steps, ts)
     ts = jnp.asarray(ts, dtype=float)
     y0 = model.rest_state() if y0 is None else y0
     solver = default_solver(model) if solver is None else solver
-    fixed_step = getattr(solver, "step_size", None)
-    if stepsize_controller is None and fixed_step is not None:
-        # A fixed-step solver (jaxhex.SplitExponential) names its own step: a whole
-        # number of steps per output interval, so every output time is a step end.
-        _check_uniform(ts)
-        stepsize_controller = diffrax.ConstantStepSize()
-        dt0 = fixed_step(ts) if dt0 is None else dt0
-    if stepsize_controller is None:
-        stepsize_controller = default_controller(excitation, rtol, atol)
+    stepsize_controller, dt0 = _stepping(
+        solver, stepsize_controller, dt0, excitation, ts, rtol, atol
+    )
     if adjoint is None:
         # diffrax's default keeps log2(max_steps) ≈ 18 checkpoints, so reverse mode
         # recomputes the solve many times (≈ 10x a forward solve for the 1 s prototype);
@@ -354,15 +334,7 @@ def simulate(
         diffrax.NoProgressMeter() if progress_meter is None else progress_meter,
     )
     if throw:
-        if isinstance(ok, jax.core.Tracer):
-            msg = (
-                "jaxhex.simulate failed: the solver reached max_steps or the state became "
-                "non-finite (raise max_steps, check parameters, or use throw=False and "
-                "inspect Trajectory.ok)"
-            )
-            ys = eqx.error_if(ys, jnp.logical_not(ok), msg)
-        elif not bool(np.all(np.asarray(ok))):
-            raise SimulationError(_failure_message(ts, ys["X"], result, n_acc, max_steps))
+        ys = _raise_on_failure(ys, ok, ts, result, n_acc, max_steps)
     return Trajectory(
         ts=ts,
         X=ys["X"],
@@ -375,6 +347,57 @@ def simulate(
         num_steps=n_acc,
         num_rejected=n_rej,
     )
+
+
+def _check_arguments(outputs, rtol, atol, max_steps, ts) -> None:
+    """Raises `ValueError` for an unknown output, a tolerance or step limit the command
+    line would refuse, or concrete `ts` (s) that are not 1-D, finite and increasing."""
+    unknown = set(outputs) - set(OUTPUTS)
+    if unknown:
+        raise ValueError(f"simulate: unknown outputs {sorted(unknown)}; choose from {OUTPUTS}")
+    # The command line's rules for the same arguments (concrete values only).
+    check.array(rtol, "simulate: rtol", "open_unit", "a relative tolerance such as 1e-8")
+    check.array(atol, "simulate: atol", "positive", "an absolute tolerance such as 1e-12")
+    check.step_limit(max_steps, "simulate: max_steps")
+    if not isinstance(ts, jax.core.Tracer):
+        ts_np = np.asarray(ts, dtype=float)
+        if ts_np.ndim != 1 or ts_np.shape[0] < 2:
+            raise ValueError(
+                f"simulate: ts must be 1-D with at least 2 times, got shape {ts_np.shape}"
+            )
+        if not np.all(np.isfinite(ts_np)) or not np.all(np.diff(ts_np) > 0):
+            raise ValueError("simulate: ts must be finite and strictly increasing")
+
+
+def _stepping(solver, stepsize_controller, dt0, excitation, ts, rtol, atol):
+    """The step-size controller and initial step (s) of the solve, `(controller, dt0)`:
+    the ones given, else a fixed-step solver's own step on uniform `ts`, else
+    `default_controller`."""
+    fixed_step = getattr(solver, "step_size", None)
+    if stepsize_controller is None and fixed_step is not None:
+        # A fixed-step solver (jaxhex.SplitExponential) names its own step: a whole
+        # number of steps per output interval, so every output time is a step end.
+        _check_uniform(ts)
+        stepsize_controller = diffrax.ConstantStepSize()
+        dt0 = fixed_step(ts) if dt0 is None else dt0
+    if stepsize_controller is None:
+        stepsize_controller = default_controller(excitation, rtol, atol)
+    return stepsize_controller, dt0
+
+
+def _raise_on_failure(ys, ok, ts, result, n_acc, max_steps):
+    """`ys` as it is when a concrete solve succeeded (a failed one raises
+    `SimulationError`); under tracing, `ys` with a run-time error where `ok` is false."""
+    if isinstance(ok, jax.core.Tracer):
+        msg = (
+            "jaxhex.simulate failed: the solver reached max_steps or the state became "
+            "non-finite (raise max_steps, check parameters, or use throw=False and "
+            "inspect Trajectory.ok)"
+        )
+        return eqx.error_if(ys, jnp.logical_not(ok), msg)
+    if not bool(np.all(np.asarray(ok))):
+        raise SimulationError(_failure_message(ts, ys["X"], result, n_acc, max_steps))
+    return ys
 
 
 def _check_uniform(ts) -> None:
