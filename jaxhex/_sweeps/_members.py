@@ -204,6 +204,106 @@ def _write_manifest(path: Path, info: dict, sums: dict) -> None:
         tmp.write_text(json.dumps({**info, "sha256": dict(sorted(sums.items()))}, indent=1))
 
 
+def _exact_plan(model, excitation, ts):
+    """The exact path's input plan of `excitation` at `ts` and its input channels,
+    `(plan, channels)`; `ValueError` when `model` is not linear."""
+    # The excitation's inputs and kink pieces do not depend on the members: computed
+    # once, without the kinks and input channels that contribute exactly zero.
+    check_linear(model, "the exact path")
+    split = split_decision(excitation, ts) is not False  # no split on the sample grid
+    return compact_plan(_plan(excitation, ts, smooth_knots=split))
+
+
+def _workdir(workdir: str | os.PathLike) -> Path:
+    """The workdir as a `Path`, created if missing; `InputError` for a file there."""
+    directory = Path(workdir)
+    if directory.exists() and not directory.is_dir():
+        raise InputError(
+            f"workdir {directory}: is a file, not a directory; give a directory (it is "
+            "created if missing)"
+        )
+    directory.mkdir(parents=True, exist_ok=True)
+    return directory
+
+
+def _resume_manifest(directory: Path, digest: str, n_members, chunk, n_chunks, main: bool):
+    """The checksums of the chunks a workdir holds for the sweep `digest` (none in a new
+    one) and the sweep's manifest entries: `(sums, info)`. Process 0 (`main`) writes a
+    new workdir's manifest; `ValueError` for a workdir of another sweep."""
+    sums = {}
+    manifest = directory / "manifest.json"
+    if manifest.exists():
+        old = _read_manifest(manifest)
+        if old.get("spec") != digest:
+            raise ValueError(
+                f"{directory} holds chunks of a different sweep (spec hash "
+                f"{str(old.get('spec', '?'))[:12]} ≠ {digest[:12]}); use another --workdir"
+            )
+        sums = dict(old.get("sha256", {}))
+    info = {"spec": digest, "members": n_members, "chunk": chunk, "chunks": n_chunks}
+    if main and not manifest.exists():
+        _write_manifest(manifest, info, sums)
+    return sums, info
+
+
+def _saved_chunks(directory: Path | None, sums: dict, n_chunks: int, main: bool, stream):
+    """Which chunks are saved in `directory` with the checksum `sums` records (bool,
+    `(n_chunks,)`), as process 0 sees them; none without a workdir. Process 0 prints
+    why it recomputes a chunk file it finds."""
+    # Process 0 decides which chunks are done, so every process takes the same branches
+    # (a workdir on several hosts must be a shared filesystem). A chunk counts only if
+    # its bytes have the checksum the manifest recorded when it was written.
+    saved = np.zeros(n_chunks, dtype=bool)
+    if directory is not None:
+        for i in range(n_chunks):
+            chunk_file = directory / f"chunk_{i:05d}.npz"
+            if not chunk_file.exists():
+                continue
+            recorded = sums.get(chunk_file.name)
+            saved[i] = recorded is not None and _file_sha256(chunk_file) == recorded
+            if not saved[i] and main:
+                why = (
+                    "is not recorded in the manifest (the run stopped before recording it)"
+                    if recorded is None
+                    else "does not match its checksum in the manifest (truncated, corrupt "
+                    "or copied from another chunk)"
+                )
+                print(f"  {chunk_file}: {why}; recomputing it", file=stream, flush=True)
+        saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
+    return saved
+
+
+def _load_saved_chunk(chunk_file: Path) -> np.ndarray:
+    """The outputs process 0 saved in `chunk_file`; `FileNotFoundError` where this
+    process cannot see it."""
+    if not chunk_file.exists():
+        raise FileNotFoundError(
+            f"process {_distributed.process_index()} cannot see {chunk_file}, which "
+            "process 0 saved: the workdir of a multi-process sweep must be on a "
+            "filesystem shared by all processes"
+        )
+    return load_npz(chunk_file)["outputs"]
+
+
+def _compute_chunk(batched, rows, chunk: int, first: int, params) -> np.ndarray:
+    """The outputs of the members `rows` (member `first` on), padded to `chunk` rows
+    by repeating the last for the compiled `batched`; `SimulationError` naming the
+    first member whose solve failed."""
+    padded = np.concatenate([rows, np.repeat(rows[-1:], chunk - rows.shape[0], axis=0)])
+    out, ok = batched(jnp.asarray(padded))
+    out = np.asarray(out)[: rows.shape[0]]
+    ok = np.asarray(ok)[: rows.shape[0]]
+    if not ok.all():
+        bad = int(np.argmin(ok))
+        labels = [p.label for p in params]
+        raise SimulationError(
+            f"sweep member {first + bad} failed to solve (max_steps or non-finite): "
+            f"{dict(zip(labels, rows[bad].tolist()))}; check that range, or loosen "
+            "rtol/atol"
+        )
+    return out
+
+
 def evaluate_members(
     model: Hexapod,
     excitation: Excitation,
@@ -249,13 +349,7 @@ def evaluate_members(
         path = "adaptive"
     chunk = max(1, min(int(chunk), n_members))
     n_chunks = -(-n_members // chunk)
-    plan, channels = None, None
-    if path == "exact":
-        # The excitation's inputs and kink pieces do not depend on the members: computed
-        # once, without the kinks and input channels that contribute exactly zero.
-        check_linear(model, "the exact path")
-        split = split_decision(excitation, ts) is not False  # no split on the sample grid
-        plan, channels = compact_plan(_plan(excitation, ts, smooth_knots=split))
+    plan, channels = _exact_plan(model, excitation, ts) if path == "exact" else (None, None)
 
     # Members split over all devices (and processes); one device: a plain jitted vmap.
     # Module-level and cached by shape: a second sweep of the same structure reuses it.
@@ -278,72 +372,20 @@ def evaluate_members(
     main = _distributed.is_main_process()  # only process 0 writes files and prints
     progress = progress and main
 
-    directory, sums = None, {}
+    directory, sums, info = None, {}, None
     if workdir is not None:
-        directory = Path(workdir)
-        if directory.exists() and not directory.is_dir():
-            raise InputError(
-                f"workdir {directory}: is a file, not a directory; give a directory (it is "
-                "created if missing)"
-            )
-        directory.mkdir(parents=True, exist_ok=True)
-        digest = _spec_hash(
-            model,
-            excitation,
-            ts,
-            params,
-            members,
-            chunk,
-            rtol,
-            atol,
-            f"{getattr(output or _pose, '__name__', 'output')}:{path}",
-        )
-        manifest = directory / "manifest.json"
-        if manifest.exists():
-            old = _read_manifest(manifest)
-            if old.get("spec") != digest:
-                raise ValueError(
-                    f"{directory} holds chunks of a different sweep (spec hash "
-                    f"{str(old.get('spec', '?'))[:12]} ≠ {digest[:12]}); use another --workdir"
-                )
-            sums = dict(old.get("sha256", {}))
-        info = {"spec": digest, "members": n_members, "chunk": chunk, "chunks": n_chunks}
-        if main and not manifest.exists():
-            _write_manifest(manifest, info, sums)
-
-    # Process 0 decides which chunks are done, so every process takes the same branches
-    # (a workdir on several hosts must be a shared filesystem). A chunk counts only if
-    # its bytes have the checksum the manifest recorded when it was written.
-    saved = np.zeros(n_chunks, dtype=bool)
-    if directory is not None:
-        for i in range(n_chunks):
-            chunk_file = directory / f"chunk_{i:05d}.npz"
-            if not chunk_file.exists():
-                continue
-            recorded = sums.get(chunk_file.name)
-            saved[i] = recorded is not None and _file_sha256(chunk_file) == recorded
-            if not saved[i] and main:
-                why = (
-                    "is not recorded in the manifest (the run stopped before recording it)"
-                    if recorded is None
-                    else "does not match its checksum in the manifest (truncated, corrupt "
-                    "or copied from another chunk)"
-                )
-                print(f"  {chunk_file}: {why}; recomputing it", file=stream, flush=True)
-        saved = _distributed.broadcast_from_main(saved.astype(np.int32)).astype(bool)
+        directory = _workdir(workdir)
+        output_name = f"{getattr(output or _pose, '__name__', 'output')}:{path}"
+        digest = _spec_hash(model, excitation, ts, params, members, chunk, rtol, atol, output_name)
+        sums, info = _resume_manifest(directory, digest, n_members, chunk, n_chunks, main)
+    saved = _saved_chunks(directory, sums, n_chunks, main, stream)
     results, computed, times = [], 0, []
     to_compute = int((~saved).sum())
     for i in range(n_chunks):
         rows = members[i * chunk : (i + 1) * chunk]
         chunk_file = None if directory is None else directory / f"chunk_{i:05d}.npz"
         if saved[i]:
-            if not chunk_file.exists():
-                raise FileNotFoundError(
-                    f"process {_distributed.process_index()} cannot see {chunk_file}, which "
-                    "process 0 saved: the workdir of a multi-process sweep must be on a "
-                    "filesystem shared by all processes"
-                )
-            results.append(load_npz(chunk_file)["outputs"])
+            results.append(_load_saved_chunk(chunk_file))
             continue
         if progress and not times:
             print(
@@ -352,18 +394,7 @@ def evaluate_members(
                 flush=True,
             )
         start = time.perf_counter()
-        padded = np.concatenate([rows, np.repeat(rows[-1:], chunk - rows.shape[0], axis=0)])
-        out, ok = batched(jnp.asarray(padded))
-        out = np.asarray(out)[: rows.shape[0]]
-        ok = np.asarray(ok)[: rows.shape[0]]
-        if not ok.all():
-            bad = int(np.argmin(ok))
-            labels = [p.label for p in params]
-            raise SimulationError(
-                f"sweep member {i * chunk + bad} failed to solve (max_steps or non-finite): "
-                f"{dict(zip(labels, rows[bad].tolist()))}; check that range, or loosen "
-                "rtol/atol"
-            )
+        out = _compute_chunk(batched, rows, chunk, i * chunk, params)
         if chunk_file is not None and main:
             with immediate_writes():  # resume state (see _write_manifest)
                 save_npz(chunk_file, outputs=out)
