@@ -1,6 +1,6 @@
 """The package's layout rules, checked on the source: private modules are used only by
-jaxhex itself and by their own tests, scripts import each other as modules, modules stay
-small, and no code asks a rod model which variant it is by name."""
+jaxhex itself and by their own tests, scripts import each other as modules, modules and
+functions stay small, and no code asks a rod model which variant it is by name."""
 
 import ast
 import re
@@ -41,6 +41,7 @@ OWN = {
 }
 MAX_LINES = 500  # one algorithm may need more: _discrete.py (the exact discretisation)
 LONG_ALLOWED = {"_discrete.py"}
+MAX_FUNCTION_LINES = 120  # a function's lines, `def` to its last (decorators excluded)
 
 
 def _is_module(dotted: str) -> bool:
@@ -109,6 +110,18 @@ def test_no_path_imports_or_sys_path_edits():
 def test_modules_stay_small():
     sizes = {p.name: len(p.read_text().splitlines()) for p in (ROOT / "jaxhex").rglob("*.py")}
     long = {n: s for n, s in sizes.items() if s > MAX_LINES and n not in LONG_ALLOWED}
+    assert not long, long
+
+
+def test_functions_stay_short():
+    # Every function, method and nested function: a longer one is split into named steps.
+    long = []
+    for path in sorted((ROOT / "jaxhex").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    long.append(f"{path.relative_to(ROOT)}:{node.name} {length}")
     assert not long, long
 
 
