@@ -139,7 +139,8 @@ def identify_command(args) -> int:
                 "pass one with --config"
             )
         model = models[0]
-    options = jaxhex.FitOptions(max_steps=args.max_steps, path=args.path)
+    reduction = jaxhex.FullModel() if args.rod_modes == "full" else jaxhex.BandReduction()
+    options = jaxhex.FitOptions(max_steps=args.max_steps, path=args.path, reduction=reduction)
     priors = flags.priors
     insist = [s.strip() for s in (args.insist or "").split(",") if s.strip()]
     if args.each:

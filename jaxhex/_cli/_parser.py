@@ -178,6 +178,14 @@ def add_identify(
         "solver (default auto: exact when the model is linear)",
     )
     ide.add_argument(
+        "--rod-modes",
+        choices=("band", "full"),
+        default="band",
+        help="on the adaptive path: 'band' (default) condenses the rod modes far above the "
+        "record's band and checks that at the estimate (a refit with every mode above "
+        "0.1 SE); 'full' simulates every mode",
+    )
+    ide.add_argument(
         "--strategy",
         default=",".join(default_strategy),
         help=f"any of {', '.join(strategies)}, comma-separated (default "
