@@ -124,7 +124,9 @@ def _progress(i, n, members, seconds, remaining, times, stream):
     )
 
 
-def _uniform(ts) -> bool:
+def uniform_times(ts) -> bool:
+    """Whether the times `ts` are equally spaced (to 1e-9 of their mean step), as the
+    exact path needs."""
     steps = np.diff(np.asarray(ts))
     return steps.size > 0 and float(np.max(np.abs(steps - steps.mean()))) <= 1e-9 * steps.mean()
 
@@ -345,7 +347,7 @@ def evaluate_members(
     ts = jnp.asarray(ts, dtype=float)
     n_members = members.shape[0]
     path = choose_path(path, model)
-    if path == "exact" and not _uniform(ts):
+    if path == "exact" and not uniform_times(ts):
         path = "adaptive"
     chunk = max(1, min(int(chunk), n_members))
     n_chunks = -(-n_members // chunk)

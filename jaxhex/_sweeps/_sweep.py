@@ -20,6 +20,7 @@ sweep resumes without recomputing or losing finished chunks.
 from __future__ import annotations
 
 import itertools
+import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -39,8 +40,10 @@ from .._data._io import save_npz
 from .._physics._excitation import Excitation
 from .._physics._model import Hexapod
 from .._physics._parameters import apply_parameters
+from .._solution._reduction import AbstractModalReduction, BandReduction
 from .._solution._simulate import simulate
 from ._members import FuzzyParameter, evaluate_members
+from ._rod_modes import sweep_rod_modes
 
 
 def _cut_points(params, alphas, method) -> list[np.ndarray]:
@@ -128,6 +131,8 @@ class SweepResult(eqx.Module):
       its peak) there is nothing to share and every share is 0.
     - `members` (M, m): the distinct parameter sets simulated; `n_evaluated`: members
       computed in this call (the rest were loaded from saved chunks).
+    - `rod_modes`: on the adaptive path, which rod modes were simulated and why (the
+      sweep's `reduction`); None on the exact path.
     """
 
     alphas: np.ndarray
@@ -140,6 +145,7 @@ class SweepResult(eqx.Module):
     members: np.ndarray
     n_evaluated: int
     wall_time: float
+    rod_modes: str | None = None
 
     def summary(self) -> str:
         """What was swept and, per α-level, the widest envelope of each channel (µm,
@@ -151,6 +157,8 @@ class SweepResult(eqx.Module):
             f"({self.n_evaluated} computed now) in {self.wall_time:.1f} s",
             f"  {'α':>5}  {'channel':<7} {'max width':>12}  influence (%)",
         ]
+        if self.rod_modes is not None:
+            rows.insert(1, f"  rod modes: {self.rod_modes}")
         width = np.max(np.asarray(self.upper) - np.asarray(self.lower), axis=1)  # (L, k)
         for j, a in enumerate(np.asarray(self.alphas)):
             for k, ch in enumerate(self.channels):
@@ -256,15 +264,19 @@ def fuzzy_sweep(
     method: str = "transformation",
     channels: Sequence[str] = ("x", "y", "z", "psi", "theta", "phi"),
     output: Callable | None = None,
+    reduction: AbstractModalReduction | None = None,
     **kwargs,
 ) -> SweepResult:
     """Propagate fuzzy parameters through the simulation (see module docstring).
 
     **Arguments:** `params`: `FuzzyParameter`s; `alphas`: membership levels in [0, 1];
     `method`: `"vertex"` or `"transformation"`; `output`/`channels`: a function of the
-    `Trajectory` returning (n, k) and its channel names (default the pose `X`); other
-    keyword arguments go to `evaluate_members` (`chunk`, `workdir`, `rtol`, `atol`,
-    `progress`).
+    `Trajectory` returning (n, k) and its channel names (default the pose `X`);
+    `reduction`: on the adaptive path, which rod modes are simulated — default
+    `BandReduction()`, the modes far above the band of `ts` condensed, chosen once for
+    every member at the α = 0 box's corners (`SweepResult.rod_modes` says what and
+    why); `FullModel()` keeps every mode. Other keyword arguments go to
+    `evaluate_members` (`chunk`, `workdir`, `rtol`, `atol`, `path`, `progress`).
     """
     if method not in ("vertex", "transformation"):
         raise ValueError(f"method must be 'vertex' or 'transformation', got {method!r}")
@@ -281,6 +293,17 @@ def fuzzy_sweep(
     per_level = _cut_points(params, alphas, method)
     corners = _cut_points(params, alphas, "vertex")
     check_members(model, params, corners[0])
+    reduction = BandReduction() if reduction is None else reduction
+    if not isinstance(reduction, AbstractModalReduction):
+        raise InputError(
+            f"fuzzy_sweep: reduction = {reduction!r}: give jaxhex.BandReduction() or "
+            "jaxhex.FullModel()"
+        )
+    model, choice = sweep_rod_modes(
+        model, params, corners[0], ts, reduction, kwargs.get("path", "auto")
+    )
+    if choice is not None and kwargs.get("progress"):
+        print(f"rod modes: {choice.reason}", file=kwargs.get("stream") or sys.stderr, flush=True)
     members, inverse = np.unique(np.concatenate(per_level + corners), axis=0, return_inverse=True)
     outputs, computed = evaluate_members(
         model, excitation, ts, params, members, output=output, **kwargs
@@ -305,6 +328,7 @@ def fuzzy_sweep(
         members=members,
         n_evaluated=computed,
         wall_time=time.perf_counter() - start,
+        rod_modes=None if choice is None else choice.reason,
     )
 
 
