@@ -23,6 +23,11 @@ modal model: forward cost on fuzzy rods and the bias of a fuzzy fit.
    for two modes kept. The full
    model's own fit is not run here: on this robot it takes tens of minutes.
 
+3. **Sweep** (`stiff_fuzzy`): a vertex sweep of `C_m, C_a, A_1, A_2` (±10 %, α = 0
+   and 1: 17 members in one chunk) over 0.25 s under the impulse, with `fuzzy_sweep`'s
+   default reduction and with every mode (`FullModel()`): members per second and the
+   largest envelope difference relative to each channel's range.
+
 Usage: python -m experiments.bench.band_reduction [--quick] [--out PATH]
 """
 
@@ -200,6 +205,65 @@ def fit(duration: float) -> dict:
     }
 
 
+SWEEP = [  # the fit's four parameters, ±10 % around the record's law: 16 corners at α = 0
+    ("C_m", 1.8e7, 2.0e7, 2.2e7),
+    ("C_a", 4.5e7, 5.0e7, 5.5e7),
+    ("A_1", 5.4e-6, 6.0e-6, 6.6e-6),
+    ("A_2", 36e-6, 40e-6, 44e-6),
+]
+
+
+def sweep(duration: float, repeats: int) -> dict:
+    """The vertex sweep of `SWEEP` at α = 0 and 1 (17 members in one chunk) on the
+    stiff-rod robot, with `fuzzy_sweep`'s default reduction and with every mode:
+    members per second (median of `repeats` after a compiling call) and the largest
+    envelope difference relative to each channel's range."""
+    config = tomllib.loads((DATA / "stiff_rods.toml").read_text())
+    config["rods"]["stiffness"].update(TRUTH)
+    model = jaxhex.config_from_dict(config)
+    params = [jaxhex.FuzzyParameter(*p) for p in SWEEP]
+    ts = jnp.asarray(np.arange(int(round(duration / 5e-4)) + 1) * 5e-4)
+    exc = _excitation()
+    kwargs = dict(method="vertex", chunk=17, max_steps=MAX_STEPS)
+    variants = {
+        "full": functools.partial(
+            jaxhex.fuzzy_sweep,
+            model,
+            exc,
+            ts,
+            params,
+            (0.0, 1.0),
+            reduction=jaxhex.FullModel(),
+            **kwargs,
+        ),
+        "BandReduction()": functools.partial(
+            jaxhex.fuzzy_sweep, model, exc, ts, params, (0.0, 1.0), **kwargs
+        ),
+    }
+    outs, times = alternating(variants, repeats)
+    n = int(outs["full"].members.shape[0])
+    full = outs["full"]
+    scale = np.max(np.abs(np.asarray(full.upper)), axis=(0, 1))
+    rows = {}
+    for label, res in outs.items():
+        t = times[label]
+        diff = max(
+            float(np.max(np.max(np.abs(np.asarray(a) - np.asarray(b)), axis=(0, 1)) / scale))
+            for a, b in ((res.lower, full.lower), (res.upper, full.upper))
+        )
+        rows[label] = {
+            "rod_modes": res.rod_modes,
+            "members": n,
+            "run_s": t["run_s"],
+            "runs_s": t["runs_s"],
+            "first_call_s": t["first_call_s"],
+            "members_per_s": n / t["run_s"],
+            "envelope_rel_diff_vs_full": diff,
+        }
+    rows["BandReduction()"]["speed_up"] = rows["full"]["run_s"] / rows["BandReduction()"]["run_s"]
+    return {"duration_s": duration, "rows": rows}
+
+
 def run(quick: bool = False) -> dict:
     result = {
         "load_average_before": _load(),
@@ -213,6 +277,7 @@ def run(quick: bool = False) -> dict:
         forward("prototype_fuzzy", proto, duration, repeats),
     ]
     result["load_average_mid"] = _load()
+    result["sweep"] = sweep(0.02 if quick else 0.25, 1 if quick else 2)
     result["fit"] = None if quick else fit(0.25)
     result["load_average_after"] = _load()
     return result
@@ -234,6 +299,16 @@ def table(result: dict) -> str:
             )
         for label, c in case["choices"].items():
             lines.append(f"  {case['case']}, {label}: {c['reason']}")
+    sw = result.get("sweep")
+    if sw:
+        for label, r in sw["rows"].items():
+            lines.append(
+                f"sweep, {label}: {r['members']} members over {sw['duration_s']:g} s in "
+                f"{r['run_s']:.2f} s ({r['members_per_s']:.2f} members/s"
+                + (f", {r['speed_up']:.1f}×" if "speed_up" in r else "")
+                + f"); envelopes within {r['envelope_rel_diff_vs_full']:.1e} of the full "
+                f"model's; {r['rod_modes']}"
+            )
     f = result.get("fit")
     if f:
         lines.append(
