@@ -128,6 +128,7 @@ def run_one(
     row["held"] = sorted(res.held)
     row["path"] = res.path
     row["small_angle"] = res.small_angle
+    row["rod_reduction"] = res.reduction
     row["chi2_per_dof"] = res.chi2 / res.dof
     row["combinations"] = list(getattr(res, "combinations", ()))
     row["undetermined"] = sorted(
