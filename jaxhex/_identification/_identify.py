@@ -6,6 +6,12 @@ records (parameters shared), solved by the Levenberg–Marquardt core of
 exact sample-rate discretisation when the model is linear (`path="exact"`), else on the
 adaptive solver. `identify` runs the stages of `_stages.py` in turn.
 
+Before the strategy, `_model_choice.py` picks the model fitted: a finite-kinematics
+robot that is otherwise linear with small angles on the exact path, and on the adaptive
+path the rods with their modes far above the records' band condensed
+(`FitOptions.reduction`); both are checked at the estimate, where a refit with the
+model given follows if the simplification would move it by 0.1 standard errors or more.
+
 Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
 the model out of phase). The strategy is, in order (the default: all but `"modal"`
 and `"smooth"`):
