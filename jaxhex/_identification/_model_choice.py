@@ -70,6 +70,7 @@ def kinematics(setting, model, values):
                 "tolerance_start": limit,
                 "tolerance": options.kinematic_bias,
             }
+    setting.say(f"  path: {setting.path}; compiling the residuals and their Jacobian…")
     return model, finite_model, small_angle
 
 

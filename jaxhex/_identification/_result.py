@@ -36,11 +36,12 @@ class FitOptions:
       estimate decides; an exact-path fit that ends a few standard errors off the
       finite-kinematics optimum is a near start for that refit, and its restarts cost a
       fraction of adaptive ones.
-    - `reduction`: on the adaptive path, which rod modes are simulated
-      (`AbstractModalReduction`): `BandReduction()` (default) condenses the modes far
-      above the records' band — their quasi-static share kept — and at the estimate
-      predicts the shift that causes from the full model's residuals; above 0.1
-      standard errors the fit goes on from there with every mode
+    - `reduction`: on `identify`'s adaptive path, which rod modes are simulated
+      (`AbstractModalReduction`; the ensembles simulate the model they are given):
+      `BandReduction()` (default) condenses the modes far above the records' band —
+      their quasi-static share kept — and at the estimate predicts the shift that
+      causes from the full model's residuals; above 0.1 standard errors the fit goes
+      on from there with every mode
       (`Identification.reduction`). `FullModel()` keeps every mode throughout.
     - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
       largest elongation its rods reach from above (one re-fit per such breakpoint with

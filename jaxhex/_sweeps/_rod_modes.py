@@ -35,8 +35,9 @@ def sweep_rod_modes(
     output times `ts` (s). The choice is None, and `model` returned as it is, on the
     exact path (the sample-rate discretisation is exact whatever the rods' frequencies)
     or for a model that is not a plain `Hexapod`."""
-    on = choose_path(path, model) if type(model) is Hexapod else "adaptive"
-    if type(model) is not Hexapod or (on == "exact" and uniform_times(ts)):
+    if type(model) is not Hexapod:
+        return model, None
+    if choose_path(path, model) == "exact" and uniform_times(ts):
         return model, None
     ts = np.asarray(ts, dtype=float)
     picks = [
