@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import sys
 import time
 import tomllib
@@ -271,6 +272,40 @@ def markdown(rows: list[dict], summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _round(x, digits: int = 4):
+    return x if not isinstance(x, float) or not math.isfinite(x) else float(f"{x:.{digits}g}")
+
+
+def compact(report: dict) -> dict:
+    """`report` (the `--out` JSON) with each row cut to what the tables need (outcome,
+    verdict, held, path, the model choices, χ²/dof, wall time, truncation shift, and per
+    parameter the estimate, error and coverage) and the truths under `truth`: small
+    enough to commit."""
+    rows, truth = [], {}
+    for r in report["rows"]:
+        small = {k: r.get(k) for k in ("record", "set", "start_name", "outcome", "verdict")}
+        small |= {k: r.get(k) for k in ("held", "path", "success", "dishonest")}
+        small["small_angle_refit"] = bool((r.get("small_angle") or {}).get("refit"))
+        small["rod_modes_kept"] = (r.get("rod_reduction") or {}).get("n_dynamic")
+        small["chi2_per_dof"] = _round(r.get("chi2_per_dof"))
+        small["wall_s"] = _round(r.get("wall_s"), 3)
+        small["truncation_shift_se"] = _round((r.get("truncation_check") or {}).get("shift_se"), 3)
+        params = {}
+        for lab, p in (r.get("parameters") or {}).items():
+            truth.setdefault(r["record"], {})[lab] = p["truth"]
+            q = {"held": True} if p.get("held") else {}
+            q["estimate"] = p["estimate"]
+            q["error_percent"] = _round(p["error_percent"])
+            if not p.get("held"):
+                q["error_in_se"] = _round(p.get("error_in_se"), 3)
+                q["covered"] = p.get("covered")
+            params[lab] = q
+        small["parameters"] = params
+        rows.append(small)
+    out = {"rows": rows, "summary": report.get("summary")}
+    return out | {"machine_load": report.get("machine_load"), "truth": truth}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="record names or prefixes, comma-separated (e.g. r01,r13)")
@@ -297,6 +332,7 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--out", default="out/robustness.json")
     ap.add_argument("--markdown", help="also write the table as Markdown")
+    ap.add_argument("--compact", help="also write the rows cut to the tables' columns (JSON)")
     args = ap.parse_args(argv)
     manifest = load_manifest()
     only = [s for s in (args.only or "").split(",") if s]
@@ -337,6 +373,8 @@ def main(argv=None) -> int:
     summary = summarise(rows)
     report = {"rows": rows, "summary": summary, "machine_load": _load()}
     jaxhex.write_json(args.out, report)
+    if args.compact:
+        jaxhex.write_json(args.compact, compact(report))
     text = markdown(rows, summary)
     if args.markdown:
         with jaxhex.atomic_path(args.markdown) as tmp:

@@ -119,6 +119,26 @@ def test_a_fuzzy_decay_from_a_third_off_reaches_the_truth(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_stiffness_that_rests_on_held_breakpoints_is_not_determined(tmp_path):
+    """`r15`: prototype, fuzzy rods, a harmonic drive whose rods stay below the true
+    `A_1` (the record determines `C_m` alone). The start puts `A_1` below the largest
+    elongation; both breakpoints are held as not determined there, and the fit
+    flattens the ramp (`C_a ≈ C_m`, −49 % from the truth) with a conditional error that
+    put it 6.6 SE off. The held check refits with the breakpoints ×2 and ÷2: at ×2 the
+    record no longer sees `C_a`, so it is reported as not determined."""
+    row = _benchmark_row(tmp_path, "r15", "fuzzy")
+    assert row["outcome"] == "converged", row["message"]
+    assert row["held"] == ["A_1", "A_2"]
+    assert not row["dishonest"]
+    assert "C_a" in row["undetermined"]
+    c_a = row["parameters"]["C_a"]
+    assert c_a["standard_error"] is None and c_a["covered"]  # JSON: an infinite error is null
+    assert any(w.startswith("C_a: not determined") and "A_1, A_2" in w for w in row["warnings"])
+    c_m = row["parameters"]["C_m"]
+    assert abs(c_m["error_in_se"]) < 3 and abs(c_m["error_percent"]) < 5.0, c_m
+
+
+@pytest.mark.slow
 def test_the_damping_of_a_record_with_aliased_overtones_is_within_its_interval(tmp_path):
     """`r06`: round robot, rods' first mode 411 Hz with overtones at 0.8–1.7 kHz aliased
     below Nyquist, the one linear record that determines ξ (predicted SE 2.7 %). On FE

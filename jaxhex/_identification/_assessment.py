@@ -12,7 +12,13 @@ from .._base._compile import jit
 from .._physics._model import Hexapod
 from .._physics._parameters import PARAMETERS
 from .._solution._discrete import check_linear
-from ._combinations import PARTNER_SHARE, determined_combinations, partners, unresolved
+from ._combinations import (
+    PARTNER_SHARE,
+    determined_combinations,
+    mark_not_determined,
+    partners,
+    unresolved,
+)
 from ._least_squares import Uncertainty, gain_and_scale, probe, residuals_at, uncertainty
 from ._outcome import Outcome, classify, misfit_band
 from ._problem import Problem
@@ -426,21 +432,7 @@ def _mark_undetermined(
     informative = v.shape[1] < len(free)
     if not lost.any():
         return unc, informative
-    z = np.asarray(z, dtype=float)
-    with np.errstate(over="ignore", invalid="ignore"):
-        lo = np.asarray(problem.physical(np.where(lost, -np.inf, z)))
-        hi = np.asarray(problem.physical(np.where(lost, np.inf, z)))
-    domain = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
-
-    def mark(se_, interval):
-        return np.where(lost, np.inf, se_), np.where(lost[:, None], domain, interval)
-
-    se1, i1 = mark(unc.standard_error, unc.interval)
-    se2, i2 = mark(unc.standard_error_scaled, unc.interval_scaled)
-    marked = Uncertainty(
-        unc.estimate, se1, i1, se2, i2, unc.correlation, unc.singular_values, unc.chi2, unc.dof
-    )
-    return marked, informative
+    return mark_not_determined(problem, z, unc, lost), informative
 
 
 def kinematic_bias(jac, r_finite, r_small) -> float:

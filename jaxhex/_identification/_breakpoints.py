@@ -95,7 +95,7 @@ def peaks_first(
         insist=list(insist),
         strategy=("window",),
         windows=windows,
-        # only the values are kept: no small-angle comparison, no quadratic, reach,
+        # only the values are kept: no small-angle comparison, no quadratic, reach, held,
         # tolerance or truncation check, no search that would confirm a misfit
         options=dataclasses.replace(
             options,
@@ -103,6 +103,7 @@ def peaks_first(
             kinematic_bias=0.0,
             quadratic_check=False,
             reach_check=False,
+            held_check=False,
             tolerance_check=False,
             truncation_check=False,
             confirm_misfit=False,

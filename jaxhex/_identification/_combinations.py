@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._least_squares import VALLEY_SE, VALLEY_SHARE, Z95
+from ._least_squares import VALLEY_SE, VALLEY_SHARE, Z95, Uncertainty
 from ._outcome import misfit_band
 
 RHO_REPORT = 0.99  # |ρ| beyond which the determined combinations are reported
@@ -69,6 +69,26 @@ def partners(jac, stiffness_like, determinacy: float) -> set[int]:
         if big.size >= 2:
             out |= {int(j) for j in big}
     return out
+
+
+def mark_not_determined(problem, z, unc: Uncertainty, lost) -> Uncertainty:
+    """`unc` with the parameters `lost` (mask) marked as not determined: infinite
+    standard errors and the whole domain of each (at `z` on `problem`) as interval."""
+    lost = np.asarray(lost, dtype=bool)
+    z = np.asarray(z, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        lo = np.asarray(problem.physical(np.where(lost, -np.inf, z)))
+        hi = np.asarray(problem.physical(np.where(lost, np.inf, z)))
+    domain = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
+
+    def mark(se_, interval):
+        return np.where(lost, np.inf, se_), np.where(lost[:, None], domain, interval)
+
+    se1, i1 = mark(unc.standard_error, unc.interval)
+    se2, i2 = mark(unc.standard_error_scaled, unc.interval_scaled)
+    return Uncertainty(
+        unc.estimate, se1, i1, se2, i2, unc.correlation, unc.singular_values, unc.chi2, unc.dof
+    )
 
 
 def _base(label: str) -> str:

@@ -46,6 +46,9 @@ class FitOptions:
     - `reach_check`: test whether the record bounds a fitted fuzzy breakpoint near the
       largest elongation its rods reach from above (one re-fit per such breakpoint with
       it pinned beyond that elongation; `Identification.reach`).
+    - `held_check`: at the estimate, report a fitted parameter that acts on the record
+      only together with a parameter held as not determined as not determined too (one
+      Jacobian of the whole free set; its warning names the held partner).
     - `rtol`, `atol`, `sim_max_steps`: the adaptive simulation's settings. `atol`
       (1e-10: m for positions, √kg·m for modal coordinates) is far below a laser
       sensor's noise; `tolerance_check` verifies that at every adaptive fit.
@@ -88,6 +91,7 @@ class FitOptions:
     sim_max_steps: int = 100_000
     quadratic_check: bool = True
     reach_check: bool = True
+    held_check: bool = True
     tolerance_check: bool = True
     truncation_check: bool = True
     reduction: AbstractModalReduction = dataclasses.field(default_factory=BandReduction)

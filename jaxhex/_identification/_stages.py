@@ -32,6 +32,7 @@ from ._arguments import identify_arguments
 from ._assessment import undetermined, warnings_for
 from ._breakpoints import BREAKPOINTS, amplitude_grid, breakpoint_start, peaks_first
 from ._combinations import signal_check
+from ._held_check import held_check
 from ._least_squares import probe, residuals_at
 from ._modal_start import first_stage
 from ._model_choice import reduction_at_estimate, small_angles_at_estimate, with_held
@@ -371,9 +372,10 @@ def end_checks(setting: Setting, end: Ending, result, held, models, choices):
     return result, final, fit_model, tolerance
 
 
-def assessed(setting: Setting, final, fit_free, fit_model, result, tolerance):
-    """The reach tests of free breakpoints, the truncation check and the warnings at
-    the end: `(uncertainty, band, warnings, reach, truncation)`."""
+def assessed(setting: Setting, final, fit_free, fit_model, result, tolerance, held):
+    """The reach tests of free breakpoints, the check of what acts only with a held
+    parameter, the truncation check and the warnings at the end: `(uncertainty, band,
+    warnings, reach, truncation)`."""
     options = setting.options
     unc, reasons, reach = result["uncertainty"], {}, []
     if options.reach_check and result["outcome"] is not Outcome.FAILED:
@@ -388,6 +390,9 @@ def assessed(setting: Setting, final, fit_free, fit_model, result, tolerance):
             options,
             setting.out,
         )
+    if options.held_check and result["outcome"] is not Outcome.FAILED:
+        unc, coupled, _ = held_check(setting, held, fit_free, result["z"], unc, final)
+        reasons = {**coupled, **reasons}
     band = misfit_band(unc.dof)
     fit_labels = tuple(p.label for p in fit_free)
     warns = warnings_for(fit_labels, unc, final.noise_known, band, unc.chi2 / unc.dof, reasons)
@@ -411,7 +416,7 @@ def conclusion(setting: Setting, end: Ending, result, held, models, choices, run
     small_angle, reduction = choices
     fit_free = end.free
     unc, band, warns, reach, truncation = assessed(
-        setting, final, fit_free, fit_model, result, tolerance
+        setting, final, fit_free, fit_model, result, tolerance, held
     )
     _, z0 = start_point(fit_free, end.values)
     return Identification(
