@@ -103,9 +103,10 @@ def run_one(
     directory: Path = RECORDS,
     start: dict | None = None,
     start_name: str = "manifest",
+    strategy: tuple[str, ...] | None = None,
 ) -> dict:
     """One fit of the benchmark: a row of the table (from `start`, default the
-    manifest's)."""
+    manifest's; `strategy`: `identify`'s, default its own)."""
     row = {"record": entry["name"], "set": free_set["set"], "rods": entry["rods"]}
     row["start_name"] = start_name
     row |= {"excitation": entry["excitation"], "geometry": entry["geometry"]}
@@ -116,7 +117,8 @@ def run_one(
         free = jaxhex.parse_free(",".join(free_set["parameters"]))
         if start is None:
             start = {k: float(v) for k, v in free_set["start"].items()}
-        res = jaxhex.identify([record], free, model=model, start=start, progress=False)
+        kw = {} if strategy is None else {"strategy": strategy}
+        res = jaxhex.identify([record], free, model=model, start=start, progress=False, **kw)
     except Exception as e:  # noqa: BLE001 — a benchmark row, never a crash of the study
         row.update(outcome="exception", message=f"{type(e).__name__}: {e}")
         row["traceback"] = traceback.format_exc()
@@ -129,6 +131,8 @@ def run_one(
     row["held"] = sorted(res.held)
     row["path"] = res.path
     row["small_angle"] = res.small_angle
+    row["steps"] = res.steps
+    row["start_stage"] = res.start_stage
     row["rod_reduction"] = res.reduction
     row["chi2_per_dof"] = res.chi2 / res.dof
     row["combinations"] = list(getattr(res, "combinations", ()))
@@ -288,13 +292,15 @@ def compact(report: dict) -> dict:
         small["small_angle_refit"] = bool((r.get("small_angle") or {}).get("refit"))
         small["rod_modes_kept"] = (r.get("rod_reduction") or {}).get("n_dynamic")
         small["chi2_per_dof"] = _round(r.get("chi2_per_dof"))
+        small["steps"] = r.get("steps")
+        small["start_stage"] = (r.get("start_stage") or {}).get("used")
         small["wall_s"] = _round(r.get("wall_s"), 3)
         small["truncation_shift_se"] = _round((r.get("truncation_check") or {}).get("shift_se"), 3)
         params = {}
         for lab, p in (r.get("parameters") or {}).items():
             truth.setdefault(r["record"], {})[lab] = p["truth"]
             q = {"held": True} if p.get("held") else {}
-            q["estimate"] = p["estimate"]
+            q["estimate"] = _round(p["estimate"], 7)
             q["error_percent"] = _round(p["error_percent"])
             if not p.get("held"):
                 q["error_in_se"] = _round(p.get("error_in_se"), 3)
@@ -330,6 +336,11 @@ def main(argv=None) -> int:
         default=[],
         help="with --patterns, only the pattern starts of this name (repeatable), e.g. x2:C+,c_h+",
     )
+    ap.add_argument(
+        "--strategy",
+        help="identify's strategy, comma-separated (default its own), e.g. modal,spectrum,"
+        "peaks,window,restart",
+    )
     ap.add_argument("--out", default="out/robustness.json")
     ap.add_argument("--markdown", help="also write the table as Markdown")
     ap.add_argument("--compact", help="also write the rows cut to the tables' columns (JSON)")
@@ -341,6 +352,7 @@ def main(argv=None) -> int:
     bad = sorted(set(kinds) - set(PATTERNS))
     if bad:
         ap.error(f"--patterns: unknown {bad}; choose from {sorted(PATTERNS)}")
+    strategy = tuple(s for s in args.strategy.split(",") if s) if args.strategy else None
     rows = []
     for entry in manifest["record"]:
         if only and not any(entry["name"].startswith(o) for o in only):
@@ -360,7 +372,14 @@ def main(argv=None) -> int:
             ]
             for name, start in starts:
                 print(f"{entry['name']} [{free_set['set']}] {name} …", file=sys.stderr, flush=True)
-                row = run_one(entry, free_set, manifest["tolerance"], start=start, start_name=name)
+                row = run_one(
+                    entry,
+                    free_set,
+                    manifest["tolerance"],
+                    start=start,
+                    start_name=name,
+                    strategy=strategy,
+                )
                 print(
                     f"  {row['outcome']} in {row['wall_s']:.0f} s"
                     + ("" if "parameters" not in row else f"; {row['verdict']}"),
@@ -374,7 +393,7 @@ def main(argv=None) -> int:
     report = {"rows": rows, "summary": summary, "machine_load": _load()}
     jaxhex.write_json(args.out, report)
     if args.compact:
-        jaxhex.write_json(args.compact, compact(report))
+        jaxhex.write_json(args.compact, compact(report), indent=None)
     text = markdown(rows, summary)
     if args.markdown:
         with jaxhex.atomic_path(args.markdown) as tmp:
