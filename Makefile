@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
 
-.PHONY: demo simulate test test-slow lint docs lock papers papers-design ensemble coverage bench robustness bench-main robustness-records
+.PHONY: demo simulate test test-slow lint docs lock papers papers-design ensemble coverage bench robustness bench-main bench-steel robustness-records
 
 # The locked versions (every package pinned, the ones CI tests), then jaxhex itself.
 $(BIN)/.installed: pyproject.toml $(LOCK)
@@ -70,6 +70,9 @@ bench: $(BIN)/.installed  ## the performance benchmarks: table + experiments/ben
 
 bench-main: $(BIN)/.installed  ## the main job's timings (identify, multi-start, coverage, sweeps) → experiments/bench/main_job.json
 	$(BIN)/python -m experiments.bench.main_job
+
+bench-steel: $(BIN)/.installed  ## the steel-rod robot: band reduction against every mode (forward, fits, sweeps; the full-model fit takes long) → experiments/bench/steel_rods.json
+	$(BIN)/python -m experiments.bench.steel_rods --full-fit
 
 robustness: $(BIN)/.installed  ## identification benchmark on FE records of other robots → out/robustness.{json,md}
 	$(BIN)/python -m experiments.robustness --out out/robustness.json --markdown out/robustness.md

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 # here so that the parser needs no JAX (test_hardening.py and test_specs.py check).
 SOLVERS = ("auto", "tsit5", "dopri5", "dopri8", "kvaerno5")
 STRATEGIES = ("modal", "spectrum", "peaks", "window", "smooth", "restart")
-DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+DEFAULT_STRATEGY = ("modal", "spectrum", "peaks", "window", "restart")
 
 # Each command's function, imported only when the command runs.
 _COMMANDS = {

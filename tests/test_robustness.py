@@ -139,6 +139,27 @@ def test_a_stiffness_that_rests_on_held_breakpoints_is_not_determined(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_breakpoint_interval_covers_the_equally_good_refit_of_the_reach_test(tmp_path):
+    """`r14` from C_m, C_a, A_1 ×2 and A_2 ×½: the rods reach 20.5 µm, below the true
+    `A_2`, so only the ramp acts and `A_2` is bounded only from below. The reach test's
+    refit with `A_2` pinned at 30.8 µm fits as well (Δχ² 0.85) and puts `A_1` 4 SE away:
+    `A_1` had been reported converged +39 %, 4.4 SE from the truth. Its interval now
+    covers both fits."""
+    (row,) = _benchmark_rows(
+        tmp_path, "r14", "fuzzy", "--patterns", "x2", "--no-manifest-start",
+        "--start", "x2:C_m+,C_a+,A_1+,A_2-",
+    )  # fmt: skip
+    assert row["outcome"] == "converged", row["message"]
+    assert not row["dishonest"]
+    assert {"C_a", "A_2"} <= set(row["undetermined"])
+    a_1 = row["parameters"]["A_1"]
+    assert a_1["covered"] and abs(a_1["error_in_se"]) < 3, a_1
+    assert any(w.startswith("A_1: with A_2 pinned") and "widened" in w for w in row["warnings"])
+    c_m = row["parameters"]["C_m"]
+    assert abs(c_m["error_in_se"]) < 3 and abs(c_m["error_percent"]) < 5.0, c_m
+
+
+@pytest.mark.slow
 def test_the_damping_of_a_record_with_aliased_overtones_is_within_its_interval(tmp_path):
     """`r06`: round robot, rods' first mode 411 Hz with overtones at 0.8–1.7 kHz aliased
     below Nyquist, the one linear record that determines ξ (predicted SE 2.7 %). On FE

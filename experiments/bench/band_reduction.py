@@ -33,6 +33,7 @@ Usage: python -m experiments.bench.band_reduction [--quick] [--out PATH]
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import tempfile
@@ -58,8 +59,27 @@ REDUCTIONS = {
     "BandReduction(tolerance=3e-3)": jaxhex.BandReduction(tolerance=3e-3),
 }
 OFF = {"C_m": 1.25, "C_a": 0.8, "A_1": 1.25, "A_2": 0.8}  # the fit's start / truth
-# The record's fuzzy law (N/m, m): the stiff rods' middle values, breakpoints 6 and 40 µm.
-TRUTH = {"C_m": 2.0e7, "C_a": 5.0e7, "A_1": 6.0e-6, "A_2": 40.0e-6}
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A benchmark robot: its TOML under `data/`, the record's fuzzy law (one value for
+    all rods: what the fit shares; N/m, m) and the sweep's box, ±10 % around it."""
+
+    config: str
+    truth: dict
+
+    def model(self):
+        config = tomllib.loads((DATA / self.config).read_text())
+        config["rods"]["stiffness"].update(self.truth)
+        return jaxhex.config_from_dict(config), config
+
+    def sweep_box(self) -> list[tuple]:
+        return [(k, 0.9 * v, v, 1.1 * v) for k, v in self.truth.items()]
+
+
+# The stiff rods' middle values, breakpoints 6 and 40 µm.
+STIFF = Robot("stiff_rods.toml", {"C_m": 2.0e7, "C_a": 5.0e7, "A_1": 6.0e-6, "A_2": 40.0e-6})
 
 
 def _load() -> list[float]:
@@ -108,12 +128,10 @@ def forward(name: str, model, duration: float, repeats: int) -> dict:
     return {"case": name, "duration_s": duration, "choices": choices, "rows": rows}
 
 
-def _record(path: Path, duration: float):
-    """A record of the full stiff-rod model (six lasers, 0.2 µm noise, seed 0)."""
-    config = tomllib.loads((DATA / "stiff_rods.toml").read_text())
-    config["rods"]["stiffness"].update(TRUTH)  # one value for all rods: what the fit shares
+def _record(path: Path, duration: float, robot: Robot = STIFF):
+    """A record of `robot`'s full model (six lasers, 0.2 µm noise, seed 0)."""
+    model, config = robot.model()
     sensors = tomllib.loads((DATA / "records" / "impulse_linear.toml").read_text())["sensor"]
-    model = jaxhex.config_from_dict(config)
     obs = [
         jaxhex.Sensor(s["name"], s["point"], s["direction"], s["range"], s["noise"])
         for s in sensors
@@ -158,9 +176,12 @@ def _bias(record, free, est, se, reduced, full, sigma=2e-7) -> dict:
     }
 
 
-def fit(duration: float) -> dict:
+def fit(duration: float, robot: Robot = STIFF, options=None, bias: bool = True) -> dict:
+    """The four-parameter fuzzy fit of a `duration` record of `robot` from `OFF`, with
+    `identify`'s defaults (or `options`), and (`bias`) the independent truncation-bias
+    estimate at its estimate for one and two modes kept."""
     with tempfile.TemporaryDirectory() as tmp:  # the record is made here, not kept
-        full, record = _record(Path(tmp) / "band_reduction_record.csv", duration)
+        full, record = _record(Path(tmp) / "band_reduction_record.csv", duration, robot)
     law = full.rods.stiffness
     start_law = jaxhex.FuzzyStiffness(
         law.C_m * OFF["C_m"],
@@ -177,21 +198,23 @@ def fit(duration: float) -> dict:
     t0 = time.perf_counter()
     # identify chooses the reduction itself (FitOptions.reduction, BandReduction()) and
     # checks it at the estimate against every mode
-    result = jaxhex.identify([record], free, model=start_model, progress=False)
+    result = jaxhex.identify([record], free, model=start_model, options=options, progress=False)
     wall = time.perf_counter() - t0
     choice = result.reduction
     est = np.asarray(result.estimate, dtype=float)
     se = np.asarray(result.standard_error, dtype=float)
     full_model = eqx.tree_at(lambda m: m.rods.stiffness, full, law)
     t1 = time.perf_counter()
-    bias = {}
-    for n_dynamic in (1, 2):
+    shifts = {}
+    for n_dynamic in (1, 2) if bias else ():
         red = full_model.with_options(variant=jaxhex.BandReducedRodModel(n_dynamic))
-        bias[f"{n_dynamic} kept"] = _bias(record, free, est, se, red, full_model)
-    truth = np.array([TRUTH[k] for k in result.labels])
+        shifts[f"{n_dynamic} kept"] = _bias(record, free, est, se, red, full_model)
+    truth = np.array([robot.truth[k] for k in result.labels])
     return {
-        "choice": choice["reason"],
-        "reduction_check": {k: choice.get(k) for k in ("shift_se", "per_parameter", "refit")},
+        "choice": None if choice is None else choice["reason"],
+        "reduction_check": None
+        if choice is None
+        else {k: choice.get(k) for k in ("shift_se", "per_parameter", "refit")},
         "wall_s": wall,
         "outcome": str(result.outcome),
         "message": result.message,
@@ -201,27 +224,19 @@ def fit(duration: float) -> dict:
         "truth": truth.tolist(),
         "chi2_per_dof": float(result.chi2 / result.dof),
         "bias_check_s": time.perf_counter() - t1,
-        "bias": bias,
+        "steps": result.steps,
+        "bias": shifts,
     }
 
 
-SWEEP = [  # the fit's four parameters, ±10 % around the record's law: 16 corners at α = 0
-    ("C_m", 1.8e7, 2.0e7, 2.2e7),
-    ("C_a", 4.5e7, 5.0e7, 5.5e7),
-    ("A_1", 5.4e-6, 6.0e-6, 6.6e-6),
-    ("A_2", 36e-6, 40e-6, 44e-6),
-]
-
-
-def sweep(duration: float, repeats: int) -> dict:
-    """The vertex sweep of `SWEEP` at α = 0 and 1 (17 members in one chunk) on the
-    stiff-rod robot, with `fuzzy_sweep`'s default reduction and with every mode:
-    members per second (median of `repeats` after a compiling call) and the largest
-    envelope difference relative to each channel's range."""
-    config = tomllib.loads((DATA / "stiff_rods.toml").read_text())
-    config["rods"]["stiffness"].update(TRUTH)
-    model = jaxhex.config_from_dict(config)
-    params = [jaxhex.FuzzyParameter(*p) for p in SWEEP]
+def sweep(duration: float, repeats: int, robot: Robot = STIFF) -> dict:
+    """The vertex sweep of the fit's four parameters (±10 % around the record's law) at
+    α = 0 and 1 (17 members in one chunk) on `robot`, with `fuzzy_sweep`'s default
+    reduction and with every mode: members per second (median of `repeats` after a
+    compiling call) and the largest envelope difference relative to each channel's
+    range."""
+    model, _ = robot.model()
+    params = [jaxhex.FuzzyParameter(*p) for p in robot.sweep_box()]
     ts = jnp.asarray(np.arange(int(round(duration / 5e-4)) + 1) * 5e-4)
     exc = _excitation()
     kwargs = dict(method="vertex", chunk=17, max_steps=MAX_STEPS)

@@ -13,10 +13,10 @@ path the rods with their modes far above the records' band condensed
 model given follows if the simplification would move it by 0.1 standard errors or more.
 
 Oscillatory records make the cost non-convex in the stiffnesses (a wrong frequency puts
-the model out of phase). The strategy is, in order (the default: all but `"modal"`
-and `"smooth"`):
+the model out of phase). The strategy is, in order (the default: all but
+`"smooth"`):
 
-1. **modal start** (`"modal"`, opt-in, linear rods) — the free stiffnesses and dampings fitted to
+1. **modal start** (`"modal"`, linear rods) — the free stiffnesses and dampings fitted to
    the modes measured in the record (`_modal_start.py`); where fewer modes pair than
    needed, the **spectrum start**: stiffness-like parameters scaled by the squared ratio
    of the dominant measured and model frequencies (fuzzy rods: `C_a` early, `C_m` late,
@@ -83,7 +83,7 @@ from ._starts import random_starts, start_point
 
 __all__ = ["DEFAULT_STRATEGY", "STRATEGIES", "identify"]
 
-DEFAULT_STRATEGY = ("spectrum", "peaks", "window", "restart")
+DEFAULT_STRATEGY = ("modal", "spectrum", "peaks", "window", "restart")
 
 
 def identify(

@@ -15,7 +15,10 @@ re-fitted (a one-point profile likelihood, on the fit's own compiled solver: the
 a stiff prior, which is data, not structure), and when `χ²` rises by less than its
 95 % level the breakpoint is bounded only from below: its standard error becomes
 infinite and its interval runs to the end of its domain, and so do those of the
-parameters that act only beyond it.
+parameters that act only beyond it. That refit fits the record as well as the estimate
+does, so it lies inside the confidence region too: any other parameter it moves by more
+than one standard error has its interval widened to cover both (its standard error the
+widened half-width over 1.96), with a warning that says so.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import numpy as np
 
 from ._breakpoints import BREAKPOINTS, set_values
 from ._least_squares import (
+    Z95,
     LevenbergMarquardt,
     Uncertainty,
     elongations_at,
@@ -65,8 +69,9 @@ def _domain(p, reference) -> tuple[float, float]:
 
 
 def _pinned_refit(problem, z_pin, pinned, jac, options):
-    """½ of the re-fitted `Σ r²` (without the pins' own rows) with the coordinates
-    `pinned` held at `z_pin` by stiff priors; None when the refit is not finite."""
+    """`(cost, z)`: ½ of the re-fitted `Σ r²` (without the pins' own rows) with the
+    coordinates `pinned` held at `z_pin` by stiff priors, and the refit's end point;
+    None when the refit is not finite."""
     p = z_pin.shape[0]
     mean, weight = np.array(problem.prior_mean), np.array(problem.prior_weight)
     for j in pinned:
@@ -82,7 +87,7 @@ def _pinned_refit(problem, z_pin, pinned, jac, options):
     n_data = r.shape[0] - p
     keep[[n_data + j for j in pinned]] = False
     total = float(r[keep] @ r[keep])
-    return 0.5 * total if math.isfinite(total) else None
+    return (0.5 * total, np.asarray(state.z)) if math.isfinite(total) else None
 
 
 def _pin(free, j: int, z, theta_j: float, refs, target: float, ramp):
@@ -159,6 +164,24 @@ def _partner_reason(label, breakpoint_label, breakpoint_name) -> str:
     )
 
 
+def _widen(k, moved, value, se, se_s, iv, iv_s) -> str:
+    """Widen parameter `k`'s intervals (in place) to cover the pinned refit's value
+    `moved` as well — a fit as good as the estimate's, so inside the confidence region —
+    each shifted copy of the interval at the estimate `value` joined to it, and its
+    standard errors to the widened half-width over 1.96. The warning's template."""
+    shift = moved - value
+    shift_se = abs(shift) / se[k]
+    for box, err in ((iv, se), (iv_s, se_s)):
+        box[k, 0] = min(box[k, 0], box[k, 0] + shift)
+        box[k, 1] = max(box[k, 1], box[k, 1] + shift)
+        err[k] = max(err[k], 0.5 * (box[k, 1] - box[k, 0]) / Z95)
+    return (
+        f"with {{bp}} pinned at {{at:.3g}} µm the re-fit, as good as the estimate, puts it "
+        f"{shift_se:.3g} standard errors away: its interval is widened to cover both "
+        "(standard error: the widened half-width over 1.96)"
+    )
+
+
 def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stream):
     """The reach test of every free breakpoint (module docstring) at the estimate `z`
     (residuals `r`, Jacobian `jac` of `problem`).
@@ -211,11 +234,13 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stre
         if pin is None:
             continue
         z_pin, pinned, partners = pin
+        z_refit = None
         if theta[j] >= target:
             delta = 0.0  # already beyond every reached amplitude: the law there is the same
         else:
             refit = _pinned_refit(problem, z_pin, pinned, jac, options)
-            delta = None if refit is None else 2.0 * (refit - base)
+            delta = None if refit is None else 2.0 * (refit[0] - base)
+            z_refit = None if refit is None else refit[1]
         bounded = None if delta is None else bool(delta >= threshold)
         tests.append(
             {
@@ -238,6 +263,16 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stre
             lose(k, side)
             unbounded.add(free[k].label)
             reasons[free[k].label] = _partner_reason(free[k].label, p.label, name)
+        if z_refit is not None:
+            moved = np.asarray(problem.physical(jnp.asarray(z_refit)), dtype=float)
+            for k in range(len(free)):
+                if free[k].label in unbounded or not np.isfinite(se[k]):
+                    continue
+                if abs(moved[k] - theta[k]) > se[k]:
+                    why = _widen(k, moved[k], theta[k], se, se_s, iv, iv_s)
+                    reasons[free[k].label] = f"{free[k].label}: " + why.format(
+                        bp=p.label, at=target * 1e6
+                    )
     if not reasons:
         return unc, {}, tests
     unc = dataclasses.replace(
