@@ -27,13 +27,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _benchmark_rows(tmp_path, record: str, free_set: str, *extra: str) -> list[dict]:
-    """The benchmark's rows for `record`'s `free_set`, run in a fresh process."""
+def _benchmark_rows(
+    tmp_path, record: str, free_set: str, *extra: str, criteria: bool = True
+) -> list[dict]:
+    """The benchmark's rows for `record`'s `free_set`, run in a fresh process; with
+    `criteria`, the run must meet the benchmark's criteria (exit code 0), else only
+    finish (1: a row not within tolerance, as a fit that says what it did not
+    determine)."""
     out = tmp_path / f"{record}.json"
     cmd = [sys.executable, "-m", "experiments.robustness", "--only", record]
     cmd += ["--sets", free_set, "--out", str(out), *extra]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stderr[-3000:] + res.stdout[-3000:]
+    assert res.returncode in ((0,) if criteria else (0, 1)), res.stderr[-3000:] + res.stdout[-3000:]
     return json.loads(out.read_text())["rows"]
 
 
@@ -147,7 +152,7 @@ def test_a_breakpoint_interval_covers_the_equally_good_refit_of_the_reach_test(t
     covers both fits."""
     (row,) = _benchmark_rows(
         tmp_path, "r14", "fuzzy", "--patterns", "x2", "--no-manifest-start",
-        "--start", "x2:C_m+,C_a+,A_1+,A_2-",
+        "--start", "x2:C_m+,C_a+,A_1+,A_2-", criteria=False,
     )  # fmt: skip
     assert row["outcome"] == "converged", row["message"]
     assert not row["dishonest"]

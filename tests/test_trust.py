@@ -45,7 +45,10 @@ def test_unobservable_damping_is_held_not_driven_to_a_bound(stiff_record):
     print(res.summary(stiff_record.truth))
     assert res.outcome is Outcome.CONVERGED, res.message
     assert "xi" in res.held and "Nyquist" in res.held["xi"]["reason"]
-    assert res.held["xi"]["value"] == 0.0035  # held at its start
+    # held at its start: the modal start fits ξ to the platform modes' dampings with a
+    # weak prior, which moves a ξ that acts only above Nyquist by ~1e-6 of itself
+    assert res.held["xi"]["value"] == pytest.approx(0.0035, rel=1e-4)
+    assert res.start_stage["used"] and "xi" in res.start_stage["rows"]
     assert res.labels == ("C", "c_h") and res.path == "exact"
     errors = _errors(res, stiff_record)
     assert abs(errors["C"][0]) < 0.01 and abs(errors["c_h"][0]) < 0.05

@@ -24,7 +24,8 @@ from ._least_squares import VALLEY_SE, VALLEY_SHARE, Z95, Uncertainty
 from ._outcome import misfit_band
 
 RHO_REPORT = 0.99  # |ρ| beyond which the determined combinations are reported
-SHARE_MIN = 0.05  # exponents below this (of the largest) are left out of a product
+SHARE_MIN = 0.05  # a direction with one exponent above this (of the largest) is that parameter
+NAMED_MIN = 0.005  # exponents below this (printed as 0.00) are left out of a product's name
 # A parameter with at least this component in an unresolved direction is not determined;
 # two stiffnesses with as much in one are partners in a combination (fitted, not held).
 PARTNER_SHARE = 0.1
@@ -98,7 +99,7 @@ def _base(label: str) -> str:
 def _product(labels, exponents) -> str:
     parts = []
     for lab, a in zip(labels, exponents):
-        if abs(a) < SHARE_MIN:
+        if abs(a) < NAMED_MIN:
             continue
         parts.append(lab if abs(a - 1) < 5e-3 else f"{lab}^{a:.2f}")
     return "·".join(parts) or "1"
@@ -187,6 +188,8 @@ def determined_combinations(
             continue  # a direction through a bounded or nuisance coordinate: no product
         top = v[np.argmax(np.abs(v))]
         a = v / top
+        if np.sum(np.abs(a) >= SHARE_MIN) < 2:
+            continue  # one parameter's own direction: its line in the table says it
         se_log = math.sqrt(s2) / (sv[k] * abs(top))
         log_value = float(np.sum(a * np.log(np.where(theta > 0, theta, 1.0))))
         value = math.exp(log_value) if log_value < 700 else math.inf

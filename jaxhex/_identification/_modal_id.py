@@ -187,6 +187,8 @@ def mac(a, b) -> np.ndarray:
 
 
 def _normalised(phi: np.ndarray) -> np.ndarray:
+    peak = np.max(np.abs(phi), axis=0, keepdims=True)  # first: a norm of ~1e300 overflows
+    phi = phi / np.where(peak > 0, peak, 1.0)
     phi = phi / np.maximum(np.linalg.norm(phi, axis=0, keepdims=True), 1e-300)
     pivot = phi[np.argmax(np.abs(phi), axis=0), np.arange(phi.shape[1])]
     return phi * (np.abs(pivot) / np.where(pivot == 0, 1, pivot))[None, :]
@@ -266,8 +268,12 @@ def _clusters(found, flags, tol_f, tol_mac, min_count):
 
 
 def _unit_rms(a: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
-    scale = np.sqrt(np.mean((a - a.mean(axis=0)) ** 2, axis=0))
-    if not np.all(scale > 0):
+    # each channel over its largest value first: data near the float range would
+    # overflow in the square
+    peak = np.max(np.abs(a), axis=0)
+    unit = a / np.where(peak > 0, peak, 1.0)
+    scale = peak * np.sqrt(np.mean((unit - unit.mean(axis=0)) ** 2, axis=0))
+    if not np.all((scale > 0) & np.isfinite(scale)):
         raise InputError(what)
     return a / scale, scale
 

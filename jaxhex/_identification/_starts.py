@@ -51,11 +51,13 @@ def _ratio(f_meas: float, f_model: float) -> float:
 
 def spectrum_start(predict, model, free, record, values, stream, progress):
     """Scale stiffness-like starts by `(f_measured / f_model)²`; with both fuzzy peaks
-    free, `C_a` by the early and `C_m` by the late window's ratio, three times over (the
-    hinge in series makes one correction approximate). `predict(values)` returns the
+    free, `C_m` (and the other stiffnesses) by the late and `C_a` by the early window's
+    ratio, one after the other and three times over (the hinge in series makes one
+    correction approximate). `predict(values)` returns the
     record's channels for the free parameters at `values`. The dominant frequency may be
-    the excitation's (a packet, a harmonic drive) rather than the robot's, so a scaled
-    start is kept only if it fits the record better than the start it came from."""
+    the excitation's (a packet, a harmonic drive) rather than the robot's, and `C_a` may
+    not act in the early window at the start's breakpoints, so each scaling is kept only
+    if it fits the record better than the start it came from."""
     ts, meas = np.asarray(record.ts), np.asarray(record.values)
     labels = [p.name for p in free]
     fuzzy = isinstance(model.rods.stiffness, FuzzyStiffness) and {"C_m", "C_a"} <= set(labels)
@@ -94,26 +96,34 @@ def spectrum_start(predict, model, free, record, values, stream, progress):
             r_l = _ratio(
                 _dominant_frequency(ts[late], meas[late]), _dominant_frequency(ts[late], pred[late])
             )
-            factor = {"C_a": r_e, "C_m": r_l}
-            what = f"early × {r_e:.3f} (C_a), late × {r_l:.3f} (C_m)"
+            # One at a time, each kept only if it fits better: where the start's
+            # breakpoints put the early window in the small regime, C_a does not act
+            # there, and its factor would compound unchecked.
+            steps = [
+                ("C_m", r_l, f"late × {r_l:.3f} (C_m)"),
+                ("C_a", r_e, f"early × {r_e:.3f} (C_a)"),
+            ]
         else:
             f_meas, f_model = _dominant_frequency(ts, meas), _dominant_frequency(ts, pred)
             r = _ratio(f_meas, f_model)
-            factor = {}
-            what = f"measured {f_meas:.2f} Hz, model {f_model:.2f} Hz → × {r:.3f}"
-        for j, p in enumerate(free):
-            if p.is_nuisance or not PARAMETERS[p.name].stiffness_like:
+            steps = [(None, r, f"measured {f_meas:.2f} Hz, model {f_model:.2f} Hz → × {r:.3f}")]
+        for name, factor, what in steps:
+            trial = list(values)
+            for j, p in enumerate(free):
+                if p.is_nuisance or not PARAMETERS[p.name].stiffness_like:
+                    continue
+                # the late factor also scales the other stiffnesses (a hinge in series)
+                if name is None or p.name == name or (name == "C_m" and p.name != "C_a"):
+                    trial[j] *= factor
+            trial_pred = predict(trial)
+            if not np.all(np.isfinite(trial_pred)):
                 continue
-            values[j] *= factor.get(p.name, r_l if fuzzy else r)
-        pred = predict(values)
-        if not np.all(np.isfinite(pred)):
-            break
-        m = misfit(pred)
-        if progress:
-            kept = "kept" if m < best[0] else "not kept: the start fits better"
-            print(f"  spectrum start: {what}; {kept}", file=stream, flush=True)
-        if m < best[0]:
-            best = (m, list(values))
+            m = misfit(trial_pred)
+            if progress:
+                kept = "kept" if m < best[0] else "not kept: the start fits better"
+                print(f"  spectrum start: {what}; {kept}", file=stream, flush=True)
+            if m < best[0]:
+                best, values, pred = (m, list(trial)), trial, trial_pred
     return best[1]
 
 
