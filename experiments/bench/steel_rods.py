@@ -36,6 +36,7 @@ import numpy as np
 import jaxhex
 from experiments.bench.band_reduction import Robot, forward, sweep
 from experiments.bench.band_reduction import fit as fuzzy_fit
+from experiments.bench.band_reduction import table as base_table
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "steel_rods.json"
 # The record's fuzzy law: the steel rods' middle values, breakpoints 6 and 40 µm.
@@ -99,38 +100,24 @@ def run(quick: bool = False, full_fit: bool = False) -> dict:
 
 
 def table(result: dict) -> str:
-    lines = []
-    for case in result["forward"]:
-        for label, r in case["rows"].items():
-            vs = f"{r['speed_up']:.1f}×, {r['rel_diff_vs_full']:.1e}" if "speed_up" in r else "—"
-            lines.append(
-                f"forward {case['case']} {label}: {r['steps']} + {r['rejected']} steps, "
-                f"{r['run_s']:.3f} s for {case['duration_s']:g} s ({vs})"
-            )
-    for label, r in result["sweep"]["rows"].items():
-        lines.append(
-            f"sweep {label}: {r['members']} members in {r['run_s']:.2f} s "
-            f"({r['members_per_s']:.2f} members/s"
-            + (f", {r['speed_up']:.1f}×" if "speed_up" in r else "")
-            + f"), envelopes within {r['envelope_rel_diff_vs_full']:.1e}"
-        )
+    # the forward, sweep and default-fit lines as the band-reduction benchmark prints them
+    lines = [base_table(result)]
     big = result["large_sweep"]
     lines.append(
         f"large sweep: {big['members']} members in {big['wall_s']:.1f} s "
         f"({big['members_per_s']:.2f} members/s, {big['vs_full_17']:.1f}× the full model's "
         "rate on 17 members)"
     )
-    for key in ("fit", "fit_full"):
-        f = result.get(key)
-        if f:
-            est = ", ".join(
-                f"{lab} {e:.5g} ± {s:.2g}"
-                for lab, e, s in zip(f["labels"], f["estimate"], f["standard_error"])
-            )
-            lines.append(
-                f"{key}: {f['wall_s']:.1f} s, {f['outcome']}, {f['steps']} LM steps, "
-                f"χ²/dof {f['chi2_per_dof']:.3f}; {est}"
-            )
+    f = result.get("fit_full")
+    if f:
+        est = ", ".join(
+            f"{lab} {e:.5g} ± {s:.2g}"
+            for lab, e, s in zip(f["labels"], f["estimate"], f["standard_error"])
+        )
+        lines.append(
+            f"fit with every mode: {f['wall_s']:.1f} s, {f['outcome']}, {f['steps']} LM "
+            f"steps, χ²/dof {f['chi2_per_dof']:.3f}; {est}"
+        )
     agree = result.get("agreement")
     if agree:
         got = ", ".join(f"{k} {v:.3f}" for k, v in zip(agree["labels"], agree["shift_in_full_se"]))

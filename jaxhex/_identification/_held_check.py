@@ -48,14 +48,14 @@ def _moved_fit(final, setting, held, factor, z):
 
 
 def held_check(setting, held, fit_free, z, unc: Uncertainty, final):
-    """`(unc, reasons, shifts)`: `unc` (of the fitted parameters `fit_free` at the
+    """`(unc, reasons)`: `unc` (of the fitted parameters `fit_free` at the
     estimate, unconstrained `z` on the fitted problem `final`) with every fitted
     parameter that the record does not determine with the held values ×`MOVE` or
     ÷`MOVE` marked as not determined; `reasons`: label → the warning for each parameter
-    marked or moved by more than `SHIFT` standard errors; `shifts`: label → the larger
-    shift (SE; inf where a refit failed). Nothing changes when nothing is held."""
+    marked or moved by more than `SHIFT` standard errors. Nothing changes when nothing is
+    held."""
     if not held:
-        return unc, {}, {}
+        return unc, {}
     se = np.asarray(unc.standard_error if final.noise_known else unc.standard_error_scaled)
     theta = np.asarray(unc.estimate)
     scale = 1.0 if final.noise_known else max(unc.chi2 / unc.dof, 0.0)
@@ -92,11 +92,10 @@ def held_check(setting, held, fit_free, z, unc: Uncertainty, final):
                 f"(held as not determined) are put ×{MOVE:g} or ÷{MOVE:g}: its interval is "
                 "conditional on the held values"
             )
-    shifts = {p.label: float(s) for p, s in zip(fit_free, shift)}
-    got = ", ".join(f"{k} {v:.2g} SE" for k, v in shifts.items())
+    got = ", ".join(f"{p.label} {s:.2g} SE" for p, s in zip(fit_free, shift))
     lost_labels = ", ".join(p.label for p, x in zip(fit_free, lost) if x)
     lost_words = f"; not determined at the moved values: {lost_labels}" if lost_labels else ""
     setting.say(f"  held check: largest shift of each estimate {got}{lost_words}")
     if not lost.any():
-        return unc, reasons, shifts
-    return mark_not_determined(final, z, unc, lost), reasons, shifts
+        return unc, reasons
+    return mark_not_determined(final, z, unc, lost), reasons

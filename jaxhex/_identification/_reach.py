@@ -164,11 +164,12 @@ def _partner_reason(label, breakpoint_label, breakpoint_name) -> str:
     )
 
 
-def _widen(k, moved, value, se, se_s, iv, iv_s) -> str:
+def _widen(k, moved, value, se, se_s, iv, iv_s, label, pinned) -> str:
     """Widen parameter `k`'s intervals (in place) to cover the pinned refit's value
     `moved` as well — a fit as good as the estimate's, so inside the confidence region —
     each shifted copy of the interval at the estimate `value` joined to it, and its
-    standard errors to the widened half-width over 1.96. The warning's template."""
+    standard errors to the widened half-width over 1.96. The warning (`label`: the
+    parameter's; `pinned`: the breakpoint's label and where it was pinned, m)."""
     shift = moved - value
     shift_se = abs(shift) / se[k]
     for box, err in ((iv, se), (iv_s, se_s)):
@@ -176,7 +177,8 @@ def _widen(k, moved, value, se, se_s, iv, iv_s) -> str:
         box[k, 1] = max(box[k, 1], box[k, 1] + shift)
         err[k] = max(err[k], 0.5 * (box[k, 1] - box[k, 0]) / Z95)
     return (
-        f"with {{bp}} pinned at {{at:.3g}} µm the re-fit, as good as the estimate, puts it "
+        f"{label}: with {pinned[0]} pinned at {pinned[1] * 1e6:.3g} µm the re-fit, as good as "
+        "the estimate, puts it "
         f"{shift_se:.3g} standard errors away: its interval is widened to cover both "
         "(standard error: the widened half-width over 1.96)"
     )
@@ -269,9 +271,8 @@ def reach_tests(problem, free, z, r, jac, unc: Uncertainty, model, options, stre
                 if free[k].label in unbounded or not np.isfinite(se[k]):
                     continue
                 if abs(moved[k] - theta[k]) > se[k]:
-                    why = _widen(k, moved[k], theta[k], se, se_s, iv, iv_s)
-                    reasons[free[k].label] = f"{free[k].label}: " + why.format(
-                        bp=p.label, at=target * 1e6
+                    reasons[free[k].label] = _widen(
+                        k, moved[k], theta[k], se, se_s, iv, iv_s, free[k].label, (p.label, target)
                     )
     if not reasons:
         return unc, {}, tests

@@ -391,7 +391,7 @@ def assessed(setting: Setting, final, fit_free, fit_model, result, tolerance, he
             setting.out,
         )
     if options.held_check and result["outcome"] is not Outcome.FAILED:
-        unc, coupled, _ = held_check(setting, held, fit_free, result["z"], unc, final)
+        unc, coupled = held_check(setting, held, fit_free, result["z"], unc, final)
         reasons = {**coupled, **reasons}
     band = misfit_band(unc.dof)
     fit_labels = tuple(p.label for p in fit_free)
